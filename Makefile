@@ -1,0 +1,37 @@
+# One-command set-up and runs on a fresh machine (Debian 12, Python 3.11, no ROS 2).
+# `make demo` runs the main job, `make test` the test suite; both install what they need.
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: setup demo test test-all lint bench clean
+
+setup: $(STAMP)
+
+# torch first, pinned: on this machine 2.13.0 is a local CPU wheel, any other spec is GBs.
+$(STAMP): setup.py
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/qrl-nav demo --out runs/demo
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+test-all: $(STAMP)
+	$(PY) -m pytest -q -m ''
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+bench: $(STAMP)
+	$(VENV)/bin/qrl-nav bench --quick
+
+clean:
+	rm -rf $(VENV) runs build install log *.egg-info

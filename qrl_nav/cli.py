@@ -1,0 +1,51 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The `qrl-nav` command: each module that owns a command registers its subparser here."""
+
+import argparse
+import importlib
+import sys
+
+from qrl_nav.errors import QrlNavError
+
+# Each module defines `add_commands(subparsers)`; every parser sets `func(args) -> int`.
+COMMAND_MODULES = (
+    'sim_node.calibrate',
+    'qrl_nav.models.zoo',
+    'qrl_nav.train',
+    'qrl_nav.bench',
+    'qrl_nav.bag',
+    'qrl_nav.demo',
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the `qrl-nav` parser with the commands of every module in COMMAND_MODULES."""
+    parser = argparse.ArgumentParser(
+        prog='qrl-nav', description='Quantum, hybrid and classical DDPG maze navigation.')
+    subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    for module_name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as error:
+            if error.name != module_name:
+                raise
+            continue  # a command whose module is not written yet
+        module.add_commands(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one `qrl-nav` command and return its exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except QrlNavError as error:
+        print(f'qrl-nav: error: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('qrl-nav: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

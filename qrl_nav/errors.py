@@ -1,0 +1,18 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Errors that the command line reports as one clear line instead of a traceback."""
+
+
+class QrlNavError(Exception):
+    """Base of every error that names a user's bad input (config, file, name)."""
+
+
+class ConfigError(QrlNavError, ValueError):
+    """A configuration key or value is wrong; the message names the key and what is allowed."""
+
+
+class CheckpointError(QrlNavError):
+    """A checkpoint or policy file is corrupt, missing or of another architecture."""
+
+
+class BagError(QrlNavError):
+    """A bag directory or MCAP file is missing, truncated or not a rosbag2 bag."""

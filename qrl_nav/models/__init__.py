@@ -1,0 +1,1 @@
+"""Function approximators: variational quantum circuits, hybrids and MLPs."""

@@ -1,0 +1,1 @@
+"""How nodes talk: rclpy where ROS 2 is installed, else ROS-2-compatible Cyclone DDS."""

@@ -1,0 +1,50 @@
+"""Setup for the qrl_nav ROS 2 package (ament_python) and plain pip installs."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'qrl_nav'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    package_data={'qrl_nav': ['policies/*.pt', 'config/*.xml', 'config/*.yaml'],
+                  'sim_node': ['mazes/*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
+        ('share/' + package_name + '/config/mazes', glob('config/mazes/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        'numpy',
+        'torch',
+        'pybullet',
+        'gymnasium>=1.0',
+        'PyYAML',
+        'matplotlib',
+        'mcap',
+        'cyclonedds>=11,<12',
+    ],
+    extras_require={
+        'test': ['pytest', 'rosbags', 'mcap-ros2-support', 'pennylane', 'pennylane-lightning',
+                 'ruff'],
+    },
+    zip_safe=True,
+    maintainer='qrl_nav developers',
+    maintainer_email='qrl-nav@example.org',
+    description='Quantum, hybrid and classical DDPG navigation for ROS 2',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim_node = sim_node.node:main',
+            'agent_node = qrl_nav.agent_node:main',
+            'trainer_node = qrl_nav.trainer_node:main',
+            'qrl-nav = qrl_nav.cli:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""PyBullet maze simulator for qrl_nav: world, Gymnasium environment and ROS node."""
