@@ -1,0 +1,84 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+Differential-drive kinematics: wheel angular speeds <-> body twist (REP 103).
+
+Conventions: x forward, y left, z up; a positive angular speed turns counter-clockwise
+(left), so a right wheel faster than the left one gives a positive angular speed.
+"""
+
+from dataclasses import dataclass
+import math
+
+
+@dataclass(frozen=True)
+class DiffDrive:
+    """
+    Geometry and wheel-speed bounds of the robot (TurtleBot 2 / Kobuki).
+
+    The one place these defaults live: the simulator, the environment and the ROS nodes'
+    parameters all take them from here.
+    """
+
+    wheel_radius_m: float = 0.035
+    wheel_separation_m: float = 0.23
+    base_radius_m: float = 0.176
+    wheel_speed_min_radps: float = 0.0
+    wheel_speed_max_radps: float = 10.0
+
+    def __post_init__(self) -> None:
+        """Reject geometry that would divide by zero or give an empty action range."""
+        for name in ('wheel_radius_m', 'wheel_separation_m', 'base_radius_m'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be a positive finite number, got {value!r}')
+        if not (math.isfinite(self.wheel_speed_min_radps)
+                and math.isfinite(self.wheel_speed_max_radps)
+                and self.wheel_speed_max_radps > self.wheel_speed_min_radps):
+            raise ValueError(
+                'wheel_speed_max_radps must be finite and above wheel_speed_min_radps, got '
+                f'{self.wheel_speed_min_radps!r}..{self.wheel_speed_max_radps!r}')
+
+    @property
+    def linear_speed_max_mps(self) -> float:
+        """Forward speed with both wheels at the maximum: r * w_max."""
+        return self.wheel_radius_m * self.wheel_speed_max_radps
+
+    @property
+    def angular_speed_max_radps(self) -> float:
+        """Turn rate with the wheels at +w_max and -w_max: 2 r w_max / L."""
+        return 2.0 * self.wheel_radius_m * self.wheel_speed_max_radps / self.wheel_separation_m
+
+
+def wheels_to_twist(left_radps: float, right_radps: float, wheel_radius_m: float,
+                    wheel_separation_m: float) -> tuple[float, float]:
+    """
+    Body twist of a differential drive from its wheel angular speeds.
+
+    :param left_radps: left wheel angular speed (rad/s, positive drives forward)
+    :param right_radps: right wheel angular speed (rad/s, positive drives forward)
+    :param wheel_radius_m: wheel radius r (m)
+    :param wheel_separation_m: distance L between the wheel contact points (m)
+    :return: (linear_mps, angular_radps) = (r (wl + wr) / 2, r (wr - wl) / L)
+    """
+    linear_mps = wheel_radius_m * (left_radps + right_radps) / 2.0
+    angular_radps = wheel_radius_m * (right_radps - left_radps) / wheel_separation_m
+    return float(linear_mps), float(angular_radps)
+
+
+def twist_to_wheels(linear_mps: float, angular_radps: float, wheel_radius_m: float,
+                    wheel_separation_m: float) -> tuple[float, float]:
+    """
+    Wheel angular speeds that realise a body twist (inverse of :func:`wheels_to_twist`).
+
+    No clipping here: callers that must respect wheel-speed bounds clip the result.
+
+    :param linear_mps: forward speed (m/s)
+    :param angular_radps: turn rate (rad/s, counter-clockwise positive)
+    :param wheel_radius_m: wheel radius r (m)
+    :param wheel_separation_m: distance L between the wheel contact points (m)
+    :return: (left_radps, right_radps) = ((v - w L / 2) / r, (v + w L / 2) / r)
+    """
+    half_track_mps = angular_radps * wheel_separation_m / 2.0
+    left_radps = (linear_mps - half_track_mps) / wheel_radius_m
+    right_radps = (linear_mps + half_track_mps) / wheel_radius_m
+    return float(left_radps), float(right_radps)
