@@ -1,0 +1,186 @@
+# SPDX-License-Identifier: Apache-2.0
+"""DDPG with CleanRL's `ddpg_continuous_action.py` semantics, importable and free of I/O.
+
+The learner owns the four networks (actor, critic and their targets) and both Adam
+optimisers; `DDPG.update(batch)` is one gradient step of the critic and, every
+`policy_frequency` calls, one of the actor plus the soft target updates. The CLI's
+in-process training loop and `trainer_node` both call the same `update`.
+"""
+
+from collections.abc import Iterable
+import copy
+from dataclasses import asdict, dataclass, fields
+
+import torch
+from torch import nn
+import torch.nn.functional as F  # noqa: N812
+
+from qrl_nav.errors import ConfigError
+
+NOISE_UNITS = ('wheel', 'action_scale')
+
+
+@dataclass
+class DDPGConfig:
+    """Hyperparameters; defaults are the paper's settings (section 4)."""
+
+    gamma: float = 0.99  # discount factor
+    tau: float = 0.005  # target smoothing coefficient (soft update)
+    batch_size: int = 64  # transitions per gradient step
+    buffer_size: int = 20_000  # replay buffer capacity
+    learning_starts: int = 5_000  # uniform random actions before this step, no updates
+    learning_rate: float = 1e-3  # Adam, circuit and NN weights
+    output_learning_rate: float = 1e-2  # Adam, circuit output scaling weights
+    exploration_noise: float = 1.0  # std of the Gaussian added to the actor's action
+    noise_units: str = 'wheel'  # 'wheel': std in rad/s; 'action_scale': std x action_scale
+    policy_frequency: int = 2  # actor and target updates every n-th critic update
+
+    def __post_init__(self) -> None:
+        if self.noise_units not in NOISE_UNITS:
+            raise ConfigError(
+                f'ddpg.noise_units: {self.noise_units!r} is not one of {list(NOISE_UNITS)}')
+        for name in ('gamma', 'tau'):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ConfigError(f'ddpg.{name}: {value} is outside [0, 1]')
+        for name in ('batch_size', 'buffer_size', 'policy_frequency'):
+            if getattr(self, name) < 1:
+                raise ConfigError(f'ddpg.{name}: must be >= 1, got {getattr(self, name)}')
+        if self.learning_starts < 0 or self.exploration_noise < 0:
+            raise ConfigError('ddpg.learning_starts and ddpg.exploration_noise must be >= 0')
+
+    @classmethod
+    def from_dict(cls, values: dict) -> 'DDPGConfig':
+        """Build from a mapping, naming any unknown key and the allowed ones."""
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(values) - set(allowed))
+        if unknown:
+            raise ConfigError(f'ddpg: unknown key(s) {unknown}; allowed: {allowed}')
+        return cls(**values)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """Polyak averaging: target <- tau * source + (1 - tau) * target, in place."""
+    with torch.no_grad():
+        for target_param, param in zip(target.parameters(), source.parameters(), strict=True):
+            target_param.mul_(1.0 - tau).add_(param, alpha=tau)
+
+
+def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
+    """Adam groups: output scaling weights at `output_learning_rate`, the rest at the base."""
+    groups = module.parameter_groups()
+    result = [{'params': list(groups['body']), 'lr': config.learning_rate}]
+    if groups.get('output'):
+        result.append({'params': list(groups['output']), 'lr': config.output_learning_rate})
+    counted = sum(p.numel() for group in result for p in group['params'])
+    total = sum(p.numel() for p in module.parameters())
+    if counted != total:
+        raise ValueError(f'parameter_groups() of {type(module).__name__} covers {counted} of '
+                         f'{total} weights')
+    return result
+
+
+class DDPG:
+    """The four networks, two optimisers and the update rule of DDPG."""
+
+    def __init__(self, actor: nn.Module, critic: nn.Module, config: DDPGConfig) -> None:
+        self.config = config
+        self.actor = actor
+        self.qf1 = critic
+        self.actor_target = copy.deepcopy(actor)
+        self.qf1_target = copy.deepcopy(critic)
+        self.actor_optimizer = torch.optim.Adam(_param_groups(actor, config))
+        self.q_optimizer = torch.optim.Adam(_param_groups(critic, config))
+        self.updates = 0
+
+    @property
+    def noise_std(self) -> torch.Tensor:
+        """Exploration noise std per action dimension, in wheel units (rad/s)."""
+        scale = self.actor.action_scale
+        if self.config.noise_units == 'wheel':
+            return torch.full_like(scale, self.config.exploration_noise)
+        return scale * self.config.exploration_noise
+
+    def act(self, obs: torch.Tensor, generator: torch.Generator | None = None,
+            explore: bool = True) -> torch.Tensor:
+        """Actor's action for a batch of observations, plus clipped Gaussian noise."""
+        with torch.no_grad():
+            action = self.actor(obs)
+            if explore:
+                noise = torch.randn(action.shape, generator=generator, dtype=action.dtype)
+                action = action + noise * self.noise_std
+            low = self.actor.action_bias - self.actor.action_scale
+            high = self.actor.action_bias + self.actor.action_scale
+            return torch.clamp(action, low, high)
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One DDPG step on a batch (obs, actions, rewards, next_obs, dones); returns metrics."""
+        obs, actions = batch['obs'], batch['actions']
+        rewards, next_obs, dones = batch['rewards'], batch['next_obs'], batch['dones']
+        with torch.no_grad():
+            next_state_actions = self.actor_target(next_obs)
+            qf1_next_target = self.qf1_target(next_obs, next_state_actions)
+            # (batch,) -> (batch, 1) so the sum broadcasts against the critic's output
+            next_q_value = (rewards.view(-1, 1)
+                            + (1.0 - dones.view(-1, 1)) * self.config.gamma * qf1_next_target)
+        qf1_a_values = self.qf1(obs, actions)
+        qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
+        self.q_optimizer.zero_grad()
+        qf1_loss.backward()
+        self.q_optimizer.step()
+        self.updates += 1
+        metrics = {'losses/qf1_loss': qf1_loss.item(),
+                   'losses/qf1_values': qf1_a_values.mean().item()}
+        if self.updates % self.config.policy_frequency == 0:
+            actor_loss = -self.qf1(obs, self.actor(obs)).mean()
+            self.actor_optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor_optimizer.step()
+            soft_update(self.actor_target, self.actor, self.config.tau)
+            soft_update(self.qf1_target, self.qf1, self.config.tau)
+            metrics['losses/actor_loss'] = actor_loss.item()
+        return metrics
+
+    def state_dict(self) -> dict:
+        """Everything needed to continue learning exactly: weights, targets, optimisers."""
+        return {
+            'actor': self.actor.state_dict(),
+            'qf1': self.qf1.state_dict(),
+            'actor_target': self.actor_target.state_dict(),
+            'qf1_target': self.qf1_target.state_dict(),
+            'actor_optimizer': self.actor_optimizer.state_dict(),
+            'q_optimizer': self.q_optimizer.state_dict(),
+            'updates': self.updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor.load_state_dict(state['actor'])
+        self.qf1.load_state_dict(state['qf1'])
+        self.actor_target.load_state_dict(state['actor_target'])
+        self.qf1_target.load_state_dict(state['qf1_target'])
+        self.actor_optimizer.load_state_dict(state['actor_optimizer'])
+        self.q_optimizer.load_state_dict(state['q_optimizer'])
+        self.updates = int(state['updates'])
+
+
+def flat_parameters(module: nn.Module) -> torch.Tensor:
+    """All weights of a module as one float32 vector (the `/policy_weights` payload)."""
+    return torch.cat([p.detach().reshape(-1).float() for p in module.parameters()])
+
+
+def load_flat_parameters(module: nn.Module, flat: Iterable[float]) -> None:
+    """Copy a flat vector from `flat_parameters` back into a module of the same shape."""
+    flat = torch.as_tensor(list(flat) if not torch.is_tensor(flat) else flat)
+    expected = sum(p.numel() for p in module.parameters())
+    if flat.numel() != expected:
+        raise ValueError(f'expected {expected} weights for {getattr(module, "model_name", "?")},'
+                         f' got {flat.numel()}')
+    offset = 0
+    with torch.no_grad():
+        for param in module.parameters():
+            count = param.numel()
+            param.copy_(flat[offset:offset + count].view_as(param).to(param.dtype))
+            offset += count

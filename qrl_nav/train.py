@@ -1,0 +1,497 @@
+# SPDX-License-Identifier: Apache-2.0
+"""In-process training and evaluation: `qrl-nav train`, `evaluate`, `plot`, `policies`.
+
+A run directory holds:
+
+| file | what |
+|---|---|
+| `config.yaml` | the TrainConfig of the run (with its DDPGConfig) |
+| `episodes.csv` | one row per training episode: step, return, steps, success, losses |
+| `checkpoint.pt` | everything to resume exactly; written at episode ends every N steps |
+| `policy.pt` | the final actor, loadable by `evaluate --run` and `agent_node` |
+| `eval.json` | the final deterministic evaluation |
+| `summary.json` | wall time, steps per second, machine |
+
+Checkpoints are taken at episode boundaries, so resuming needs no mid-episode physics
+state: the run continues from the last checkpoint as if never stopped.
+"""
+
+import argparse
+import csv
+from dataclasses import asdict, dataclass, field, fields
+import json
+import os
+from pathlib import Path
+import platform
+import time
+
+import numpy as np
+import torch
+import yaml
+
+from qrl_nav.checkpoint import (
+    CHECKPOINT_FORMAT,
+    FORMAT_VERSION,
+    atomic_save,
+    load_file,
+    load_policy,
+    load_weights,
+    save_policy,
+    shipped_policies,
+)
+from qrl_nav.ddpg import DDPG, DDPGConfig
+from qrl_nav.errors import CheckpointError, ConfigError
+from qrl_nav.replay import ReplayBuffer
+
+EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
+                  'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s')
+FEATURE_SCALINGS = ('raw', 'pi')
+
+
+@dataclass
+class TrainConfig:
+    """One training run; every choice the paper leaves open is a named field."""
+
+    model: str = 'q_8_5'  # zoo name: q_<qubits>_<layers>, h_<qubits>_<layers>, c_<h1>_<h2>
+    maze: str = '3x3'  # maze name or YAML path
+    seed: int = 1  # seeds torch, numpy and the environment
+    steps: int = 120_000  # total environment steps (the paper's budget)
+    checkpoint_every: int = 10_000  # steps between checkpoints (taken at episode ends)
+    feature_scaling: str = 'raw'  # circuit input: 'raw' features or rescaled to [-pi, pi]
+    reward_variant: str = 'progress'  # see qrl_nav.reward.RewardConfig
+    max_episode_steps: int = 100  # truncation
+    eval_episodes: int = 10  # deterministic test episodes at the end
+    eval_start_noise_m: float = 0.05  # start position noise of test episodes (std, m)
+    eval_start_noise_yaw_rad: float = 0.05  # start yaw noise of test episodes (std, rad)
+    eval_seed: int = 1000  # seed of the test episodes' start noise
+    threads: int = 1  # torch threads (1 on shared machines: 2 threads can be 300x slower)
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.ddpg, dict):
+            self.ddpg = DDPGConfig.from_dict(self.ddpg)
+        if self.feature_scaling not in FEATURE_SCALINGS:
+            raise ConfigError(f'feature_scaling: {self.feature_scaling!r} is not one of '
+                              f'{list(FEATURE_SCALINGS)}')
+        if self.steps < 1 or self.checkpoint_every < 1 or self.max_episode_steps < 1:
+            raise ConfigError('steps, checkpoint_every and max_episode_steps must be >= 1')
+
+    @classmethod
+    def from_dict(cls, values: dict) -> 'TrainConfig':
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(values) - set(allowed))
+        if unknown:
+            raise ConfigError(f'unknown config key(s) {unknown}; allowed: {allowed}')
+        return cls(**values)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> 'TrainConfig':
+        try:
+            values = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError) as error:
+            raise ConfigError(f'{path}: cannot read config ({error})') from None
+        if not isinstance(values, dict):
+            raise ConfigError(f'{path}: expected a mapping of config keys')
+        return cls.from_dict(values)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def make_env(config: TrainConfig, evaluation: bool = False):
+    """Build the environment of a run (evaluation adds the seeded start-pose noise)."""
+    from sim_node.env import MazeEnv
+
+    from qrl_nav.reward import RewardConfig
+
+    noise_m = config.eval_start_noise_m if evaluation else 0.0
+    noise_yaw = config.eval_start_noise_yaw_rad if evaluation else 0.0
+    return MazeEnv(config.maze, max_steps=config.max_episode_steps,
+                   reward=RewardConfig(variant=config.reward_variant),
+                   start_noise_m=noise_m, start_noise_yaw_rad=noise_yaw)
+
+
+def build_learner(config: TrainConfig) -> DDPG:
+    from qrl_nav.models.zoo import build_actor_critic
+
+    generator = torch.Generator().manual_seed(config.seed)
+    actor, critic = build_actor_critic(config.model, feature_scaling=config.feature_scaling,
+                                       generator=generator)
+    return DDPG(actor, critic, config.ddpg)
+
+
+class Trainer:
+    """A training run in a directory: the env loop, the learner, the log and checkpoints."""
+
+    def __init__(self, config: TrainConfig, out_dir: str | Path) -> None:
+        self.config = config
+        self.out_dir = Path(out_dir)
+        torch.set_num_threads(config.threads)
+        torch.manual_seed(config.seed)
+        self.env = make_env(config)
+        self.learner = build_learner(config)
+        self.buffer = ReplayBuffer(config.ddpg.buffer_size)
+        self.sample_rng = np.random.default_rng(config.seed)
+        self.action_rng = np.random.default_rng(config.seed + 1)
+        self.noise_generator = torch.Generator().manual_seed(config.seed + 2)
+        self.global_step = 0
+        self.episode = 0
+        self.wall_s = 0.0
+        self.recent = []  # (return, success) of the last episodes, for the progress bar
+        self.obs = None
+
+    # --- the loop -------------------------------------------------------------------
+    def run(self, progress: bool = True) -> None:
+        """Train until `config.steps`, checkpointing at episode ends every N steps."""
+        from tqdm import tqdm
+
+        config = self.config
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        (self.out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(),
+                                                                sort_keys=False))
+        log_exists = (self.out_dir / 'episodes.csv').exists()
+        log_file = open(self.out_dir / 'episodes.csv', 'a', newline='')  # noqa: SIM115
+        log = csv.DictWriter(log_file, fieldnames=EPISODE_FIELDS)
+        if not log_exists:
+            log.writeheader()
+        bar = tqdm(total=config.steps, initial=self.global_step, disable=not progress,
+                   unit='step', dynamic_ncols=True, desc=f'{config.model} {config.maze}')
+        next_checkpoint = (self.global_step // config.checkpoint_every + 1) \
+            * config.checkpoint_every
+        started = time.perf_counter() - self.wall_s
+        if self.obs is None:
+            self.obs, _ = self.env.reset(seed=config.seed if self.episode == 0 else None)
+        episode_return, episode_steps, losses = 0.0, 0, {}
+        try:
+            while self.global_step < config.steps:
+                action = self._action(self.obs)
+                next_obs, reward, terminated, truncated, info = self.env.step(action)
+                self.buffer.add(self.obs, next_obs, action, reward, terminated)
+                self.obs = next_obs
+                self.global_step += 1
+                episode_return += reward
+                episode_steps += 1
+                if self.global_step > config.ddpg.learning_starts:
+                    batch = self.buffer.sample(config.ddpg.batch_size, self.sample_rng)
+                    losses.update(self.learner.update(batch))
+                bar.update(1)
+                if not (terminated or truncated):
+                    continue
+                self.episode += 1
+                self.wall_s = time.perf_counter() - started
+                log.writerow({
+                    'episode': self.episode, 'global_step': self.global_step,
+                    'return': round(episode_return, 4), 'steps': episode_steps,
+                    'success': int(info['success']), 'collision': int(info['collision']),
+                    'qf1_loss': _fmt(losses.get('losses/qf1_loss')),
+                    'actor_loss': _fmt(losses.get('losses/actor_loss')),
+                    'qf1_values': _fmt(losses.get('losses/qf1_values')),
+                    'wall_s': round(self.wall_s, 2)})
+                self.recent = (self.recent + [(episode_return, bool(info['success']))])[-20:]
+                bar.set_postfix(ret=f'{episode_return:.2f}',
+                                success=f'{sum(s for _, s in self.recent)}/{len(self.recent)}')
+                episode_return, episode_steps = 0.0, 0
+                self.obs, _ = self.env.reset()
+                if self.global_step >= next_checkpoint:
+                    log_file.flush()
+                    self.save_checkpoint()
+                    next_checkpoint += config.checkpoint_every
+        finally:
+            bar.close()
+            log_file.close()
+        self.wall_s = time.perf_counter() - started
+        self.save_checkpoint()
+        save_policy(self.out_dir / 'policy.pt', self.learner.actor,
+                    feature_scaling=config.feature_scaling, maze=config.maze,
+                    seed=config.seed, steps=self.global_step, action_low=0.0,
+                    action_high=10.0)
+        summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,
+                   'steps': self.global_step, 'episodes': self.episode,
+                   'wall_s': round(self.wall_s, 1),
+                   'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1),
+                   'machine': machine_description()}
+        (self.out_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+
+    def _action(self, obs: np.ndarray) -> np.ndarray:
+        if self.global_step < self.config.ddpg.learning_starts:
+            return self.action_rng.uniform(0.0, 10.0, size=2).astype(np.float32)
+        action = self.learner.act(torch.as_tensor(obs).unsqueeze(0), self.noise_generator)
+        return action.squeeze(0).numpy().astype(np.float32)
+
+    # --- checkpoints ----------------------------------------------------------------
+    def save_checkpoint(self) -> None:
+        """Everything to resume exactly; taken right after an episode's reset."""
+        atomic_save({
+            'format': CHECKPOINT_FORMAT, 'version': FORMAT_VERSION,
+            'config': self.config.to_dict(), 'model_name': self.config.model,
+            'learner': self.learner.state_dict(), 'buffer': self.buffer.state_dict(),
+            'sample_rng': self.sample_rng.bit_generator.state,
+            'action_rng': self.action_rng.bit_generator.state,
+            'noise_generator': self.noise_generator.get_state(),
+            'torch_rng': torch.get_rng_state(),
+            'env_rng': self.env.unwrapped.np_random.bit_generator.state,
+            'obs': self.obs, 'pose': tuple(self.env.unwrapped.pose()),
+            'global_step': self.global_step, 'episode': self.episode,
+            'wall_s': self.wall_s, 'recent': self.recent,
+        }, self.out_dir / 'checkpoint.pt')
+
+    @classmethod
+    def resume(cls, out_dir: str | Path, steps: int | None = None,
+               expect: dict | None = None) -> 'Trainer':
+        """Rebuild a run from `out_dir/checkpoint.pt`; `steps` may extend a finished run."""
+        out_dir = Path(out_dir)
+        state = load_file(out_dir / 'checkpoint.pt', CHECKPOINT_FORMAT)
+        config = TrainConfig.from_dict(state['config'])
+        for key, wanted in (expect or {}).items():
+            if wanted is not None and getattr(config, key) != wanted:
+                raise CheckpointError(f'{out_dir}: run has {key}={getattr(config, key)!r}, '
+                                      f'the command asked for {wanted!r}')
+        if steps is not None:
+            config.steps = steps
+        if state['global_step'] >= config.steps:
+            raise CheckpointError(f'{out_dir}: run is finished ({state["global_step"]} of '
+                                  f'{config.steps} steps); pass --steps N > '
+                                  f'{state["global_step"]} to extend it')
+        trainer = cls(config, out_dir)
+        for name, module in (('actor', trainer.learner.actor), ('qf1', trainer.learner.qf1)):
+            load_weights(module, state['learner'][name], str(out_dir / 'checkpoint.pt'))
+        trainer.learner.load_state_dict(state['learner'])
+        trainer.buffer.load_state_dict(state['buffer'])
+        trainer.sample_rng.bit_generator.state = state['sample_rng']
+        trainer.action_rng.bit_generator.state = state['action_rng']
+        trainer.noise_generator.set_state(state['noise_generator'])
+        torch.set_rng_state(state['torch_rng'])
+        trainer.global_step, trainer.episode = state['global_step'], state['episode']
+        trainer.wall_s, trainer.recent = state['wall_s'], state['recent']
+        # The checkpoint was taken right after an episode's reset: put the fresh env in that
+        # pose and give it the RNG state it had then, so the run continues identically.
+        trainer.env.reset(seed=config.seed, options={'pose': state['pose']})
+        trainer.env.unwrapped.np_random.bit_generator.state = state['env_rng']
+        trainer.obs = state['obs']
+        _truncate_log(out_dir / 'episodes.csv', trainer.episode)
+        return trainer
+
+
+def _truncate_log(path: Path, episodes: int) -> None:
+    """Drop episode rows written after the checkpoint (they are about to be re-run)."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text(''.join(lines[:1 + episodes]))
+
+
+def _fmt(value: float | None) -> str:
+    return '' if value is None else f'{value:.6g}'
+
+
+def machine_description() -> str:
+    return (f'{platform.processor() or platform.machine()}, {os.cpu_count()} cores, '
+            f'{platform.system()} {platform.release()}, Python {platform.python_version()}, '
+            f'torch {torch.__version__}')
+
+
+# --- evaluation ---------------------------------------------------------------------
+def evaluate_actor(actor: torch.nn.Module, config: TrainConfig, episodes: int,
+                   record_paths: bool = False) -> dict:
+    """Deterministic actor over `episodes` test episodes with seeded start-pose noise.
+
+    Steps are averaged over successful episodes only (the paper's Table 1); standard
+    deviations are population std (ddof = 0). No success gives steps_mean = None.
+    """
+    env = make_env(config, evaluation=True)
+    returns, steps, successes, paths = [], [], 0, []
+    obs, _ = env.reset(seed=config.eval_seed)
+    for _ in range(episodes):
+        path = [env.unwrapped.pose()[:2]] if record_paths else None
+        episode_return, episode_steps, done, info = 0.0, 0, False, {}
+        while not done:
+            with torch.no_grad():
+                action = actor(torch.as_tensor(obs).unsqueeze(0)).squeeze(0).numpy()
+            obs, reward, terminated, truncated, info = env.step(np.clip(action, 0.0, 10.0))
+            episode_return += reward
+            episode_steps += 1
+            done = terminated or truncated
+            if record_paths:
+                path.append(tuple(info['pose'][:2]))
+        returns.append(episode_return)
+        if info['success']:
+            successes += 1
+            steps.append(episode_steps)
+        paths.append(path)
+        obs, _ = env.reset()
+    env.close()
+    result = {'successes': successes, 'episodes': episodes,
+              'reward_mean': round(float(np.mean(returns)), 4),
+              'reward_std': round(float(np.std(returns)), 4),
+              'steps_mean': round(float(np.mean(steps)), 2) if steps else None,
+              'steps_std': round(float(np.std(steps)), 2) if steps else None}
+    if record_paths:
+        result['paths'] = paths
+    return result
+
+
+# --- commands -----------------------------------------------------------------------
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    train = subparsers.add_parser('train', help='train a DDPG agent in-process')
+    train.add_argument('--config', help='experiment YAML (TrainConfig keys); flags override')
+    train.add_argument('--model', help='zoo name, e.g. q_8_5, h_4_5, c_256_256')
+    train.add_argument('--maze', help='3x3, 4x4, 5x5 or a maze YAML')
+    train.add_argument('--seed', type=int)
+    train.add_argument('--steps', type=int, help='total environment steps (default 120000)')
+    train.add_argument('--checkpoint-every', type=int)
+    train.add_argument('--feature-scaling', choices=FEATURE_SCALINGS)
+    train.add_argument('--reward-variant')
+    train.add_argument('--learning-starts', type=int)
+    train.add_argument('--exploration-noise', type=float)
+    train.add_argument('--out', help='run directory (default runs/<model>_<maze>_s<seed>)')
+    train.add_argument('--resume', metavar='DIR', help='continue the run in DIR')
+    train.add_argument('--no-eval', action='store_true', help='skip the final evaluation')
+    train.add_argument('--quiet', action='store_true', help='no progress bar')
+    train.set_defaults(func=run_train)
+
+    evaluate = subparsers.add_parser('evaluate', help='test a trained actor deterministically')
+    source = evaluate.add_mutually_exclusive_group(required=True)
+    source.add_argument('--run', help='run directory (uses its policy.pt)')
+    source.add_argument('--policy', help='shipped policy name or policy file')
+    evaluate.add_argument('--maze', help='default: the maze the policy was trained on')
+    evaluate.add_argument('--episodes', type=int, default=10)
+    evaluate.add_argument('--seed', type=int, default=1000, help='seed of the start noise')
+    evaluate.add_argument('--json', action='store_true')
+    evaluate.add_argument('--plot', metavar='FILE.png', help='draw the test trajectories')
+    evaluate.set_defaults(func=run_evaluate)
+
+    plot = subparsers.add_parser('plot', help='training curves of runs, with t1 and t2')
+    plot.add_argument('runs', nargs='+', metavar='DIR')
+    plot.add_argument('--out', required=True, metavar='FILE.png')
+    plot.add_argument('--window', type=int, default=20, help='smoothing window (episodes)')
+    plot.set_defaults(func=run_plot)
+
+    policies = subparsers.add_parser('policies', help='list the shipped pretrained policies')
+    policies.add_argument('--json', action='store_true')
+    policies.set_defaults(func=run_policies)
+
+
+def _config_from_args(args: argparse.Namespace) -> TrainConfig:
+    values = TrainConfig.from_yaml(args.config).to_dict() if args.config else {}
+    for key in ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
+                'reward_variant'):
+        if getattr(args, key) is not None:
+            values[key] = getattr(args, key)
+    ddpg = dict(values.get('ddpg', {}))
+    for key in ('learning_starts', 'exploration_noise'):
+        if getattr(args, key) is not None:
+            ddpg[key] = getattr(args, key)
+    values['ddpg'] = ddpg
+    config = TrainConfig.from_dict(values)
+    from qrl_nav.models.zoo import parse_model_name
+    from sim_node.mazes import load_maze
+    parse_model_name(config.model)  # fail before any work on a bad name
+    load_maze(config.maze)
+    return config
+
+
+def run_train(args: argparse.Namespace) -> int:
+    if args.resume:
+        expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed')}
+        trainer = Trainer.resume(args.resume, steps=args.steps, expect=expect)
+        print(f'resuming {args.resume} at step {trainer.global_step}')
+    else:
+        config = _config_from_args(args)
+        out = Path(args.out or f'runs/{config.model}_{config.maze}_s{config.seed}')
+        if (out / 'checkpoint.pt').exists():
+            raise CheckpointError(f'{out} already holds a run; use --resume {out} or '
+                                  f'another --out')
+        trainer = Trainer(config, out)
+    trainer.run(progress=not args.quiet)
+    out = trainer.out_dir
+    print(f'trained {trainer.global_step} steps in {trainer.wall_s:.0f} s -> {out}')
+    if not args.no_eval:
+        actor, _ = load_policy(str(out))
+        result = evaluate_actor(actor, trainer.config, trainer.config.eval_episodes)
+        (out / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
+        print(json.dumps(result))
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    actor, metadata = load_policy(args.run or args.policy)
+    maze = args.maze or metadata.get('maze', '3x3')
+    config = TrainConfig(model=actor.model_name, maze=maze, eval_seed=args.seed,
+                         feature_scaling=metadata.get('feature_scaling', 'raw'))
+    result = evaluate_actor(actor, config, args.episodes, record_paths=bool(args.plot))
+    paths = result.pop('paths', None)
+    if args.plot:
+        from sim_node.calibrate import plot_trajectory
+
+        from sim_node.mazes import load_maze
+        title = (f'{actor.model_name} on {maze}: {result["successes"]}/{args.episodes}, '
+                 f'reward {result["reward_mean"]:.2f}')
+        plot_trajectory(load_maze(maze), paths, args.plot, title=title)
+    if args.json:
+        print(json.dumps({'policy': args.run or args.policy, 'maze': maze, **result}))
+    else:
+        steps = 'nan' if result['steps_mean'] is None else \
+            f'{result["steps_mean"]:.2f} +- {result["steps_std"]:.2f}'
+        print(f'{actor.model_name} on {maze}: {result["successes"]}/{result["episodes"]} '
+              f'successes, reward {result["reward_mean"]:.2f} +- {result["reward_std"]:.2f}, '
+              f'steps {steps}')
+    return 0
+
+
+def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:
+    path = Path(run_dir) / 'episodes.csv'
+    if not path.is_file():
+        raise ConfigError(f'{run_dir}: no episodes.csv (not a training run directory)')
+    with open(path, newline='') as handle:
+        rows = list(csv.DictReader(handle))
+    return {key: np.array([float(row[key]) for row in rows])
+            for key in ('global_step', 'return', 'success')}
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from qrl_nav.reward import THRESHOLDS
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    mazes = set()
+    for run_dir in args.runs:
+        episodes = read_episodes(run_dir)
+        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
+        mazes.add(config.maze)
+        window = max(1, min(args.window, len(episodes['return'])))
+        smoothed = np.convolve(episodes['return'], np.ones(window) / window, mode='valid')
+        ax.plot(episodes['global_step'][window - 1:], smoothed,
+                label=f'{config.model} seed {config.seed}')
+    for maze in sorted(mazes):
+        if maze in THRESHOLDS:
+            t1, t2 = THRESHOLDS[maze]
+            ax.axhline(t1, color='green', linestyle='--', linewidth=1, label=f't1 {maze} ({t1})')
+            ax.axhline(t2, color='red', linestyle='--', linewidth=1, label=f't2 {maze} ({t2})')
+    ax.set_xlabel('environment step')
+    ax.set_ylabel(f'episode return (mean of {args.window})')
+    ax.set_title('training curves, maze ' + ', '.join(sorted(mazes)))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc='lower right')
+    fig.tight_layout()
+    fig.savefig(args.out, dpi=120)
+    print(f'wrote {args.out}')
+    return 0
+
+
+def run_policies(args: argparse.Namespace) -> int:
+    rows = []
+    for name in shipped_policies():
+        actor, metadata = load_policy(name)
+        rows.append({'name': name, 'model': actor.model_name, **metadata})
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    for row in rows:
+        extra = ', '.join(f'{k}={v}' for k, v in row.items() if k not in ('name', 'model'))
+        print(f'{row["name"]}: {row["model"]} ({extra})')
+    if not rows:
+        print('no shipped policies')
+    return 0
