@@ -1,1 +1,181 @@
-"""How nodes talk: rclpy where ROS 2 is installed, else ROS-2-compatible Cyclone DDS."""
+# SPDX-License-Identifier: Apache-2.0
+"""
+How nodes talk: rclpy where ROS 2 is installed, else ROS-2-compatible Cyclone DDS.
+
+Node code is the same under both backends::
+
+    from qrl_nav import transport
+
+    def main(args=None):
+        transport.init(args)            # picks the backend, reads --ros-args
+        node = MyNode()                 # a transport.Node subclass
+        try:
+            transport.spin(node)
+        except (KeyboardInterrupt, transport.ExternalShutdownException):
+            pass
+        finally:
+            node.destroy_node()
+            transport.try_shutdown()
+
+The backend is, in order: ``init``'s ``backend`` argument, ``QRL_NAV_TRANSPORT``
+(``'rclpy'`` or ``'dds'``), else rclpy if importable, else dds. It is fixed by the first
+thing that needs it (``init``, a ``Node``, ``msgs.X``, ``serialize``); choosing another
+one later is an error, so call ``init`` first.
+"""
+
+import importlib
+import importlib.util
+import os
+from types import ModuleType
+
+from qrl_nav.errors import ConfigError
+from qrl_nav.transport import msgs
+from qrl_nav.transport.common import (
+    RELIABLE_QOS,
+    SENSOR_QOS,
+    ExternalShutdownException,
+    QosSpec,
+    time_to_ns,
+)
+from qrl_nav.transport.common import ns_to_time as _ns_to_time
+
+BACKENDS = ('rclpy', 'dds')
+BACKEND_ENV = 'QRL_NAV_TRANSPORT'
+_BACKEND_MODULES = {'rclpy': 'qrl_nav.transport.ros', 'dds': 'qrl_nav.transport.dds'}
+_chosen: dict[str, ModuleType] = {}
+
+__all__ = [
+    'BACKENDS', 'ExternalShutdownException', 'Node', 'QosSpec', 'RELIABLE_QOS', 'SENSOR_QOS',
+    'backend_module', 'backend_name', 'deserialize', 'init', 'msgs', 'ns_to_time', 'ok',
+    'serialize', 'shutdown', 'spin', 'spin_once', 'time_to_ns', 'try_shutdown',
+]
+
+
+def _default_backend_module() -> str:
+    requested = os.environ.get(BACKEND_ENV, '').strip()
+    if requested:
+        if requested not in BACKENDS:
+            raise ConfigError(f'{BACKEND_ENV}={requested!r}: expected one of {BACKENDS}')
+        return requested
+    return 'rclpy' if importlib.util.find_spec('rclpy') is not None else 'dds'
+
+
+def backend_module(name: str | None = None) -> ModuleType:
+    """
+    Return the backend module (``ros`` or ``dds``), choosing it on first call.
+
+    :param name: a name from ``BACKENDS`` to require, or None for the default choice.
+    :return: the module implementing the node surface.
+    """
+    if name is not None and name not in BACKENDS:
+        raise ConfigError(f'transport backend {name!r}: expected one of {BACKENDS}')
+    if not _chosen:
+        name = name or _default_backend_module()
+        _chosen[name] = importlib.import_module(_BACKEND_MODULES[name])
+    elif name is not None and name not in _chosen:
+        raise ConfigError(f'transport backend {name!r} requested, but {backend_name()!r} is '
+                          'already in use; call transport.init() before using messages')
+    return next(iter(_chosen.values()))
+
+
+def backend_name() -> str:
+    """Return ``'rclpy'`` or ``'dds'``: the backend in use (chosen now if not yet)."""
+    backend_module()
+    return next(iter(_chosen))
+
+
+def init(args: list[str] | None = None, backend: str | None = None) -> None:
+    """
+    Choose the backend and initialise it (rclpy.init, or the DDS argument parser).
+
+    :param args: the command line; ``sys.argv`` when None. ``--ros-args`` in it is read.
+    :param backend: ``'rclpy'`` or ``'dds'``; None: ``QRL_NAV_TRANSPORT``, else by import.
+    """
+    backend_module(backend).init(args)
+
+
+def ok() -> bool:
+    return backend_module().ok()
+
+
+def shutdown() -> None:
+    backend_module().shutdown()
+
+
+def try_shutdown() -> None:
+    backend_module().try_shutdown()
+
+
+def spin(node: 'Node') -> None:
+    """Run the node's callbacks until shutdown (raises ``ExternalShutdownException``)."""
+    backend_module().spin(node.impl)
+
+
+def spin_once(node: 'Node', timeout_sec: float | None = None) -> None:
+    backend_module().spin_once(node.impl, timeout_sec)
+
+
+def serialize(msg) -> bytes:
+    """Return CDR bytes with the encapsulation header, as ROS 2 and rosbag2 store them."""
+    return backend_module().serialize(msg)
+
+
+def deserialize(data: bytes, msg_type):
+    return backend_module().deserialize(data, msg_type)
+
+
+def ns_to_time(ns: int):
+    """Return a ``builtin_interfaces/Time`` of the backend's class for ``ns`` nanoseconds."""
+    return _ns_to_time(ns, msgs.Time)
+
+
+def ros_type_name(msg_type) -> str:
+    """
+    Return the ROS name of a message class of either backend.
+
+    :param msg_type: e.g. ``msgs.LaserScan``.
+    :return: e.g. ``'sensor_msgs/msg/LaserScan'``.
+    """
+    if hasattr(msg_type, 'ros_type_name'):  # dds_msgs classes carry it
+        return msg_type.ros_type_name
+    package = msg_type.__module__.split('.')[0]  # rclpy classes live in <pkg>.msg._<name>
+    return f'{package}/msg/{msg_type.__name__}'
+
+
+class Node:
+    """
+    The rclpy-shaped node surface, forwarded to the backend's node (``self.impl``).
+
+    Subclass it like ``rclpy.node.Node``; only the methods below exist under both backends.
+    """
+
+    def __init__(self, node_name: str, **kwargs):
+        self.impl = backend_module().make_node(node_name, **kwargs)
+
+    def get_name(self) -> str:
+        return self.impl.get_name()
+
+    def declare_parameter(self, name: str, value=None):
+        return self.impl.declare_parameter(name, value)
+
+    def get_parameter(self, name: str):
+        return self.impl.get_parameter(name)
+
+    def create_publisher(self, msg_type, topic: str, qos):
+        return self.impl.create_publisher(msg_type, topic, backend_module().qos_profile(qos))
+
+    def create_subscription(self, msg_type, topic: str, callback, qos):
+        return self.impl.create_subscription(msg_type, topic, callback,
+                                             backend_module().qos_profile(qos))
+
+    def create_timer(self, timer_period_sec: float, callback):
+        return self.impl.create_timer(timer_period_sec, callback)
+
+    def get_logger(self):
+        return self.impl.get_logger()
+
+    def get_clock(self):
+        return self.impl.get_clock()
+
+    def destroy_node(self) -> None:
+        self.impl.destroy_node()

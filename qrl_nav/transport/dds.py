@@ -1,0 +1,632 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+Standalone transport: ROS 2 wire conventions over Cyclone DDS, without ROS 2 installed.
+
+What makes a ROS 2 (rmw_cyclonedds) node match us: topic ``rt/<name>``, type
+``<pkg>::msg::dds_::<Name>_`` (see ``msgs.py``), XCDR1 pinned with the DataRepresentation
+policy on every reader and writer (a Python writer would otherwise pick XCDR2, which ROS 2
+cannot read), sensor QoS best effort keep-last 5, others reliable keep-last 10, volatile,
+``ROS_DOMAIN_ID``, and ``typehash=RIHS01_...;`` in every endpoint's USER_DATA (Jazzy
+warns about endpoints without one).
+
+Process rules: one participant per process, created on first use; never fork after that
+(start children with ``spawn``); the loopback config ships in ``qrl_nav/config`` and is
+selected unless ``CYCLONEDDS_URI`` is set; SIGINT and SIGTERM end ``spin`` with
+``ExternalShutdownException`` so ``finally`` blocks run and destroy the node.
+"""
+
+from collections.abc import Callable
+import dataclasses
+import math
+import os
+from pathlib import Path
+import signal
+import statistics
+import sys
+import time
+from typing import Any
+
+from cyclonedds.core import (
+    GuardCondition,
+    InstanceState,
+    Policy,
+    Qos,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+import yaml
+
+from qrl_nav.errors import ConfigError
+from qrl_nav.transport import common
+from qrl_nav.transport import dds_msgs as msgs
+from qrl_nav.transport.common import ExternalShutdownException
+from qrl_nav.transport.msg_defs import type_hash
+
+LOOPBACK_CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'cyclonedds_loopback.xml'
+# spin waits in slices this long so that Python signal handlers get to run.
+WAIT_SLICE_NS = 50_000_000
+TAKE_BATCH = 64
+
+
+@dataclasses.dataclass
+class _State:
+    """Process-wide state: parsed arguments, the participant, the shutdown flag."""
+
+    overrides: list = dataclasses.field(default_factory=list)  # [(node_or_wildcard, dict)]
+    remaps: dict = dataclasses.field(default_factory=dict)
+    initialized: bool = False
+    shutdown_requested: bool = False
+    participant: DomainParticipant | None = None
+    topics: dict = dataclasses.field(default_factory=dict)
+    wake_conditions: list = dataclasses.field(default_factory=list)
+
+
+_state = _State()
+
+
+def select_loopback_config() -> str:
+    """
+    Point Cyclone at the shipped loopback config unless the user chose one.
+
+    Set in the environment (not passed to the domain) so that spawned children inherit it.
+
+    :return: the ``CYCLONEDDS_URI`` in effect.
+    """
+    if not os.environ.get('CYCLONEDDS_URI'):
+        os.environ['CYCLONEDDS_URI'] = LOOPBACK_CONFIG.as_uri()
+    return os.environ['CYCLONEDDS_URI']
+
+
+def domain_id() -> int:
+    """Return ``ROS_DOMAIN_ID`` (0 when unset), as ROS 2 does."""
+    value = os.environ.get('ROS_DOMAIN_ID', '').strip() or '0'
+    if not value.isdigit() or int(value) > 232:
+        raise ConfigError(f'ROS_DOMAIN_ID must be an integer in 0..232, got {value!r}')
+    return int(value)
+
+
+def _request_shutdown(signum=None, frame=None) -> None:
+    """Stop every spin loop; safe inside a signal handler (flag plus guard conditions)."""
+    _state.shutdown_requested = True
+    for condition in _state.wake_conditions:
+        condition.set(True)
+
+
+def init(args: list[str] | None = None) -> None:
+    """
+    Parse ROS arguments, select the loopback config and install SIGINT/SIGTERM handlers.
+
+    :param args: the command line (``sys.argv`` when None); only ``--ros-args`` is read.
+    """
+    overrides, remaps = parse_ros_args(sys.argv if args is None else args)
+    _state.overrides, _state.remaps = overrides, remaps
+    _state.shutdown_requested = False
+    _state.initialized = True
+    for condition in _state.wake_conditions:
+        condition.set(False)
+    select_loopback_config()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _request_shutdown)
+
+
+def ok() -> bool:
+    """Return True while initialised and not asked to shut down."""
+    return _state.initialized and not _state.shutdown_requested
+
+
+def shutdown() -> None:
+    """Stop spinning and delete the participant (and with it every reader and writer)."""
+    _request_shutdown()
+    _state.initialized = False
+    if _state.participant is not None:
+        _state.topics.clear()
+        _state.participant = None  # the binding deletes DDS entities when garbage collected
+
+
+def try_shutdown() -> None:
+    """Shut down if not already shut down."""
+    if _state.initialized or _state.participant is not None:
+        shutdown()
+
+
+def participant() -> DomainParticipant:
+    """Return this process's participant, created on first use with the loopback config."""
+    if _state.participant is None:
+        select_loopback_config()
+        # rmw_cyclonedds puts the security enclave in the participant's USER_DATA.
+        qos = Qos(Policy.Userdata(data=b'enclave=/;'))
+        _state.participant = DomainParticipant(domain_id(), qos=qos)
+    return _state.participant
+
+
+# ---------------------------------------------------------------- arguments and parameters
+
+def _flatten(params: dict, prefix: str = '') -> dict:
+    """Flatten nested YAML maps to dotted names, as rcl does (``a: {b: 1}`` -> ``a.b``)."""
+    flat = {}
+    for key, value in params.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(_flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def load_params_file(path: str) -> list[tuple[str, dict]]:
+    """
+    Read a ROS 2 parameter file (``<node_name>: ros__parameters: ...``, ``/**`` wildcard).
+
+    :param path: the YAML file.
+    :return: ``[(node name without leading '/' or '**', {param: value})]`` in file order.
+    """
+    try:
+        with open(path) as stream:
+            content = yaml.safe_load(stream) or {}
+    except OSError as error:
+        raise ConfigError(f'--params-file {path}: {error.strerror}') from error
+    except yaml.YAMLError as error:
+        raise ConfigError(f'--params-file {path}: not valid YAML ({error})') from error
+    if not isinstance(content, dict):
+        raise ConfigError(f'--params-file {path}: expected a map of node names')
+    entries = []
+    for node_key, body in content.items():
+        if not isinstance(body, dict) or 'ros__parameters' not in body:
+            raise ConfigError(
+                f'--params-file {path}: node {node_key!r} has no ros__parameters key')
+        entries.append((str(node_key).lstrip('/'), _flatten(body['ros__parameters'] or {})))
+    return entries
+
+
+def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
+    """
+    Read ``-p name:=value``, ``--params-file FILE`` and ``-r from:=to`` after ``--ros-args``.
+
+    Values are YAML, as in rcl (``-p rate:=10`` is an int, ``-p maze:=maze_3x3`` a string).
+
+    :param argv: the full command line; sections end at ``--`` or the next ``--ros-args``.
+    :return: ``(overrides in order, remaps)``; overrides are ``(node or '**', {name: value})``.
+    """
+    overrides, remaps = [], {}
+    in_ros_args = False
+    words = iter(argv)
+    for word in words:
+        if word == '--ros-args':
+            in_ros_args = True
+        elif word == '--':
+            in_ros_args = False
+        elif in_ros_args and word in ('-p', '--param', '-r', '--remap', '--params-file'):
+            value = next(words, None)
+            if value is None:
+                raise ConfigError(f'--ros-args {word} needs a value')
+            if word == '--params-file':
+                overrides.extend(load_params_file(value))
+            elif ':=' not in value:
+                raise ConfigError(f'--ros-args {word} {value!r}: expected name:=value')
+            elif word in ('-p', '--param'):
+                name, text = value.split(':=', 1)
+                overrides.append(('**', {name: yaml.safe_load(text) if text else ''}))
+            else:
+                source, target = value.split(':=', 1)
+                remaps[source] = target
+    return overrides, remaps
+
+
+def _node_matches(key: str, node_name: str) -> bool:
+    return key in ('**', node_name) or key.endswith('/' + node_name) or key == '/**'
+
+
+def _coerce(name: str, value: Any, default: Any) -> Any:
+    """Check an override against the declared type, as rclpy does (int widens to float)."""
+    if default is None or value is None or type(value) is type(default):
+        return value
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, list) and isinstance(value, list):
+        return value
+    raise ConfigError(f'parameter {name!r}: got {value!r} ({type(value).__name__}), '
+                      f'expected {type(default).__name__} like its default {default!r}')
+
+
+# ---------------------------------------------------------------------------- node parts
+
+@dataclasses.dataclass
+class Parameter:
+    """A declared parameter (rclpy's ``Parameter``: ``.name``, ``.value``)."""
+
+    name: str
+    value: Any
+
+
+class Logger:
+    """Print ``[LEVEL] [epoch] [node]: message`` to stderr, like rcutils' default format."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def _log(self, level: str, message: str) -> None:
+        print(f'[{level}] [{time.time():.9f}] [{self.name}]: {message}', file=sys.stderr,
+              flush=True)
+
+    def debug(self, message: str) -> None:
+        pass  # rcutils' default level is INFO
+
+    def info(self, message: str) -> None:
+        self._log('INFO', message)
+
+    def warn(self, message: str) -> None:
+        self._log('WARN', message)
+
+    warning = warn
+
+    def error(self, message: str) -> None:
+        self._log('ERROR', message)
+
+    def fatal(self, message: str) -> None:
+        self._log('FATAL', message)
+
+
+@dataclasses.dataclass(frozen=True)
+class TimePoint:
+    """A point in time (rclpy's ``Time``: ``.nanoseconds``, ``.to_msg()``)."""
+
+    nanoseconds: int
+
+    def to_msg(self):
+        return common.ns_to_time(self.nanoseconds, msgs.Time)
+
+
+class Clock:
+    """System time, or the latest ``/clock`` sample when the node has ``use_sim_time``."""
+
+    def __init__(self, use_sim_time: bool = False):
+        # rclpy's sim-time clock reads zero until the first /clock sample.
+        self.sim_time_ns: int | None = 0 if use_sim_time else None
+
+    def now(self) -> TimePoint:
+        if self.sim_time_ns is not None:
+            return TimePoint(self.sim_time_ns)
+        return TimePoint(time.time_ns())
+
+
+def _to_lists(msg: IdlStruct) -> IdlStruct:
+    """Turn numpy arrays (and tuples, array.array) in ``msg`` into lists, in place."""
+    for field in dataclasses.fields(msg):
+        value = getattr(msg, field.name)
+        if isinstance(value, IdlStruct):
+            _to_lists(value)
+        elif hasattr(value, 'tolist'):
+            setattr(msg, field.name, value.tolist())
+        elif isinstance(value, tuple):
+            setattr(msg, field.name, list(value))
+        elif isinstance(value, list) and value and isinstance(value[0], IdlStruct):
+            for item in value:
+                _to_lists(item)
+    return msg
+
+
+def serialize(msg: IdlStruct) -> bytes:
+    """
+    Serialize to CDR with the 4-byte encapsulation header, as ROS 2 and MCAP store it.
+
+    :param msg: an instance of a ``msgs`` class; numpy arrays are converted to lists.
+    :return: XCDR1 little-endian bytes.
+    """
+    return _to_lists(msg).serialize(use_version_2=False)
+
+
+def deserialize(data: bytes, msg_type: type[IdlStruct]) -> IdlStruct:
+    """
+    Deserialize CDR bytes (with encapsulation header) into ``msg_type``.
+
+    :param data: the bytes ``serialize`` (or ROS 2) produced.
+    :param msg_type: a ``msgs`` class.
+    :return: the message.
+    """
+    return msg_type.deserialize(bytes(data))
+
+
+def endpoint_qos(msg_type: type[IdlStruct], qos: common.QosSpec) -> Qos:
+    """Return the reader/writer QoS ROS 2 matches, with XCDR1 pinned and the type hash."""
+    reliability = (Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100))
+                   if qos.reliable else Policy.Reliability.BestEffort)
+    user_data = f'typehash={type_hash(msg_type.ros_type_name)};'.encode()
+    return Qos(reliability, Policy.History.KeepLast(qos.depth), Policy.Durability.Volatile,
+               Policy.DataRepresentation(use_cdrv0_representation=True),
+               Policy.Userdata(data=user_data))
+
+
+def _topic(name: str, msg_type: type[IdlStruct]) -> Topic:
+    key = (name, msg_type)
+    if key not in _state.topics:
+        _state.topics[key] = Topic(participant(), 'rt' + name, msg_type)
+    return _state.topics[key]
+
+
+class Publisher:
+    """A DDS writer that takes ``msgs`` instances (rclpy's ``Publisher.publish``)."""
+
+    def __init__(self, msg_type: type[IdlStruct], topic: str, qos: common.QosSpec):
+        self.msg_type, self.topic_name = msg_type, topic
+        self.writer = DataWriter(participant(), _topic(topic, msg_type),
+                                 qos=endpoint_qos(msg_type, qos))
+
+    def publish(self, msg: IdlStruct) -> None:
+        if not isinstance(msg, self.msg_type):
+            raise TypeError(f'{self.topic_name}: expected {self.msg_type.__name__}, '
+                            f'got {type(msg).__name__}')
+        self.writer.write(_to_lists(msg))
+
+    def get_subscription_count(self) -> int:
+        return self.writer.get_publication_matched_status().current_count
+
+
+class Subscription:
+    """A DDS reader whose samples ``spin`` hands to ``callback``."""
+
+    def __init__(self, msg_type: type[IdlStruct], topic: str, callback: Callable,
+                 qos: common.QosSpec):
+        self.msg_type, self.topic_name, self.callback = msg_type, topic, callback
+        self.reader = DataReader(participant(), _topic(topic, msg_type),
+                                 qos=endpoint_qos(msg_type, qos))
+        self.condition = ReadCondition(
+            self.reader, SampleState.Any | ViewState.Any | InstanceState.Any)
+
+    def take(self) -> list:
+        # Disposals and unregistrations arrive as samples without valid_data: skip them.
+        return [s for s in self.reader.take(N=TAKE_BATCH) if isinstance(s, self.msg_type)]
+
+    def get_publisher_count(self) -> int:
+        return self.reader.get_subscription_matched_status().current_count
+
+
+class Timer:
+    """A periodic callback on the monotonic clock, run by ``spin``."""
+
+    def __init__(self, period_s: float, callback: Callable):
+        if not period_s > 0:
+            raise ConfigError(f'timer period must be > 0 s, got {period_s}')
+        self.period_ns = int(period_s * 1e9)
+        self.callback = callback
+        self.next_ns = time.monotonic_ns() + self.period_ns
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+    def reset(self) -> None:
+        self.cancelled = False
+        self.next_ns = time.monotonic_ns() + self.period_ns
+
+
+class Node:
+    """A node on the DDS backend; ``transport.Node`` forwards to it."""
+
+    def __init__(self, name: str, namespace: str = '/'):
+        if not _state.initialized:
+            init([])
+        self.name = _state.remaps.get('__node', name)
+        self.namespace = '/' + _state.remaps.get('__ns', namespace).strip('/')
+        self.parameters: dict[str, Parameter] = {}
+        self.subscriptions: list[Subscription] = []
+        self.timers: list[Timer] = []
+        self.publishers: list[Publisher] = []
+        self.logger = Logger(self.name)
+        self.wake = GuardCondition(participant())
+        self.waitset = WaitSet(participant())
+        self.waitset.attach(self.wake)
+        _state.wake_conditions.append(self.wake)
+        use_sim_time = self.declare_parameter('use_sim_time', False).value
+        self.clock = Clock(use_sim_time)
+        if use_sim_time:
+            self.create_subscription(msgs.Clock, '/clock', self._clock_callback,
+                                     common.RELIABLE_QOS)
+
+    def _clock_callback(self, msg) -> None:
+        self.clock.sim_time_ns = common.time_to_ns(msg.clock)
+
+    def resolve_topic(self, topic: str) -> str:
+        """Expand ``~/x`` and relative names, then apply ``-r`` remaps, as rcl does."""
+        if topic.startswith('~'):
+            topic = f'{self.namespace.rstrip("/")}/{self.name}{topic[1:]}'
+        elif not topic.startswith('/'):
+            topic = f'{self.namespace.rstrip("/")}/{topic}'
+        return _state.remaps.get(topic, _state.remaps.get(topic.lstrip('/'), topic))
+
+    def get_name(self) -> str:
+        return self.name
+
+    def declare_parameter(self, name: str, value: Any = None) -> Parameter:
+        if name in self.parameters:
+            raise ConfigError(f'{self.name}: parameter {name!r} is already declared')
+        for key, params in _state.overrides:
+            if name in params and _node_matches(key, self.name):
+                value = _coerce(name, params[name], value)
+        self.parameters[name] = Parameter(name, value)
+        return self.parameters[name]
+
+    def get_parameter(self, name: str) -> Parameter:
+        if name not in self.parameters:
+            raise ConfigError(f'{self.name}: parameter {name!r} is not declared')
+        return self.parameters[name]
+
+    def create_publisher(self, msg_type, topic: str, qos) -> Publisher:
+        publisher = Publisher(msg_type, self.resolve_topic(topic), common.qos_spec(qos))
+        self.publishers.append(publisher)
+        return publisher
+
+    def create_subscription(self, msg_type, topic: str, callback: Callable,
+                            qos) -> Subscription:
+        subscription = Subscription(msg_type, self.resolve_topic(topic), callback,
+                                    common.qos_spec(qos))
+        self.waitset.attach(subscription.condition)
+        self.subscriptions.append(subscription)
+        return subscription
+
+    def create_timer(self, period_s: float, callback: Callable) -> Timer:
+        timer = Timer(period_s, callback)
+        self.timers.append(timer)
+        return timer
+
+    def get_logger(self) -> Logger:
+        return self.logger
+
+    def get_clock(self) -> Clock:
+        return self.clock
+
+    def destroy_node(self) -> None:
+        for subscription in self.subscriptions:
+            self.waitset.detach(subscription.condition)
+        self.subscriptions.clear()
+        self.publishers.clear()
+        self.timers.clear()
+        if self.wake in _state.wake_conditions:
+            _state.wake_conditions.remove(self.wake)
+
+    def run_ready(self) -> int:
+        """Run the callbacks of every sample taken and every due timer; return how many."""
+        count = 0
+        for subscription in list(self.subscriptions):
+            for sample in subscription.take():
+                subscription.callback(sample)
+                count += 1
+        now_ns = time.monotonic_ns()
+        for timer in list(self.timers):
+            if not timer.cancelled and timer.next_ns <= now_ns:
+                # Keep the phase; skip missed periods rather than bursting to catch up.
+                missed = (now_ns - timer.next_ns) // timer.period_ns
+                timer.next_ns += (missed + 1) * timer.period_ns
+                timer.callback()
+                count += 1
+        return count
+
+    def next_timer_ns(self) -> int | None:
+        due = [t.next_ns for t in self.timers if not t.cancelled]
+        return min(due) if due else None
+
+
+def spin_once(node: Node, timeout_sec: float | None = None) -> None:
+    """
+    Wait for data or a timer (at most ``timeout_sec``; None waits forever) and run them.
+
+    Unlike rclpy, every ready callback runs, not just one.
+    """
+    deadline_ns = None if timeout_sec is None else time.monotonic_ns() + int(timeout_sec * 1e9)
+    while not _state.shutdown_requested:
+        if node.run_ready():
+            return
+        now_ns = time.monotonic_ns()
+        wake_ns = min(t for t in (deadline_ns, node.next_timer_ns(), now_ns + WAIT_SLICE_NS)
+                      if t is not None)
+        if deadline_ns is not None and now_ns >= deadline_ns:
+            return
+        node.waitset.wait(max(0, wake_ns - now_ns))
+
+
+def spin(node: Node) -> None:
+    """
+    Run callbacks until shutdown; then raise ``ExternalShutdownException`` like rclpy.
+
+    :raises ExternalShutdownException: after SIGINT, SIGTERM or ``shutdown()``.
+    """
+    while not _state.shutdown_requested:
+        spin_once(node, None)
+    raise ExternalShutdownException()
+
+
+def messages():
+    """Return the module holding this backend's message classes."""
+    return msgs
+
+
+def message_class(type_name: str) -> type[IdlStruct]:
+    """Return the struct of a ROS type name such as ``'sensor_msgs/msg/LaserScan'``."""
+    return msgs.STRUCTS[type_name]
+
+
+def make_node(name: str, **kwargs) -> 'Node':
+    return Node(name, **kwargs)
+
+
+qos_profile = common.qos_spec
+
+
+# ----------------------------------------------------------------------------- benchmark
+
+def _echo_main(domain: int, tag: str) -> None:
+    """Child process of ``bench_round_trip``: publish every /bench_ping back on /bench_pong."""
+    os.environ['ROS_DOMAIN_ID'], os.environ['QRL_NAV_DDS_TAG'] = str(domain), tag
+    init([])
+    node = Node('bench_echo')
+    pong = node.create_publisher(msgs.Float32MultiArray, '/bench_pong', common.RELIABLE_QOS)
+    node.create_subscription(msgs.Float32MultiArray, '/bench_ping', pong.publish,
+                             common.RELIABLE_QOS)
+    try:
+        spin(node)
+    except ExternalShutdownException:
+        pass
+    finally:
+        node.destroy_node()
+
+
+def bench_round_trip(n: int = 1000, payload_floats: int = 8) -> dict:
+    """
+    Measure DDS round-trip latency over loopback: ping here, echo in a spawned process.
+
+    Uses its own domain id and Discovery Tag so it never meets other traffic.
+
+    :param n: timed round trips (after 20 warm-up ones).
+    :param payload_floats: floats per ping (a Float32MultiArray, reliable QoS).
+    :return: ``{'n', 'median_us', 'p99_us', 'mean_us', 'min_us', 'discovery_s'}``.
+    """
+    import multiprocessing
+
+    domain = 200 + os.getpid() % 30
+    tag = f'qrl_nav_bench_{os.getpid()}'
+    os.environ['ROS_DOMAIN_ID'], os.environ['QRL_NAV_DDS_TAG'] = str(domain), tag
+    select_loopback_config()
+    echo = multiprocessing.get_context('spawn').Process(target=_echo_main, args=(domain, tag))
+    echo.start()
+    init([])
+    node = Node('bench_ping')
+    replies = []
+    ping = node.create_publisher(msgs.Float32MultiArray, '/bench_ping', common.RELIABLE_QOS)
+    node.create_subscription(msgs.Float32MultiArray, '/bench_pong',
+                             replies.append, common.RELIABLE_QOS)
+    try:
+        start = time.monotonic()
+        pong = node.subscriptions[0]
+        while not (ping.get_subscription_count() and pong.get_publisher_count()):
+            if time.monotonic() - start > 20 or not echo.is_alive():
+                raise RuntimeError('bench echo process did not appear on DDS within 20 s')
+            spin_once(node, 0.01)
+        discovery_s = time.monotonic() - start
+        samples_us = []
+        for i in range(n + 20):
+            replies.clear()
+            msg = msgs.Float32MultiArray(data=[float(i)] * payload_floats)
+            sent_ns = time.perf_counter_ns()
+            ping.publish(msg)
+            while not replies:
+                spin_once(node, 1.0)
+                if time.perf_counter_ns() - sent_ns > 2e9:
+                    raise RuntimeError(f'no echo for ping {i} within 2 s')
+            if i >= 20:
+                samples_us.append((time.perf_counter_ns() - sent_ns) / 1e3)
+    finally:
+        node.destroy_node()
+        echo.terminate()
+        echo.join(5)
+    samples_us.sort()
+    return {'n': n, 'median_us': statistics.median(samples_us),
+            'p99_us': samples_us[min(len(samples_us) - 1, math.ceil(0.99 * len(samples_us)) - 1)],
+            'mean_us': statistics.fmean(samples_us), 'min_us': samples_us[0],
+            'discovery_s': discovery_s}

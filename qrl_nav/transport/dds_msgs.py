@@ -1,0 +1,106 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+The ``msg_defs`` types as Cyclone DDS structs, wire-compatible with rmw_cyclonedds.
+
+Each class is named ``<pkg>::msg::dds_::<Name>_`` like rosidl's DDS typesupport, is
+``@final`` (plain CDR in XCDR1, no DHEADER) and unkeyed, and constructs like rclpy's
+messages, by keyword with ROS defaults (``Twist()``, ``LaserScan(ranges=[...])``).
+Sequence and array fields hold plain lists (the serializer rejects numpy arrays).
+"""
+
+import copy
+import dataclasses
+import functools
+
+from cyclonedds.idl import IdlMeta, IdlStruct
+from cyclonedds.idl import types as idl_types
+
+from qrl_nav.transport.msg_defs import MSG_DEFINITIONS, FieldSpec, dds_type_name, parse_fields
+
+# ROS primitive -> (IDL annotation, Python default).
+PRIMITIVES = {
+    'bool': (bool, False), 'byte': (idl_types.byte, 0), 'char': (idl_types.uint8, 0),
+    'int8': (idl_types.int8, 0), 'uint8': (idl_types.uint8, 0),
+    'int16': (idl_types.int16, 0), 'uint16': (idl_types.uint16, 0),
+    'int32': (idl_types.int32, 0), 'uint32': (idl_types.uint32, 0),
+    'int64': (idl_types.int64, 0), 'uint64': (idl_types.uint64, 0),
+    'float32': (idl_types.float32, 0.0), 'float64': (idl_types.float64, 0.0),
+    'string': (str, ''),
+}
+
+STRUCTS: dict[str, type[IdlStruct]] = {}
+
+
+def _field_type_and_default(spec: FieldSpec):
+    """Return the IDL annotation and a dataclass field with rclpy's default for one spec."""
+    if spec.base_type in PRIMITIVES:
+        annotation, zero = PRIMITIVES[spec.base_type]
+        if spec.default is not None:
+            zero = type(zero)(spec.default)
+        if spec.array_size is None:
+            return annotation, dataclasses.field(default=zero)
+        element_factory = functools.partial(copy.copy, zero)
+    else:
+        annotation = element_factory = STRUCTS[spec.base_type]
+        if spec.array_size is None:
+            return annotation, dataclasses.field(default_factory=element_factory)
+    if spec.array_size == 0:
+        return idl_types.sequence[annotation], dataclasses.field(default_factory=list)
+    factory = functools.partial(_filled_list, element_factory, spec.array_size)
+    return idl_types.array[annotation, spec.array_size], dataclasses.field(default_factory=factory)
+
+
+def _filled_list(element_factory, size: int) -> list:
+    return [element_factory() for _ in range(size)]
+
+
+def _make_struct(type_name: str) -> type[IdlStruct]:
+    """Build the ``@final`` unkeyed ``IdlStruct`` dataclass of one ROS type."""
+    class_name = type_name.rsplit('/', 1)[1]
+    namespace = IdlMeta.__prepare__(class_name, (IdlStruct,), typename=dds_type_name(type_name))
+    namespace['__module__'] = __name__
+    namespace['__qualname__'] = class_name
+    namespace['__doc__'] = f'``{type_name}``:\n\n' + MSG_DEFINITIONS[type_name]
+    namespace['__idl_annotations__']['extensibility'] = 'final'
+    for spec in parse_fields(type_name):
+        annotation, field = _field_type_and_default(spec)
+        namespace['__annotations__'][spec.name] = annotation
+        namespace[spec.name] = field
+    struct = dataclasses.dataclass(IdlMeta(class_name, (IdlStruct,), namespace))
+    struct.ros_type_name = type_name  # not annotated, so neither a field nor on the wire
+    return struct
+
+
+def _build(type_name: str) -> None:
+    """Build a struct after its nested types: its field annotations refer to their classes."""
+    if type_name not in STRUCTS:
+        for spec in parse_fields(type_name):
+            if spec.base_type in MSG_DEFINITIONS:
+                _build(spec.base_type)
+        STRUCTS[type_name] = _make_struct(type_name)
+
+
+for _type_name in MSG_DEFINITIONS:
+    _build(_type_name)
+
+Time = STRUCTS['builtin_interfaces/msg/Time']
+Header = STRUCTS['std_msgs/msg/Header']
+Bool = STRUCTS['std_msgs/msg/Bool']
+MultiArrayDimension = STRUCTS['std_msgs/msg/MultiArrayDimension']
+MultiArrayLayout = STRUCTS['std_msgs/msg/MultiArrayLayout']
+Float32MultiArray = STRUCTS['std_msgs/msg/Float32MultiArray']
+Clock = STRUCTS['rosgraph_msgs/msg/Clock']
+Vector3 = STRUCTS['geometry_msgs/msg/Vector3']
+Point = STRUCTS['geometry_msgs/msg/Point']
+Quaternion = STRUCTS['geometry_msgs/msg/Quaternion']
+Pose = STRUCTS['geometry_msgs/msg/Pose']
+PoseWithCovariance = STRUCTS['geometry_msgs/msg/PoseWithCovariance']
+PoseWithCovarianceStamped = STRUCTS['geometry_msgs/msg/PoseWithCovarianceStamped']
+Twist = STRUCTS['geometry_msgs/msg/Twist']
+TwistStamped = STRUCTS['geometry_msgs/msg/TwistStamped']
+TwistWithCovariance = STRUCTS['geometry_msgs/msg/TwistWithCovariance']
+Transform = STRUCTS['geometry_msgs/msg/Transform']
+TransformStamped = STRUCTS['geometry_msgs/msg/TransformStamped']
+TFMessage = STRUCTS['tf2_msgs/msg/TFMessage']
+Odometry = STRUCTS['nav_msgs/msg/Odometry']
+LaserScan = STRUCTS['sensor_msgs/msg/LaserScan']

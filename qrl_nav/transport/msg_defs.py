@@ -1,0 +1,175 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+The ROS 2 message types qrl_nav uses, written once as ``.msg`` text.
+
+From ``MSG_DEFINITIONS`` come: ``msg_definition(type_name)``, the concatenated definition
+rosbag2 stores as an MCAP ``ros2msg`` schema; ``type_hash(type_name)``, the REP 2016
+``RIHS01_`` hash ROS 2 Jazzy advertises and records; ``parse_fields``, from which
+``dds_msgs`` builds the Cyclone DDS structs. Pure Python: bag code uses it under both
+backends.
+"""
+
+import dataclasses
+from hashlib import sha256
+import json
+
+MSG_DEFINITIONS: dict[str, str] = {
+    'builtin_interfaces/msg/Time': 'int32 sec\nuint32 nanosec',
+    'std_msgs/msg/Header': 'builtin_interfaces/msg/Time stamp\nstring frame_id',
+    'std_msgs/msg/Bool': 'bool data',
+    'std_msgs/msg/MultiArrayDimension': 'string label\nuint32 size\nuint32 stride',
+    'std_msgs/msg/MultiArrayLayout':
+        'std_msgs/msg/MultiArrayDimension[] dim\nuint32 data_offset',
+    'std_msgs/msg/Float32MultiArray': 'std_msgs/msg/MultiArrayLayout layout\nfloat32[] data',
+    'rosgraph_msgs/msg/Clock': 'builtin_interfaces/msg/Time clock',
+    'geometry_msgs/msg/Vector3': 'float64 x\nfloat64 y\nfloat64 z',
+    'geometry_msgs/msg/Point': 'float64 x\nfloat64 y\nfloat64 z',
+    # Quaternion's w defaults to 1 in ROS 2, so Quaternion() is the identity rotation.
+    'geometry_msgs/msg/Quaternion': 'float64 x\nfloat64 y\nfloat64 z\nfloat64 w 1',
+    'geometry_msgs/msg/Pose':
+        'geometry_msgs/msg/Point position\ngeometry_msgs/msg/Quaternion orientation',
+    'geometry_msgs/msg/PoseWithCovariance':
+        'geometry_msgs/msg/Pose pose\nfloat64[36] covariance',
+    'geometry_msgs/msg/PoseWithCovarianceStamped':
+        'std_msgs/msg/Header header\ngeometry_msgs/msg/PoseWithCovariance pose',
+    'geometry_msgs/msg/Twist':
+        'geometry_msgs/msg/Vector3 linear\ngeometry_msgs/msg/Vector3 angular',
+    'geometry_msgs/msg/TwistStamped': 'std_msgs/msg/Header header\ngeometry_msgs/msg/Twist twist',
+    'geometry_msgs/msg/TwistWithCovariance':
+        'geometry_msgs/msg/Twist twist\nfloat64[36] covariance',
+    'geometry_msgs/msg/Transform':
+        'geometry_msgs/msg/Vector3 translation\ngeometry_msgs/msg/Quaternion rotation',
+    'geometry_msgs/msg/TransformStamped':
+        'std_msgs/msg/Header header\nstring child_frame_id\ngeometry_msgs/msg/Transform transform',
+    'tf2_msgs/msg/TFMessage': 'geometry_msgs/msg/TransformStamped[] transforms',
+    'nav_msgs/msg/Odometry':
+        'std_msgs/msg/Header header\nstring child_frame_id\n'
+        'geometry_msgs/msg/PoseWithCovariance pose\ngeometry_msgs/msg/TwistWithCovariance twist',
+    'sensor_msgs/msg/LaserScan':
+        'std_msgs/msg/Header header\nfloat32 angle_min\nfloat32 angle_max\n'
+        'float32 angle_increment\nfloat32 time_increment\nfloat32 scan_time\n'
+        'float32 range_min\nfloat32 range_max\nfloat32[] ranges\nfloat32[] intensities',
+}
+
+# REP 2016 type ids of the primitives; any other field type is a nested message.
+TYPE_IDS = {'int8': 2, 'uint8': 3, 'int16': 4, 'uint16': 5, 'int32': 6, 'uint32': 7,
+            'int64': 8, 'uint64': 9, 'float32': 10, 'float64': 11, 'char': 13, 'bool': 15,
+            'byte': 16, 'string': 17}
+TYPE_ID_NESTED = 1
+TYPE_ID_ARRAY_OFFSET = 48
+TYPE_ID_SEQUENCE_OFFSET = 144
+DEFINITION_SEPARATOR = '=' * 80
+
+
+@dataclasses.dataclass(frozen=True)
+class FieldSpec:
+    """One field of a ``.msg`` definition."""
+
+    name: str
+    base_type: str  # a primitive or a full type name such as 'std_msgs/msg/Header'
+    array_size: int | None  # None: a single value; 0: unbounded sequence; N: fixed array
+    default: str | None  # the default literal after the name, if any
+
+
+def parse_fields(type_name: str) -> list[FieldSpec]:
+    """
+    Parse the ``.msg`` text of ``type_name`` into field specs.
+
+    :param type_name: a key of ``MSG_DEFINITIONS``, e.g. ``'geometry_msgs/msg/Twist'``.
+    :return: the fields in declaration order.
+    """
+    fields = []
+    for line in MSG_DEFINITIONS[type_name].splitlines():
+        type_token, name, *default = line.split()
+        array_size = None
+        if type_token.endswith(']'):
+            type_token, size = type_token[:-1].split('[')
+            array_size = int(size) if size else 0
+        fields.append(FieldSpec(name, type_token, array_size, default[0] if default else None))
+    return fields
+
+
+def dds_type_name(type_name: str) -> str:
+    """
+    Return the DDS type name rosidl gives a ROS type.
+
+    :param type_name: e.g. ``'sensor_msgs/msg/LaserScan'``.
+    :return: e.g. ``'sensor_msgs::msg::dds_::LaserScan_'``.
+    """
+    package, kind, name = type_name.split('/')
+    return f'{package}::{kind}::dds_::{name}_'
+
+
+def type_dependencies(type_name: str, found: dict[str, None] | None = None) -> dict[str, None]:
+    """
+    Collect the nested type names of a type, depth first in first-use order (rosbag2's).
+
+    :param type_name: e.g. ``'nav_msgs/msg/Odometry'``.
+    :param found: names collected so far (used by the recursion).
+    :return: the names as the keys of an insertion-ordered dict.
+    """
+    found = {} if found is None else found
+    for spec in parse_fields(type_name):
+        if spec.base_type not in TYPE_IDS and spec.base_type not in found:
+            found[spec.base_type] = None
+            type_dependencies(spec.base_type, found)
+    return found
+
+
+def _short_msg_text(type_name: str) -> str:
+    """Return the ``.msg`` text with ``pkg/Name`` nested names and without defaults."""
+    lines = []
+    for spec in parse_fields(type_name):
+        base = spec.base_type.replace('/msg/', '/')
+        suffix = '' if spec.array_size is None else f'[{spec.array_size or ""}]'
+        lines.append(f'{base}{suffix} {spec.name}')
+    return '\n'.join(lines) + '\n'
+
+
+def msg_definition(type_name: str) -> str:
+    """
+    Return the full concatenated message definition, as rosbag2 writes MCAP schemas.
+
+    :param type_name: e.g. ``'nav_msgs/msg/Odometry'``.
+    :return: the type's text, then each dependency after an ``MSG: pkg/Name`` separator.
+    """
+    parts = [_short_msg_text(type_name)]
+    for dependency in type_dependencies(type_name):
+        short_name = dependency.replace('/msg/', '/')
+        parts.append(f'{DEFINITION_SEPARATOR}\nMSG: {short_name}\n{_short_msg_text(dependency)}')
+    return ''.join(parts)
+
+
+def _hash_field(spec: FieldSpec) -> dict:
+    """Return one field of a REP 2016 type description."""
+    nested = spec.base_type not in TYPE_IDS
+    type_id = TYPE_ID_NESTED if nested else TYPE_IDS[spec.base_type]
+    if spec.array_size:
+        type_id += TYPE_ID_ARRAY_OFFSET
+    elif spec.array_size == 0:
+        type_id += TYPE_ID_SEQUENCE_OFFSET
+    return {'name': spec.name, 'type': {
+        'type_id': type_id, 'capacity': spec.array_size or 0, 'string_capacity': 0,
+        'nested_type_name': spec.base_type if nested else ''}}
+
+
+def _hash_struct(type_name: str) -> dict:
+    return {'type_name': type_name, 'fields': [_hash_field(s) for s in parse_fields(type_name)]}
+
+
+def type_hash(type_name: str) -> str:
+    """
+    Return the REP 2016 type hash (``RIHS01_<sha256 hex>``) of a ROS type.
+
+    :param type_name: e.g. ``'geometry_msgs/msg/Twist'``.
+    :return: the hash string ROS 2 Jazzy puts in USER_DATA and in bag metadata.
+    """
+    description = {
+        'type_description': _hash_struct(type_name),
+        'referenced_type_descriptions': [
+            _hash_struct(name) for name in sorted(type_dependencies(type_name))],
+    }
+    # REP 2016 hashes Python's default json.dumps text (', ' and ': ' separators).
+    return 'RIHS01_' + sha256(json.dumps(description).encode()).hexdigest()
+
+

@@ -1,0 +1,129 @@
+# SPDX-License-Identifier: Apache-2.0
+"""CDR bytes, definitions and type hashes of every message type against rosbags (Jazzy)."""
+
+import itertools
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from qrl_nav.transport import dds, dds_msgs
+from qrl_nav.transport.msg_defs import MSG_DEFINITIONS, msg_definition, parse_fields, type_hash
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+TYPE_NAMES = sorted(MSG_DEFINITIONS)
+NUMPY_DTYPES = {'float32': np.float32, 'float64': np.float64, 'int32': np.int32,
+                'uint32': np.uint32, 'uint8': np.uint8, 'int8': np.int8, 'bool': np.bool_}
+
+# Jazzy's hashes as `ros2 topic info -v` prints them (also rosbags' values).
+KNOWN_HASHES = {
+    'geometry_msgs/msg/Twist':
+        'RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a',
+    'sensor_msgs/msg/LaserScan':
+        'RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828',
+    'std_msgs/msg/Bool':
+        'RIHS01_feb91e995ff9ebd09c0cb3d2aed18b11077585839fb5db80193b62d74528f6c9',
+}
+
+
+def primitive_value(base_type: str, counter) -> object:
+    """Return a non-trivial value, exact in float32, negative where the type allows."""
+    k = next(counter)
+    if base_type == 'string':
+        return 'frame_ü' + 'x' * (k % 3)  # odd byte lengths exercise the alignment padding
+    if base_type == 'bool':
+        return k % 2 == 1
+    if base_type.startswith('float'):
+        return -1.5 * k + 0.25 if k % 2 else float(k) + 0.125
+    if base_type.startswith('uint'):
+        return 1_000_000 + k
+    return -k - 7
+
+
+def sample_fields(type_name: str, counter) -> dict:
+    """Return nested plain values (dicts and lists) for every field of a type."""
+    values = {}
+    for spec in parse_fields(type_name):
+        def one(spec=spec):
+            if spec.base_type in MSG_DEFINITIONS:
+                return sample_fields(spec.base_type, counter)
+            return primitive_value(spec.base_type, counter)
+        if spec.array_size is None:
+            values[spec.name] = one()
+        else:
+            length = spec.array_size or 1 + next(counter) % 3
+            values[spec.name] = [one() for _ in range(length)]
+    return values
+
+
+def build(type_name: str, values: dict, for_rosbags: bool):
+    """Build a dds_msgs struct or a rosbags message from the same plain values."""
+    kwargs = {}
+    for spec in parse_fields(type_name):
+        value = values[spec.name]
+        nested = spec.base_type in MSG_DEFINITIONS
+        if nested and spec.array_size is None:
+            value = build(spec.base_type, value, for_rosbags)
+        elif nested:
+            value = [build(spec.base_type, item, for_rosbags) for item in value]
+        elif spec.array_size is not None and for_rosbags:
+            value = np.array(value, dtype=NUMPY_DTYPES[spec.base_type])
+        kwargs[spec.name] = value
+    classes = TYPESTORE.types if for_rosbags else dds_msgs.STRUCTS
+    return classes[type_name](**kwargs)
+
+
+def to_plain(msg) -> object:
+    """Return a message of either library as nested dicts and lists, for comparison."""
+    if hasattr(msg, '__dataclass_fields__'):
+        return {name: to_plain(getattr(msg, name)) for name in msg.__dataclass_fields__
+                if name != '__msgtype__'}
+    if isinstance(msg, (list, tuple, np.ndarray)):
+        return [to_plain(item) for item in msg]
+    return msg.item() if isinstance(msg, np.generic) else msg
+
+
+@pytest.mark.parametrize('type_name', TYPE_NAMES)
+def test_cdr_bytes_equal_rosbags(type_name):
+    values = sample_fields(type_name, itertools.count(1))
+    ours = dds.serialize(build(type_name, values, for_rosbags=False))
+    theirs = bytes(TYPESTORE.serialize_cdr(build(type_name, values, for_rosbags=True),
+                                           type_name))
+    assert ours[:4] == b'\x00\x01\x00\x00'  # CDR little endian, as rmw_cyclonedds writes
+    assert ours.hex() == theirs.hex()
+
+
+@pytest.mark.parametrize('type_name', TYPE_NAMES)
+def test_cdr_round_trip_both_directions(type_name):
+    values = sample_fields(type_name, itertools.count(5))
+    theirs = bytes(TYPESTORE.serialize_cdr(build(type_name, values, for_rosbags=True),
+                                           type_name))
+    ours = dds.deserialize(theirs, dds_msgs.STRUCTS[type_name])
+    assert to_plain(ours) == values
+    decoded_by_rosbags = TYPESTORE.deserialize_cdr(dds.serialize(ours), type_name)
+    assert to_plain(decoded_by_rosbags) == values
+
+
+@pytest.mark.parametrize('type_name', TYPE_NAMES)
+def test_definition_and_hash_equal_rosbags(type_name):
+    assert msg_definition(type_name) == TYPESTORE.generate_msgdef(type_name, ros_version=2)[0]
+    assert type_hash(type_name) == TYPESTORE.hash_rihs01(type_name)
+
+
+@pytest.mark.parametrize('type_name', sorted(KNOWN_HASHES))
+def test_type_hash_known_values(type_name):
+    assert type_hash(type_name) == KNOWN_HASHES[type_name]
+
+
+def test_defaults_like_rclpy():
+    assert dds_msgs.Quaternion().w == 1.0
+    assert dds_msgs.PoseWithCovariance().covariance == [0.0] * 36
+    assert dds_msgs.LaserScan().ranges == []
+    assert dds_msgs.STRUCTS['sensor_msgs/msg/LaserScan'].__idl_typename__ == (
+        'sensor_msgs::msg::dds_::LaserScan_')
+
+
+def test_numpy_sequences_become_lists():
+    scan = dds_msgs.LaserScan(ranges=np.array([1.0, np.inf], dtype=np.float32))
+    reference = dds_msgs.LaserScan(ranges=[1.0, float('inf')])
+    assert dds.serialize(scan) == dds.serialize(reference)
