@@ -22,7 +22,7 @@
         <Peer address="127.0.0.1"/>
       </Peers>
       <!-- Peers notice a killed process after this lease (Cyclone's default is 10 s). -->
-      <LeaseDuration>2s</LeaseDuration>
+      <LeaseDuration>1s</LeaseDuration>
       <Tag>${QRL_NAV_DDS_TAG:-}</Tag>
     </Discovery>
   </Domain>

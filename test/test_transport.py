@@ -1,0 +1,263 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+The DDS transport between real processes on loopback, and its argument parsing.
+
+No participant is ever created in the pytest process (other tests may fork): every DDS
+endpoint lives in a subprocess with its own ROS_DOMAIN_ID and Discovery Tag.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from qrl_nav.errors import ConfigError
+from qrl_nav.transport import dds
+from qrl_nav.transport.msg_defs import type_hash
+
+REPO = Path(__file__).resolve().parent.parent
+
+# Echoes /scan (sensor QoS) on /scan_back and /cmd_vel (reliable) on /cmd_vel_back.
+ECHO_NODE = """
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init()
+node = transport.Node('echo')
+scan_back = node.create_publisher(msgs.LaserScan, '/scan_back', transport.SENSOR_QOS)
+cmd_back = node.create_publisher(msgs.Twist, 'cmd_vel_back', transport.RELIABLE_QOS)
+node.create_subscription(msgs.LaserScan, '/scan', scan_back.publish, transport.SENSOR_QOS)
+node.create_subscription(msgs.Twist, '/cmd_vel', cmd_back.publish, 10)
+print('ready', flush=True)
+try:
+    transport.spin(node)
+except (KeyboardInterrupt, transport.ExternalShutdownException):
+    print('spin ended', flush=True)
+finally:
+    node.destroy_node()
+    transport.try_shutdown()
+    print('finally ran', flush=True)
+"""
+
+# Publishes until both echoes come back; reports them, the echo's endpoints and QoS matches.
+PING_NODE = """
+import json, math, time
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+from cyclonedds.core import Policy
+from qrl_nav import transport
+from qrl_nav.transport import dds, msgs
+transport.init()
+node = transport.Node('ping')
+scans, twists, reliable_scans = [], [], []
+scan_pub = node.create_publisher(msgs.LaserScan, '/scan', transport.SENSOR_QOS)
+cmd_pub = node.create_publisher(msgs.Twist, '/cmd_vel', transport.RELIABLE_QOS)
+node.create_subscription(msgs.LaserScan, '/scan_back', scans.append, transport.SENSOR_QOS)
+node.create_subscription(msgs.Twist, '/cmd_vel_back', twists.append, transport.RELIABLE_QOS)
+# A reliable reader must not match a best-effort writer (ROS 2's rule too).
+reliable = node.create_subscription(msgs.LaserScan, '/scan_back', reliable_scans.append,
+                                    transport.RELIABLE_QOS)
+scan = msgs.LaserScan(angle_min=-math.pi, angle_max=math.pi, range_max=3.5,
+                      ranges=[0.5, 1.25, math.inf], intensities=[1.0, 2.0, 3.0])
+scan.header.frame_id = 'base_scan'
+scan.header.stamp = transport.ns_to_time(1_500_000_123)
+twist = msgs.Twist(linear=msgs.Vector3(x=0.25), angular=msgs.Vector3(z=-1.5))
+deadline = time.monotonic() + 15
+while (not scans or not twists) and time.monotonic() < deadline:
+    scan_pub.publish(scan)
+    cmd_pub.publish(twist)
+    transport.spin_once(node, 0.05)
+endpoints = {}
+for sample in BuiltinDataReader(dds.participant(), BuiltinTopicDcpsPublication).take(N=100):
+    if sample.topic_name.endswith('_back'):
+        endpoints[sample.topic_name] = {
+            'type_name': sample.type_name,
+            'user_data': sample.qos[Policy.Userdata].data.decode(),
+            'best_effort': sample.qos[Policy.Reliability] == Policy.Reliability.BestEffort}
+print(json.dumps({
+    'scan': scans and [scans[-1].header.frame_id, scans[-1].header.stamp.sec,
+                       scans[-1].header.stamp.nanosec, scans[-1].ranges,
+                       scans[-1].intensities, scans[-1].range_max],
+    'twist': twists and [twists[-1].linear.x, twists[-1].angular.z],
+    'reliable_reader_matches': reliable.get_publisher_count(),
+    'endpoints': endpoints}))
+node.destroy_node()
+transport.shutdown()
+"""
+
+PARAM_NODE = """
+import json, sys
+from qrl_nav import transport
+transport.init(sys.argv)
+node = transport.Node('agent_node')
+values = {name: node.declare_parameter(name, default).value for name, default in
+          [('max_range', 3.5), ('maze', 'maze_3x3'), ('rate', 2.0), ('noise', 0.1),
+           ('lockstep', False), ('angles', [0.0])]}
+print(json.dumps(values))
+node.destroy_node()
+transport.shutdown()
+"""
+
+VICTIM_NODE = """
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init()
+node = transport.Node('victim')
+publisher = node.create_publisher(msgs.Twist, '/cmd_vel', 10)
+print('ready', flush=True)
+transport.spin(node)
+"""
+
+# Prints 'matched' once it sees the victim's writer, then how long until the writer is gone.
+WATCHER_NODE = """
+import time
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init()
+node = transport.Node('watcher')
+subscription = node.create_subscription(msgs.Twist, '/cmd_vel', lambda msg: None, 10)
+while not subscription.get_publisher_count():
+    transport.spin_once(node, 0.01)
+print('matched', flush=True)
+start = time.monotonic()
+while subscription.get_publisher_count() and time.monotonic() - start < 15:
+    transport.spin_once(node, 0.01)
+print(f'{time.monotonic() - start:.3f}', flush=True)
+"""
+
+
+@pytest.fixture
+def dds_env(tmp_path, request):
+    """Return an environment with its own domain id, Discovery Tag and the loopback config."""
+    env = dict(os.environ)
+    env.pop('CYCLONEDDS_URI', None)  # each child must select the shipped loopback config
+    env['ROS_DOMAIN_ID'] = str(100 + (os.getpid() + hash(request.node.name)) % 100)
+    env['QRL_NAV_DDS_TAG'] = f'qrl_nav_test_{os.getpid()}_{request.node.name}'
+    env['QRL_NAV_TRANSPORT'] = 'dds'
+    env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')
+    return env
+
+
+def start(code: str, env: dict, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-c', textwrap.dedent(code), *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=REPO)
+
+
+def wait_for_line(process: subprocess.Popen, expected: str, timeout_s: float = 20) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if line.strip() == expected:
+            return
+        if not line and process.poll() is not None:
+            break
+    process.kill()
+    pytest.fail(f'child never printed {expected!r}: {process.stderr.read()}')
+
+
+@pytest.mark.dds
+def test_round_trip_qos_typehash_and_sigterm(dds_env):
+    echo = start(ECHO_NODE, dds_env)
+    try:
+        wait_for_line(echo, 'ready')
+        ping = subprocess.run([sys.executable, '-c', PING_NODE], env=dds_env, cwd=REPO,
+                              capture_output=True, text=True, timeout=40)
+        assert ping.returncode == 0, ping.stderr
+        report = json.loads(ping.stdout.strip().splitlines()[-1])
+        assert report['scan'] == ['base_scan', 1, 500_000_123, [0.5, 1.25, float('inf')],
+                                  [1.0, 2.0, 3.0], 3.5]
+        assert report['twist'] == [0.25, -1.5]
+        assert report['reliable_reader_matches'] == 0
+        scan_back = report['endpoints']['rt/scan_back']
+        assert scan_back['type_name'] == 'sensor_msgs::msg::dds_::LaserScan_'
+        assert scan_back['user_data'] == f'typehash={type_hash("sensor_msgs/msg/LaserScan")};'
+        assert scan_back['best_effort']
+        cmd_back = report['endpoints']['rt/cmd_vel_back']
+        assert cmd_back['user_data'] == f'typehash={type_hash("geometry_msgs/msg/Twist")};'
+        assert not cmd_back['best_effort']
+        echo.send_signal(signal.SIGTERM)
+        out, err = echo.communicate(timeout=10)
+        assert echo.returncode == 0, err
+        assert out.split() == ['spin', 'ended', 'finally', 'ran']
+    finally:
+        if echo.poll() is None:
+            echo.kill()
+            echo.communicate()
+
+
+@pytest.mark.dds
+def test_parameters_from_ros_args_and_params_file(dds_env, tmp_path):
+    params = tmp_path / 'params.yaml'
+    params.write_text(textwrap.dedent("""
+        /**:
+          ros__parameters:
+            rate: 5.0
+            noise: 0.3
+        agent_node:
+          ros__parameters:
+            maze: maze_4x4
+            noise: 0.2
+            angles: [-0.785, 0.0, 0.785]
+        other_node:
+          ros__parameters:
+            max_range: 99.0
+    """))
+    result = subprocess.run(
+        [sys.executable, '-c', PARAM_NODE, '--ros-args', '--params-file', str(params),
+         '-p', 'max_range:=2', '-p', 'lockstep:=true'],
+        env=dds_env, cwd=REPO, capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout) == {
+        'max_range': 2.0, 'maze': 'maze_4x4', 'rate': 5.0, 'noise': 0.2, 'lockstep': True,
+        'angles': [-0.785, 0.0, 0.785]}
+
+
+@pytest.mark.dds
+def test_killed_peer_noticed_after_the_lease(dds_env):
+    victim = start(VICTIM_NODE, dds_env)
+    watcher = start(WATCHER_NODE, dds_env)
+    try:
+        wait_for_line(victim, 'ready')
+        wait_for_line(watcher, 'matched')
+        victim.send_signal(signal.SIGKILL)
+        out, err = watcher.communicate(timeout=20)
+        # The shipped config's LeaseDuration is 1 s (Cyclone's default: 10 s).
+        assert 0.5 < float(out.split()[-1]) < 3.0, err
+    finally:
+        for process in (victim, watcher):
+            if process.poll() is None:
+                process.kill()
+            process.communicate()
+
+
+def test_parse_ros_args_rejects_bad_input(tmp_path):
+    assert dds.parse_ros_args(['node', '-p', 'x:=1']) == ([], {})  # not after --ros-args
+    overrides, remaps = dds.parse_ros_args(
+        ['node', '--ros-args', '-p', 'x:=1', '-r', '/cmd_vel:=/robot/cmd_vel', '--', '-p'])
+    assert overrides == [('**', {'x': 1})]
+    assert remaps == {'/cmd_vel': '/robot/cmd_vel'}
+    with pytest.raises(ConfigError, match='expected name:=value'):
+        dds.parse_ros_args(['--ros-args', '-p', 'x=1'])
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('agent_node:\n  rate: 1\n')
+    with pytest.raises(ConfigError, match='no ros__parameters'):
+        dds.parse_ros_args(['--ros-args', '--params-file', str(bad)])
+    with pytest.raises(ConfigError, match="parameter 'rate'"):
+        dds._coerce('rate', 'fast', 1.0)
+
+
+def test_loopback_config_is_selected(monkeypatch):
+    monkeypatch.delenv('CYCLONEDDS_URI', raising=False)
+    uri = dds.select_loopback_config()
+    text = dds.LOOPBACK_CONFIG.read_text()
+    assert uri == dds.LOOPBACK_CONFIG.as_uri()
+    assert '<NetworkInterface name="lo"/>' in text
+    assert '<AllowMulticast>false</AllowMulticast>' in text
+    assert '<Peer address="127.0.0.1"/>' in text
+    monkeypatch.setenv('CYCLONEDDS_URI', 'file:///elsewhere.xml')
+    assert dds.select_loopback_config() == 'file:///elsewhere.xml'
