@@ -161,8 +161,10 @@ class DDPG:
         self.qf1.load_state_dict(state['qf1'])
         self.actor_target.load_state_dict(state['actor_target'])
         self.qf1_target.load_state_dict(state['qf1_target'])
-        self.actor_optimizer.load_state_dict(state['actor_optimizer'])
-        self.q_optimizer.load_state_dict(state['q_optimizer'])
+        # Adam's load_state_dict keeps tensors of the right dtype by reference: copy them so
+        # two learners never share moment estimates.
+        self.actor_optimizer.load_state_dict(copy.deepcopy(state['actor_optimizer']))
+        self.q_optimizer.load_state_dict(copy.deepcopy(state['q_optimizer']))
         self.updates = int(state['updates'])
 
 

@@ -1,0 +1,136 @@
+# SPDX-License-Identifier: Apache-2.0
+"""DDPG update rule, soft target updates, replay ring and configuration errors."""
+
+import numpy as np
+import pytest
+import torch
+
+from qrl_nav.ddpg import DDPG, DDPGConfig, flat_parameters, load_flat_parameters, soft_update
+from qrl_nav.errors import ConfigError
+from qrl_nav.models.zoo import build_actor_critic
+from qrl_nav.replay import ReplayBuffer
+
+
+def fixed_batch(size: int = 64, seed: int = 0) -> dict[str, torch.Tensor]:
+    rng = np.random.default_rng(seed)
+    obs = rng.uniform(0, 1, (size, 6)).astype(np.float32)
+    return {'obs': torch.as_tensor(obs),
+            'actions': torch.as_tensor(rng.uniform(0, 10, (size, 2)).astype(np.float32)),
+            'rewards': torch.as_tensor(rng.normal(0, 1, size).astype(np.float32)),
+            'next_obs': torch.as_tensor(rng.uniform(0, 1, (size, 6)).astype(np.float32)),
+            'dones': torch.as_tensor((rng.uniform(0, 1, size) < 0.1).astype(np.float32))}
+
+
+def learner(model: str = 'c_16_16', **config) -> DDPG:
+    actor, critic = build_actor_critic(model, generator=torch.Generator().manual_seed(0))
+    return DDPG(actor, critic, DDPGConfig(**config))
+
+
+def test_soft_update_is_polyak_average():
+    source, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    expected = [0.005 * s.detach() + 0.995 * t.detach()
+                for s, t in zip(source.parameters(), target.parameters())]
+    soft_update(target, source, tau=0.005)
+    for param, want in zip(target.parameters(), expected):
+        torch.testing.assert_close(param.detach(), want, rtol=0, atol=1e-7)
+
+
+def test_soft_update_tau_one_copies():
+    source, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    soft_update(target, source, tau=1.0)
+    for param, want in zip(target.parameters(), source.parameters()):
+        assert torch.equal(param, want)
+
+
+@pytest.mark.parametrize('model', ['c_16_16', 'q_4_3', 'h_4_3'])
+def test_updates_lower_critic_loss_on_a_fixed_batch(model):
+    torch.manual_seed(0)
+    ddpg = learner(model, tau=0.0)  # frozen targets: a fixed regression problem
+    batch = fixed_batch()
+    first = ddpg.update(batch)['losses/qf1_loss']
+    for _ in range(150):
+        last = ddpg.update(batch)['losses/qf1_loss']
+    assert last < 0.8 * first
+
+
+def test_actor_and_targets_update_every_policy_frequency():
+    ddpg = learner(policy_frequency=2)
+    batch = fixed_batch()
+    target_before = flat_parameters(ddpg.actor_target).clone()
+    actor_before = flat_parameters(ddpg.actor).clone()
+    metrics = ddpg.update(batch)
+    assert 'losses/actor_loss' not in metrics
+    assert torch.equal(flat_parameters(ddpg.actor), actor_before)
+    assert torch.equal(flat_parameters(ddpg.actor_target), target_before)
+    metrics = ddpg.update(batch)
+    assert 'losses/actor_loss' in metrics
+    assert not torch.equal(flat_parameters(ddpg.actor), actor_before)
+    assert not torch.equal(flat_parameters(ddpg.actor_target), target_before)
+
+
+def test_output_weights_get_their_own_learning_rate():
+    ddpg = learner('q_4_3')
+    rates = sorted(group['lr'] for group in ddpg.actor_optimizer.param_groups)
+    assert rates == [1e-3, 1e-2]
+    output = {id(p) for p in ddpg.actor.parameter_groups()['output']}
+    group = next(g for g in ddpg.actor_optimizer.param_groups if g['lr'] == 1e-2)
+    assert {id(p) for p in group['params']} == output
+
+
+def test_exploration_noise_std_and_clipping():
+    ddpg = learner(exploration_noise=1.0)
+    generator = torch.Generator().manual_seed(0)
+    obs = torch.rand(4000, 6)
+    deterministic = ddpg.act(obs, explore=False)
+    noisy = ddpg.act(obs, generator)
+    assert noisy.min() >= 0.0 and noisy.max() <= 10.0
+    inside = (deterministic > 3) & (deterministic < 7)
+    if inside.sum() > 500:
+        assert (noisy - deterministic)[inside].std().item() == pytest.approx(1.0, rel=0.1)
+    scaled = learner(noise_units='action_scale', exploration_noise=0.2)
+    assert torch.allclose(scaled.noise_std, torch.full((2,), 1.0))
+
+
+def test_config_errors_name_the_key():
+    with pytest.raises(ConfigError, match='noise_units'):
+        DDPGConfig(noise_units='furlongs')
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['gama'\]"):
+        DDPGConfig.from_dict({'gama': 0.9})
+    with pytest.raises(ConfigError, match='tau'):
+        DDPGConfig(tau=1.5)
+
+
+def test_state_dict_round_trip_continues_identically():
+    first, second = learner(), learner()
+    batch = fixed_batch()
+    for _ in range(3):
+        first.update(batch)
+    second.load_state_dict(first.state_dict())
+    assert first.update(batch) == second.update(batch)
+    assert torch.equal(flat_parameters(first.actor), flat_parameters(second.actor))
+
+
+def test_flat_parameters_round_trip_and_length_check():
+    ddpg = learner('q_4_3')
+    flat = flat_parameters(ddpg.actor)
+    assert flat.numel() == 122
+    other = learner('q_4_3').actor
+    load_flat_parameters(other, flat.tolist())
+    assert torch.equal(flat_parameters(other), flat)
+    with pytest.raises(ValueError, match='expected 122 weights'):
+        load_flat_parameters(other, flat[:-1])
+
+
+def test_replay_ring_overwrites_oldest_and_round_trips(tmp_path):
+    buffer = ReplayBuffer(capacity=5)
+    for step in range(7):
+        buffer.add(np.full(6, step), np.full(6, step + 1), np.full(2, step), step, step == 6)
+    assert len(buffer) == 5
+    assert sorted(buffer.rewards.tolist()) == [2, 3, 4, 5, 6]
+    batch = buffer.sample(16, np.random.default_rng(0))
+    assert batch['obs'].shape == (16, 6) and batch['dones'].shape == (16,)
+    assert torch.equal(batch['next_obs'][:, 0], batch['obs'][:, 0] + 1)
+    buffer.save(tmp_path / 'buffer.npz')
+    loaded = ReplayBuffer.load(tmp_path / 'buffer.npz')
+    assert loaded.position == buffer.position and loaded.full
+    assert np.array_equal(loaded.obs, buffer.obs)
