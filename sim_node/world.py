@@ -1,0 +1,322 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+The PyBullet maze world: arena, walls, obstacles, a TurtleBot 2 (Kobuki) and its LiDAR.
+
+Each :class:`World` owns its own DIRECT-mode physics client, so several worlds coexist in
+one process (vectorised environments, tests). Geometry (REP 103: x forward, y left,
+z up; m, rad, s):
+
+- ground: a plane at z = 0; walls 0.04 m thick and 0.6 m high just outside
+  [0, n]^2; boxes from centre and half-extents (half-height 0.3 m); upright cylinders.
+  All walls and obstacles form one static compound body, so one contact query per
+  physics step covers them all.
+- robot: base cylinder radius ``base_radius_m`` (0.176 m), two wheels of radius
+  ``wheel_radius_m`` (0.035 m) ``wheel_separation_m`` (0.23 m) apart under velocity
+  control (Bullet's joint motors, torque-limited, so the robot accelerates through tyre
+  friction), and two frictionless caster balls front and back. 2.4 kg in all. The base frame
+  (``base_link``) sits on the wheel axle, midway between the wheels.
+- LiDAR: a planar scan cast with ``rayTestBatch`` from ``LIDAR_HEIGHT_M`` above the
+  ground (above the robot's body, below the walls): ``scan_rays`` rays, LaserScan
+  layout ``angle_min = -pi``, ``angle_increment = 2 pi / scan_rays``, ``+inf`` where no
+  hit within ``max_range_m``.
+
+Collision rule: after every 10 ms physics step the robot is checked for contact with
+the walls and obstacles (the ground does not count). A graze in the middle of an action
+is a collision even if the robot is clear again at its end; the action stops at the
+first contact (the episode ends there), so the reported pose is the contact pose.
+"""
+
+import functools
+import math
+
+import numpy as np
+import pybullet
+
+from qrl_nav.kinematics import DiffDrive
+from sim_node.mazes import OBSTACLE_HALF_HEIGHT_M, WALL_HEIGHT_M, WALL_THICKNESS_M, Maze, load_maze
+
+PHYSICS_DT_S = 0.01
+SUBSTEPS_PER_ACTION = 50
+LIDAR_HEIGHT_M = 0.25
+BASE_HEIGHT_M = 0.09
+BASE_BOTTOM_CLEARANCE_M = 0.015
+# Kobuki is 2.35 kg; most of it in the base, the wheel modules a few hundred grams. Light
+# wheels under a heavy base make the solver converge slowly (slipping starts and stops).
+BASE_MASS_KG = 2.0
+WHEEL_MASS_KG = 0.2
+CASTER_RADIUS_M = 0.0175
+# Enough torque to reach the commanded wheel speed within a few physics steps; the
+# motion is then limited by tyre friction, as on the real robot.
+WHEEL_MAX_TORQUE_NM = 5.0
+FRICTION = 1.0
+# Bullet's default is 50; 10 moves the robot within 1 % of that per action (measured: 0.1675
+# vs 0.1681 m for full speed from rest, 0.758 vs 0.760 rad for a one-wheel turn) at half
+# the cost. The multibody contact solve is the simulator's hot spot.
+SOLVER_ITERATIONS = 10
+_DEFAULT_DRIVE = DiffDrive()
+
+
+class _Client:
+    """
+    A physics client: pybullet's functions bound to one client id.
+
+    Like ``pybullet_utils.bullet_client.BulletClient``, which prints ``argv[0]=`` on
+    stdout when it connects and so corrupts ``--json`` output.
+    """
+
+    def __init__(self) -> None:
+        self.client_id = pybullet.connect(pybullet.DIRECT)
+
+    def __getattr__(self, name: str):
+        function = getattr(pybullet, name)
+        if not callable(function):
+            return function
+        bound = functools.partial(function, physicsClientId=self.client_id)
+        setattr(self, name, bound)  # cache: later lookups skip __getattr__
+        return bound
+
+
+class World:
+    """A maze and a robot in their own PyBullet DIRECT client."""
+
+    def __init__(self, maze: Maze | str, scan_rays: int = 360, max_range_m: float = 5.0,
+                 drive: DiffDrive = _DEFAULT_DRIVE) -> None:
+        """
+        Build the world.
+
+        :param maze: a :class:`~sim_node.mazes.Maze` or a name/path for ``load_maze``
+        :param scan_rays: number of LiDAR rays over the full circle (>= 1)
+        :param max_range_m: LiDAR maximum range (m); farther returns read ``+inf``
+        :param drive: robot geometry and wheel-speed bounds
+        """
+        self.maze = load_maze(maze) if not isinstance(maze, Maze) else maze
+        if int(scan_rays) < 1:
+            raise ValueError(f'scan_rays must be >= 1, got {scan_rays}')
+        if not (math.isfinite(max_range_m) and max_range_m > 0.0):
+            raise ValueError(f'max_range_m must be positive and finite, got {max_range_m!r}')
+        self.scan_rays = int(scan_rays)
+        self.max_range_m = float(max_range_m)
+        self.drive = drive
+        self.scan_angle_min = -math.pi
+        self.scan_angle_increment = 2.0 * math.pi / self.scan_rays
+        self.sim_time_s = 0.0
+        self._client = _Client()
+        self._client.setTimeStep(PHYSICS_DT_S)
+        self._client.setGravity(0.0, 0.0, -9.81)
+        self._client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
+        self._ground_id = self._build_ground()
+        self._obstacles_id = self._build_obstacles()
+        self._robot_id = self._build_robot()
+        self._wheel_joints = [0, 1]
+        angles = self.scan_angle_min + self.scan_angle_increment * np.arange(self.scan_rays)
+        self._ray_directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self.reset(*self.maze.start_xy, self.maze.start_yaw)
+
+    # -- building ---------------------------------------------------------------------
+
+    def _build_ground(self) -> int:
+        client = self._client
+        body = client.createMultiBody(0.0, client.createCollisionShape(pybullet.GEOM_PLANE))
+        client.changeDynamics(body, -1, lateralFriction=FRICTION)
+        return body
+
+    def _build_obstacles(self) -> int:
+        client = self._client
+        size_m = self.maze.size
+        half_wall_m = WALL_THICKNESS_M / 2.0
+        half_span_m = size_m / 2.0 + WALL_THICKNESS_M
+        types, half_extents, radii, lengths, positions = [], [], [], [], []
+
+        def add_box(center_xy, half_xy, half_z):
+            types.append(pybullet.GEOM_BOX)
+            half_extents.append([half_xy[0], half_xy[1], half_z])
+            radii.append(0.0)
+            lengths.append(0.0)
+            positions.append([center_xy[0], center_xy[1], half_z])
+
+        # Walls just outside [0, n]^2, long enough to close the corners.
+        for center_xy, half_xy in (
+                ((size_m / 2.0, -half_wall_m), (half_span_m, half_wall_m)),
+                ((size_m / 2.0, size_m + half_wall_m), (half_span_m, half_wall_m)),
+                ((-half_wall_m, size_m / 2.0), (half_wall_m, half_span_m)),
+                ((size_m + half_wall_m, size_m / 2.0), (half_wall_m, half_span_m))):
+            add_box(center_xy, half_xy, WALL_HEIGHT_M / 2.0)
+        for box in self.maze.boxes:
+            add_box(box.center_xy, box.half_extents_xy, OBSTACLE_HALF_HEIGHT_M)
+        for cylinder in self.maze.cylinders:
+            types.append(pybullet.GEOM_CYLINDER)
+            half_extents.append([0.0, 0.0, 0.0])
+            radii.append(cylinder.radius_m)
+            lengths.append(WALL_HEIGHT_M)
+            positions.append([cylinder.center_xy[0], cylinder.center_xy[1],
+                              WALL_HEIGHT_M / 2.0])
+        shape = client.createCollisionShapeArray(
+            shapeTypes=types, halfExtents=half_extents, radii=radii, lengths=lengths,
+            collisionFramePositions=positions)
+        return client.createMultiBody(0.0, shape, -1, [0.0, 0.0, 0.0])
+
+    def _build_robot(self) -> int:
+        client = self._client
+        drive = self.drive
+        radius_m = drive.wheel_radius_m
+        # base_link sits on the wheel axle. Its collision shape: the body cylinder, floating
+        # BASE_BOTTOM_CLEARANCE_M above the floor, and two frictionless caster balls front
+        # and back that carry it (Kobuki has the same layout).
+        caster_x_m = drive.base_radius_m - 2.0 * CASTER_RADIUS_M
+        caster_z_m = CASTER_RADIUS_M - radius_m
+        base_shape = client.createCollisionShapeArray(
+            shapeTypes=[pybullet.GEOM_CYLINDER, pybullet.GEOM_SPHERE, pybullet.GEOM_SPHERE],
+            radii=[drive.base_radius_m, CASTER_RADIUS_M, CASTER_RADIUS_M],
+            lengths=[BASE_HEIGHT_M, 0.0, 0.0],
+            collisionFramePositions=[
+                [0.0, 0.0, BASE_BOTTOM_CLEARANCE_M + BASE_HEIGHT_M / 2.0 - radius_m],
+                [caster_x_m, 0.0, caster_z_m], [-caster_x_m, 0.0, caster_z_m]])
+        # Wheels as spheres of the wheel radius: the same rolling geometry as a disc on a
+        # flat floor, with one contact point instead of a cylinder's manifold (cheaper, and
+        # no edge contacts when the robot tilts).
+        wheel_shape = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=radius_m)
+        half_track_m = drive.wheel_separation_m / 2.0
+        identity = [0.0, 0.0, 0.0, 1.0]
+        robot = client.createMultiBody(
+            baseMass=BASE_MASS_KG,
+            baseCollisionShapeIndex=base_shape,
+            basePosition=[0.0, 0.0, radius_m],
+            linkMasses=[WHEEL_MASS_KG, WHEEL_MASS_KG],
+            linkCollisionShapeIndices=[wheel_shape, wheel_shape],
+            linkVisualShapeIndices=[-1, -1],
+            # Link 0 left (+y), link 1 right (-y).
+            linkPositions=[[0.0, half_track_m, 0.0], [0.0, -half_track_m, 0.0]],
+            linkOrientations=[identity, identity],
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * 2,
+            linkInertialFrameOrientations=[identity] * 2,
+            linkParentIndices=[0, 0],
+            linkJointTypes=[pybullet.JOINT_REVOLUTE, pybullet.JOINT_REVOLUTE],
+            # Spin about +y: a positive wheel speed rolls the robot forward (+x).
+            linkJointAxis=[[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+        client.changeDynamics(robot, -1, lateralFriction=0.0, rollingFriction=0.0,
+                              spinningFriction=0.0)
+        for link in (0, 1):
+            client.changeDynamics(robot, link, lateralFriction=FRICTION)
+        return robot
+
+    # -- stepping ---------------------------------------------------------------------
+
+    def reset(self, x: float, y: float, yaw: float) -> None:
+        """
+        Put the robot at rest at (x, y) facing yaw; the sim clock keeps running.
+
+        :param x: position x (m)
+        :param y: position y (m)
+        :param yaw: heading (rad, counter-clockwise from +x)
+        """
+        client = self._client
+        client.resetBasePositionAndOrientation(
+            self._robot_id, [x, y, self.drive.wheel_radius_m],
+            client.getQuaternionFromEuler([0.0, 0.0, yaw]))
+        client.resetBaseVelocity(self._robot_id, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        for joint in self._wheel_joints:
+            client.resetJointState(self._robot_id, joint, 0.0, 0.0)
+        self._set_wheel_speeds(0.0, 0.0)
+
+    def _set_wheel_speeds(self, left_radps: float, right_radps: float) -> None:
+        self._client.setJointMotorControlArray(
+            self._robot_id, self._wheel_joints, pybullet.VELOCITY_CONTROL,
+            targetVelocities=[left_radps, right_radps],
+            forces=[WHEEL_MAX_TORQUE_NM, WHEEL_MAX_TORQUE_NM])
+
+    def step(self, left_radps: float, right_radps: float,
+             substeps: int = SUBSTEPS_PER_ACTION) -> bool:
+        """
+        Hold wheel speeds for ``substeps`` physics steps of 10 ms (default 0.5 s).
+
+        No clipping here: the environment and the node clip to the wheel-speed bounds.
+
+        :param left_radps: left wheel speed (rad/s)
+        :param right_radps: right wheel speed (rad/s)
+        :param substeps: number of 10 ms physics steps
+        :return: whether the robot touched a wall or an obstacle (checked every physics
+            step; the action stops at the first contact)
+        """
+        self._set_wheel_speeds(float(left_radps), float(right_radps))
+        # Bound methods in locals: this loop is the simulator's hot path.
+        step_simulation = self._client.stepSimulation
+        contact_points = self._client.getContactPoints
+        robot_id, obstacles_id = self._robot_id, self._obstacles_id
+        for _ in range(int(substeps)):
+            step_simulation()
+            self.sim_time_s += PHYSICS_DT_S
+            if contact_points(robot_id, obstacles_id):
+                return True
+        return False
+
+    # -- sensing ----------------------------------------------------------------------
+
+    def pose(self) -> tuple[float, float, float]:
+        """Return the robot pose (x_m, y_m, yaw_rad) of ``base_link`` in the world frame."""
+        position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
+        x, y, z, w = orientation
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return float(position[0]), float(position[1]), yaw
+
+    def velocity(self) -> tuple[float, float]:
+        """Return (linear_mps, angular_radps) in the body frame, as odometry's twist reports."""
+        linear, angular = self._client.getBaseVelocity(self._robot_id)
+        yaw = self.pose()[2]
+        forward_mps = linear[0] * math.cos(yaw) + linear[1] * math.sin(yaw)
+        return float(forward_mps), float(angular[2])
+
+    def scan(self, ray_indices=None) -> np.ndarray:
+        """
+        Cast the planar LiDAR scan, or only some of its rays.
+
+        Each ray is cast on its own, so casting a subset gives bit-for-bit the values the
+        full scan has at those indices (the environment casts only the three feature
+        rays; the ROS node publishes the full scan).
+
+        :param ray_indices: indices of the rays to cast; None for all
+        :return: float32 array of ``scan_rays`` ranges (m), ray ``i`` at ``scan_angle_min
+            + i * scan_angle_increment`` relative to the heading; ``+inf`` for no hit
+            within ``max_range_m``; NaN for rays not cast (REP 117: invalid)
+        """
+        x, y, yaw = self.pose()
+        cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+        if ray_indices is None:
+            directions = self._ray_directions
+        else:
+            ray_indices = np.asarray(ray_indices, dtype=np.int64)
+            directions = self._ray_directions[ray_indices]
+        n_cast = directions.shape[0]
+        rays = np.empty((2, n_cast, 3))  # (from/to, ray, xyz)
+        rays[0, :, 0], rays[0, :, 1] = x, y
+        rays[1, :, 0] = x + self.max_range_m * (directions[:, 0] * cos_yaw
+                                                 - directions[:, 1] * sin_yaw)
+        rays[1, :, 1] = y + self.max_range_m * (directions[:, 0] * sin_yaw
+                                                 + directions[:, 1] * cos_yaw)
+        rays[:, :, 2] = LIDAR_HEIGHT_M
+        # One thread: worker threads cost more than they save for a few hundred rays
+        # and would compete with training processes for the cores.
+        results = self._client.rayTestBatch(rays[0].tolist(), rays[1].tolist(), numThreads=1)
+        fractions = np.fromiter((hit[2] if hit[0] >= 0 else np.inf for hit in results),
+                                dtype=np.float64, count=n_cast)
+        ranges = fractions * self.max_range_m
+        if ray_indices is None:
+            return ranges.astype(np.float32)
+        scan = np.full(self.scan_rays, np.nan, dtype=np.float32)
+        scan[ray_indices] = ranges
+        return scan
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        if self._client is not None:
+            try:
+                self._client.disconnect()
+            except pybullet.error:
+                pass
+            self._client = None
+
+    def __del__(self) -> None:
+        """Release the physics client if the owner forgot to."""
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown may have torn modules down
+            pass
