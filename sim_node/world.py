@@ -245,7 +245,10 @@ class World:
         for _ in range(int(substeps)):
             step_simulation()
             self.sim_time_s += PHYSICS_DT_S
-            if contact_points(robot_id, obstacles_id):
+            points = contact_points(robot_id, obstacles_id)
+            # Manifold points can linger at a small positive distance: only touching
+            # (distance <= 0, field 8) counts.
+            if points and any(point[8] <= 0.0 for point in points):
                 return True
         return False
 
