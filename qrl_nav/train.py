@@ -100,9 +100,8 @@ class TrainConfig:
 
 def make_env(config: TrainConfig, evaluation: bool = False):
     """Build the environment of a run (evaluation adds the seeded start-pose noise)."""
-    from sim_node.env import MazeEnv
-
     from qrl_nav.reward import RewardConfig
+    from sim_node.env import MazeEnv
 
     noise_m = config.eval_start_noise_m if evaluation else 0.0
     noise_yaw = config.eval_start_noise_yaw_rad if evaluation else 0.0
@@ -139,6 +138,7 @@ class Trainer:
         self.wall_s = 0.0
         self.recent = []  # (return, success) of the last episodes, for the progress bar
         self.obs = None
+        self.at_episode_start = True
 
     # --- the loop -------------------------------------------------------------------
     def run(self, progress: bool = True) -> None:
@@ -162,6 +162,7 @@ class Trainer:
         if self.obs is None:
             self.obs, _ = self.env.reset(seed=config.seed if self.episode == 0 else None)
         episode_return, episode_steps, losses = 0.0, 0, {}
+        self.at_episode_start = True
         try:
             while self.global_step < config.steps:
                 action = self._action(self.obs)
@@ -171,6 +172,7 @@ class Trainer:
                 self.global_step += 1
                 episode_return += reward
                 episode_steps += 1
+                self.at_episode_start = False
                 if self.global_step > config.ddpg.learning_starts:
                     batch = self.buffer.sample(config.ddpg.batch_size, self.sample_rng)
                     losses.update(self.learner.update(batch))
@@ -192,6 +194,7 @@ class Trainer:
                                 success=f'{sum(s for _, s in self.recent)}/{len(self.recent)}')
                 episode_return, episode_steps = 0.0, 0
                 self.obs, _ = self.env.reset()
+                self.at_episode_start = True
                 if self.global_step >= next_checkpoint:
                     log_file.flush()
                     self.save_checkpoint()
@@ -230,9 +233,10 @@ class Trainer:
             'noise_generator': self.noise_generator.get_state(),
             'torch_rng': torch.get_rng_state(),
             'env_rng': self.env.unwrapped.np_random.bit_generator.state,
-            'obs': self.obs, 'pose': tuple(self.env.unwrapped.pose()),
+            'obs': self.obs, 'pose': tuple(self.env.unwrapped.world.pose()),
             'global_step': self.global_step, 'episode': self.episode,
             'wall_s': self.wall_s, 'recent': self.recent,
+            'at_episode_start': self.at_episode_start,
         }, self.out_dir / 'checkpoint.pt')
 
     @classmethod
@@ -268,6 +272,10 @@ class Trainer:
         trainer.env.reset(seed=config.seed, options={'pose': state['pose']})
         trainer.env.unwrapped.np_random.bit_generator.state = state['env_rng']
         trainer.obs = state['obs']
+        if not state['at_episode_start']:
+            # Only the final checkpoint of a finished run can fall mid-episode; extending
+            # such a run starts a new episode (the physics of the old one is not saved).
+            trainer.obs, _ = trainer.env.reset()
         _truncate_log(out_dir / 'episodes.csv', trainer.episode)
         return trainer
 
@@ -302,7 +310,7 @@ def evaluate_actor(actor: torch.nn.Module, config: TrainConfig, episodes: int,
     returns, steps, successes, paths = [], [], 0, []
     obs, _ = env.reset(seed=config.eval_seed)
     for _ in range(episodes):
-        path = [env.unwrapped.pose()[:2]] if record_paths else None
+        path = [env.unwrapped.world.pose()[:2]] if record_paths else None
         episode_return, episode_steps, done, info = 0.0, 0, False, {}
         while not done:
             with torch.no_grad():
@@ -422,7 +430,6 @@ def run_evaluate(args: argparse.Namespace) -> int:
     paths = result.pop('paths', None)
     if args.plot:
         from sim_node.calibrate import plot_trajectory
-
         from sim_node.mazes import load_maze
         title = (f'{actor.model_name} on {maze}: {result["successes"]}/{args.episodes}, '
                  f'reward {result["reward_mean"]:.2f}')

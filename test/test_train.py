@@ -1,0 +1,105 @@
+# SPDX-License-Identifier: Apache-2.0
+"""End-to-end training: a tiny run, resume after SIGKILL, evaluation and error messages."""
+
+import json
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from qrl_nav.checkpoint import load_policy
+from qrl_nav.cli import main
+from qrl_nav.ddpg import flat_parameters
+
+TINY = ['--model', 'c_7_7', '--maze', '3x3', '--seed', '3', '--learning-starts', '100',
+        '--checkpoint-every', '200', '--quiet']
+
+
+def qrl_nav(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-m', 'qrl_nav.cli', *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_smoke_train_writes_a_complete_run(tmp_path, capsys):
+    out = tmp_path / 'run'
+    assert main(['train', *TINY, '--steps', '400', '--out', str(out)]) == 0
+    for name in ('config.yaml', 'episodes.csv', 'checkpoint.pt', 'policy.pt', 'eval.json',
+                 'summary.json'):
+        assert (out / name).is_file(), name
+    result = json.loads((out / 'eval.json').read_text())
+    assert result['episodes'] == 10 and 0 <= result['successes'] <= 10
+    assert json.loads((out / 'summary.json').read_text())['steps'] == 400
+    lines = (out / 'episodes.csv').read_text().splitlines()
+    assert lines[0].startswith('episode,global_step,return')
+    assert len(lines) > 4
+    actor, metadata = load_policy(str(out))
+    assert actor.model_name == 'c_7_7' and metadata['maze'] == '3x3'
+    assert main(['plot', str(out), '--out', str(tmp_path / 'curve.png')]) == 0
+    assert (tmp_path / 'curve.png').stat().st_size > 1000
+
+
+def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
+    whole, killed = tmp_path / 'whole', tmp_path / 'killed'
+    uninterrupted = qrl_nav('train', *TINY, '--steps', '1500', '--no-eval', '--out', str(whole))
+    victim = qrl_nav('train', *TINY, '--steps', '1500', '--no-eval', '--out', str(killed))
+    deadline = time.monotonic() + 120
+    while not (killed / 'checkpoint.pt').exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    victim.send_signal(signal.SIGKILL)
+    victim.wait()
+    assert uninterrupted.wait(timeout=300) == 0, uninterrupted.stderr.read()
+    checkpoint = torch.load(killed / 'checkpoint.pt', weights_only=False)
+    assert 0 < checkpoint['global_step'] < 1500, 'kill came too late to test resuming'
+    assert main(['train', '--resume', str(killed), '--no-eval', '--quiet']) == 0
+    whole_actor, _ = load_policy(str(whole))
+    resumed_actor, _ = load_policy(str(killed))
+    assert torch.equal(flat_parameters(whole_actor), flat_parameters(resumed_actor))
+
+    def rows(run: Path) -> list[str]:  # every column but the wall time
+        return [line.rsplit(',', 1)[0] for line in (run / 'episodes.csv').read_text().split()]
+    assert rows(whole) == rows(killed)
+
+
+def test_resume_errors_are_clear(tmp_path, capsys):
+    out = tmp_path / 'run'
+    assert main(['train', *TINY, '--steps', '250', '--no-eval', '--out', str(out)]) == 0
+    assert main(['train', '--resume', str(out), '--quiet']) == 2
+    assert 'run is finished (250 of 250 steps)' in capsys.readouterr().err
+    assert main(['train', '--resume', str(out), '--model', 'q_4_3', '--steps', '300']) == 2
+    assert "model='c_7_7'" in capsys.readouterr().err
+    assert main(['train', *TINY, '--steps', '250', '--out', str(out)]) == 2
+    assert 'already holds a run' in capsys.readouterr().err
+
+
+def test_bad_names_and_files_give_one_line_errors(tmp_path, capsys):
+    assert main(['train', '--model', 'x_1_2', '--steps', '10', '--out', str(tmp_path)]) == 2
+    assert 'q_<qubits>_<layers>' in capsys.readouterr().err
+    assert main(['train', '--maze', '7x7', '--steps', '10', '--out', str(tmp_path)]) == 2
+    assert '3x3' in capsys.readouterr().err
+    corrupt = tmp_path / 'policy.pt'
+    corrupt.write_bytes(b'not a torch file')
+    assert main(['evaluate', '--policy', str(corrupt)]) == 2
+    assert 'corrupt' in capsys.readouterr().err
+    bad_config = tmp_path / 'bad.yaml'
+    bad_config.write_text('model: q_4_3\nlearning_rate: 0.1\n')
+    assert main(['train', '--config', str(bad_config), '--out', str(tmp_path / 'r')]) == 2
+    assert "unknown config key(s) ['learning_rate']" in capsys.readouterr().err
+
+
+def test_policy_of_another_architecture_is_refused(tmp_path):
+    from qrl_nav.checkpoint import CheckpointError, save_policy
+    from qrl_nav.models.zoo import build_actor_critic
+    actor, _ = build_actor_critic('q_4_3')
+    path = tmp_path / 'policy.pt'
+    save_policy(path, actor)
+    with pytest.raises(CheckpointError, match='holds a q_4_3 policy, expected q_8_5'):
+        load_policy(str(path), expected_model='q_8_5')
+    payload = torch.load(path, weights_only=False)
+    payload['model_name'] = 'q_8_5'
+    torch.save(payload, path)
+    with pytest.raises(CheckpointError, match='do not fit q_8_5'):
+        load_policy(str(path))
