@@ -1,0 +1,220 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Bags: written by qrl_nav, read back by rosbags and mcap_ros2; truncation and recovery."""
+
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import textwrap
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+import yaml
+
+from qrl_nav import bag
+from qrl_nav.errors import BagError
+from qrl_nav.transport import dds
+from qrl_nav.transport import dds_msgs as msgs
+from qrl_nav.transport.common import ns_to_time
+from qrl_nav.transport.msg_defs import type_hash
+
+REPO = Path(__file__).resolve().parent.parent
+START_NS = 1_700_000_000_000_000_000
+STEP_NS = 500_000_000
+STEPS = 40
+
+
+@pytest.fixture(autouse=True)
+def dds_backend(monkeypatch):
+    """Bag code serializes through the transport: pin the DDS backend (no participant)."""
+    monkeypatch.setenv('QRL_NAV_TRANSPORT', 'dds')
+
+
+def scan_at(step: int):
+    scan = msgs.LaserScan(angle_min=-math.pi / 4, angle_max=math.pi / 4,
+                          angle_increment=math.pi / 4, range_max=3.5,
+                          ranges=[0.5 + step / 100, 1.0, math.inf])
+    scan.header.stamp = ns_to_time(START_NS + step * STEP_NS, msgs.Time)
+    scan.header.frame_id = 'base_scan'
+    return scan
+
+
+def odom_at(step: int):
+    odom = msgs.Odometry(child_frame_id='base_link')
+    odom.header.frame_id = 'odom'
+    odom.pose.pose.position.x = 0.5 + 0.01 * step
+    odom.pose.pose.position.y = 0.5
+    odom.twist.twist.linear.x = 0.2
+    return odom
+
+
+def write_episode(path: Path, steps: int = STEPS, **kwargs) -> None:
+    with bag.BagWriter(path, custom_data={'qrl_nav.maze': '3x3'}, **kwargs) as writer:
+        writer.add_topic('/scan', msgs.LaserScan, 'sensor')
+        writer.add_topic('/odom', msgs.Odometry)
+        writer.add_topic('/cmd_vel', 'geometry_msgs/msg/Twist')
+        for step in range(steps):
+            stamp_ns = START_NS + step * STEP_NS
+            writer.write('/scan', scan_at(step), stamp_ns)
+            writer.write('/odom', odom_at(step), stamp_ns + 1000)
+            writer.write('/cmd_vel', msgs.Twist(angular=msgs.Vector3(z=0.1 * step)),
+                         stamp_ns + 2000)
+
+
+def test_rosbags_reads_the_bag(tmp_path):
+    write_episode(tmp_path / 'episode')
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([tmp_path / 'episode'], default_typestore=typestore) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {'/scan': STEPS, '/odom': STEPS, '/cmd_vel': STEPS}
+        digests = {c.topic: c.digest for c in reader.connections}
+        assert digests['/scan'] == type_hash('sensor_msgs/msg/LaserScan')
+        scan_qos = [c for c in reader.connections if c.topic == '/scan'][0]
+        assert scan_qos.ext.offered_qos_profiles[0].reliability.name == 'BEST_EFFORT'
+        scans = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()
+                 if c.topic == '/scan']
+    assert scans[3].header.frame_id == 'base_scan'
+    assert scans[3].header.stamp.sec == (START_NS + 3 * STEP_NS) // 10**9
+    assert list(scans[3].ranges) == pytest.approx([0.53, 1.0, math.inf])
+
+
+def test_mcap_ros2_decodes_the_bag(tmp_path):
+    write_episode(tmp_path / 'episode')
+    with open(tmp_path / 'episode' / 'episode_0.mcap', 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+        assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
+        odom_schema = [s for s in summary.schemas.values() if s.name == 'nav_msgs/msg/Odometry']
+        assert b'\nMSG: geometry_msgs/Quaternion\n' in odom_schema[0].data
+        for channel in summary.channels.values():
+            assert yaml.safe_load(channel.metadata['offered_qos_profiles'])[0]['history'] == (
+                'keep_last')
+            assert channel.metadata['topic_type_hash'].startswith('RIHS01_')
+        odoms = [decoded for _, _, _, decoded in reader.iter_decoded_messages(topics=['/odom'])]
+    assert len(odoms) == STEPS
+    assert odoms[-1].pose.pose.position.x == pytest.approx(0.5 + 0.01 * (STEPS - 1))
+    assert odoms[-1].child_frame_id == 'base_link'
+
+
+def test_metadata_yaml_and_own_reader(tmp_path):
+    write_episode(tmp_path / 'episode')
+    info = yaml.safe_load((tmp_path / 'episode' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']
+    assert info['version'] == 9
+    assert info['storage_identifier'] == 'mcap'
+    assert info['relative_file_paths'] == ['episode_0.mcap']
+    assert info['message_count'] == 3 * STEPS
+    assert info['starting_time']['nanoseconds_since_epoch'] == START_NS
+    assert info['duration']['nanoseconds'] == (STEPS - 1) * STEP_NS + 2000
+    assert info['custom_data'] == {'qrl_nav.maze': '3x3'}
+    topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
+    scan = topics['/scan']
+    assert scan['message_count'] == STEPS
+    assert scan['topic_metadata']['type'] == 'sensor_msgs/msg/LaserScan'
+    assert scan['topic_metadata']['serialization_format'] == 'cdr'
+    assert scan['topic_metadata']['type_description_hash'] == type_hash(
+        'sensor_msgs/msg/LaserScan')
+    assert scan['topic_metadata']['offered_qos_profiles'][0]['reliability'] == 'best_effort'
+    assert scan['topic_metadata']['offered_qos_profiles'][0]['depth'] == 5
+    assert topics['/odom']['topic_metadata']['offered_qos_profiles'][0]['reliability'] == (
+        'reliable')
+
+    reader = bag.BagReader(tmp_path / 'episode')
+    assert reader.topics() == {'/scan': 'sensor_msgs/msg/LaserScan',
+                               '/odom': 'nav_msgs/msg/Odometry',
+                               '/cmd_vel': 'geometry_msgs/msg/Twist'}
+    assert reader.info()['topics']['/odom']['count'] == STEPS
+    assert reader.info()['duration_s'] == pytest.approx(((STEPS - 1) * STEP_NS + 2000) / 1e9)
+    messages = list(reader.messages(['/cmd_vel']))
+    assert [m.angular.z for _, _, m in messages] == pytest.approx([0.1 * s for s in range(STEPS)])
+    assert bag.odom_path(tmp_path / 'episode')[2] == pytest.approx((0.52, 0.5))
+
+
+def test_bad_bags_give_clear_errors(tmp_path):
+    with pytest.raises(BagError, match='no such bag'):
+        bag.BagReader(tmp_path / 'missing')
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match='not a rosbag2 bag'):
+        bag.BagReader(tmp_path / 'empty')
+    write_episode(tmp_path / 'cut', flush_interval_s=0, chunk_size=1024)
+    mcap_path = tmp_path / 'cut' / 'cut_0.mcap'
+    data = mcap_path.read_bytes()
+    mcap_path.write_bytes(data[:len(data) * 2 // 3])
+    with pytest.raises(BagError, match=r'cut_0\.mcap is truncated.*qrl-nav bag recover'):
+        bag.BagReader(tmp_path / 'cut')
+    with pytest.raises(BagError, match='already exists'):
+        bag.BagWriter(tmp_path / 'cut')
+
+
+def test_recover_keeps_complete_chunks(tmp_path):
+    write_episode(tmp_path / 'cut', flush_interval_s=0, chunk_size=1024)
+    mcap_path = tmp_path / 'cut' / 'cut_0.mcap'
+    data = mcap_path.read_bytes()
+    mcap_path.write_bytes(data[:len(data) // 2])
+    result = bag.recover_bag(tmp_path / 'cut')
+    assert 0 < result['messages'] < 3 * STEPS
+    assert result['bytes_dropped'] > 0
+    reader = bag.BagReader(tmp_path / 'cut')
+    kept = [m.pose.pose.position.x for _, _, m in reader.messages(['/odom'])]
+    assert kept == pytest.approx([0.5 + 0.01 * s for s in range(len(kept))])  # a prefix
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([tmp_path / 'cut'], default_typestore=typestore) as rosbags_reader:
+        assert sum(c.msgcount for c in rosbags_reader.connections) == result['messages']
+
+
+# Writes /odom with x = message index; prints the count after each flush (a closed chunk).
+RECORDER = """
+import sys
+from qrl_nav import bag
+from qrl_nav.transport import dds_msgs as msgs
+writer = bag.BagWriter(sys.argv[1], chunk_size=1 << 20, flush_interval_s=0)
+writer.add_topic('/odom', msgs.Odometry)
+for index in range(1_000_000):
+    odom = msgs.Odometry()
+    odom.pose.pose.position.x = float(index)
+    writer.write('/odom', odom, 1_000_000_000 + index)
+    if index % 50 == 49:
+        writer.flush()
+        print(index + 1, flush=True)
+"""
+
+
+def test_sigkilled_recorder_loses_at_most_its_last_chunk(tmp_path):
+    env = dict(os.environ, QRL_NAV_TRANSPORT='dds',
+               PYTHONPATH=str(REPO) + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    recorder = subprocess.Popen(
+        [sys.executable, '-c', textwrap.dedent(RECORDER), str(tmp_path / 'killed')], env=env,
+        stdout=subprocess.PIPE, text=True, cwd=REPO)
+    flushed = 0
+    try:
+        while flushed < 300:
+            line = recorder.stdout.readline()
+            assert line, 'recorder exited early'
+            flushed = int(line)
+    finally:
+        recorder.send_signal(signal.SIGKILL)
+        recorder.communicate(timeout=10)
+    with pytest.raises(BagError, match='truncated'):
+        bag.BagReader(tmp_path / 'killed')
+    result = bag.recover_bag(tmp_path / 'killed')
+    assert result['messages'] >= flushed  # everything flushed before the kill survived
+    kept = [m.pose.pose.position.x for _, _, m in bag.BagReader(tmp_path / 'killed').messages()]
+    assert kept == [float(i) for i in range(len(kept))]
+    info = yaml.safe_load((tmp_path / 'killed' / 'metadata.yaml').read_text())
+    assert info['rosbag2_bagfile_information']['message_count'] == len(kept)
+
+
+def test_serialize_matches_writer(tmp_path):
+    # write() is write_raw(transport.serialize(msg)): the stored bytes are the CDR bytes.
+    with bag.BagWriter(tmp_path / 'raw') as writer:
+        writer.add_topic('/cmd_vel', msgs.Twist)
+        writer.write_raw('/cmd_vel', dds.serialize(msgs.Twist(linear=msgs.Vector3(x=1.0))), 5)
+    (_, _, data), = bag.BagReader(tmp_path / 'raw').raw_messages()
+    assert dds.deserialize(data, msgs.Twist).linear.x == 1.0
