@@ -218,3 +218,22 @@ def test_serialize_matches_writer(tmp_path):
         writer.write_raw('/cmd_vel', dds.serialize(msgs.Twist(linear=msgs.Vector3(x=1.0))), 5)
     (_, _, data), = bag.BagReader(tmp_path / 'raw').raw_messages()
     assert dds.deserialize(data, msgs.Twist).linear.x == 1.0
+
+
+SHIPPED_BAGS = sorted(path.parent for path in (REPO / 'bags').glob('*/metadata.yaml'))
+
+
+@pytest.mark.parametrize('bag_dir', SHIPPED_BAGS, ids=lambda path: path.name)
+def test_shipped_bags_read_by_rosbags_and_mcap_ros2(bag_dir):
+    ours = bag.BagReader(bag_dir).info()
+    assert ours['size_bytes'] < 1_000_000
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([bag_dir], default_typestore=typestore) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+    assert counts == {topic: entry['count'] for topic, entry in ours['topics'].items()}
+    with open(bag_dir / ours['file'], 'rb') as stream:
+        decoded = list(make_reader(stream, decoder_factories=[DecoderFactory()])
+                       .iter_decoded_messages())
+    assert len(decoded) == ours['message_count']
