@@ -374,6 +374,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     plot.add_argument('--window', type=int, default=20, help='smoothing window (episodes)')
     plot.set_defaults(func=run_plot)
 
+    table = subparsers.add_parser('table', help="Table 1 of the paper from runs' eval.json")
+    table.add_argument('runs', nargs='+', metavar='DIR')
+    table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')
+    table.set_defaults(func=run_table)
+
     policies = subparsers.add_parser('policies', help='list the shipped pretrained policies')
     policies.add_argument('--json', action='store_true')
     policies.set_defaults(func=run_policies)
@@ -485,6 +490,57 @@ def run_plot(args: argparse.Namespace) -> int:
     fig.tight_layout()
     fig.savefig(args.out, dpi=120)
     print(f'wrote {args.out}')
+    return 0
+
+
+def table_rows(run_dirs: list[str]) -> list[dict]:
+    """Pool the evaluations of runs by (model, maze), as Table 1 pools seeds 1, 2, 3."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for run_dir in run_dirs:
+        eval_path = Path(run_dir) / 'eval.json'
+        if not eval_path.is_file():
+            raise ConfigError(f'{run_dir}: no eval.json (run `qrl-nav train` to the end)')
+        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
+        groups.setdefault((config.model, config.maze), []).append(
+            {'seed': config.seed, **json.loads(eval_path.read_text())})
+    rows = []
+    for (model, maze), evals in sorted(groups.items()):
+        # Pool episodes: mean and std over all test episodes of all seeds.
+        episodes = sum(e['episodes'] for e in evals)
+        successes = sum(e['successes'] for e in evals)
+        reward_mean = sum(e['reward_mean'] * e['episodes'] for e in evals) / episodes
+        reward_var = sum((e['reward_std'] ** 2 + (e['reward_mean'] - reward_mean) ** 2)
+                         * e['episodes'] for e in evals) / episodes
+        steps = [e for e in evals if e['successes']]
+        steps_mean = steps_std = None
+        if steps:
+            steps_mean = sum(e['steps_mean'] * e['successes'] for e in steps) / successes
+            steps_var = sum((e['steps_std'] ** 2 + (e['steps_mean'] - steps_mean) ** 2)
+                            * e['successes'] for e in steps) / successes
+            steps_std = steps_var ** 0.5
+        rows.append({'model': model, 'maze': maze, 'seeds': sorted(e['seed'] for e in evals),
+                     'successes': successes, 'episodes': episodes,
+                     'reward_mean': reward_mean, 'reward_std': reward_var ** 0.5,
+                     'steps_mean': steps_mean, 'steps_std': steps_std})
+    return rows
+
+
+def run_table(args: argparse.Namespace) -> int:
+    rows = table_rows(args.runs)
+    print('| model | maze | seeds | SR | reward | steps (successful) |')
+    print('|---|---|---|---|---|---|')
+    for row in rows:
+        steps = 'nan' if row['steps_mean'] is None else \
+            f'{row["steps_mean"]:.2f} +- {row["steps_std"]:.2f}'
+        print(f'| {row["model"]} | {row["maze"]} | {",".join(map(str, row["seeds"]))} | '
+              f'{row["successes"]}/{row["episodes"]} | '
+              f'{row["reward_mean"]:.2f} +- {row["reward_std"]:.2f} | {steps} |')
+    if args.csv:
+        with open(args.csv, 'w', newline='') as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows({**row, 'seeds': ' '.join(map(str, row['seeds']))}
+                             for row in rows)
     return 0
 
 

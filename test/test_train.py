@@ -103,3 +103,28 @@ def test_policy_of_another_architecture_is_refused(tmp_path):
     torch.save(payload, path)
     with pytest.raises(CheckpointError, match='do not fit q_8_5'):
         load_policy(str(path))
+
+
+def test_table_pools_seeds_like_table_1(tmp_path, capsys):
+    import yaml
+
+    from qrl_nav.train import TrainConfig, table_rows
+    evals = [{'successes': 10, 'episodes': 10, 'reward_mean': 12.0, 'reward_std': 0.0,
+              'steps_mean': 20.0, 'steps_std': 0.0},
+             {'successes': 0, 'episodes': 10, 'reward_mean': 0.0, 'reward_std': 0.0,
+              'steps_mean': None, 'steps_std': None}]
+    dirs = []
+    for seed, result in zip((1, 2), evals):
+        run = tmp_path / f's{seed}'
+        run.mkdir()
+        config = TrainConfig(model='q_4_3', seed=seed).to_dict()
+        (run / 'config.yaml').write_text(yaml.safe_dump(config))
+        (run / 'eval.json').write_text(json.dumps(result))
+        dirs.append(str(run))
+    [row] = table_rows(dirs)
+    assert (row['successes'], row['episodes'], row['seeds']) == (10, 20, [1, 2])
+    assert row['reward_mean'] == pytest.approx(6.0) and row['reward_std'] == pytest.approx(6.0)
+    assert row['steps_mean'] == 20.0 and row['steps_std'] == 0.0
+    assert main(['table', *dirs]) == 0
+    row = '| q_4_3 | 3x3 | 1,2 | 10/20 | 6.00 +- 6.00 | 20.00 +- 0.00 |'
+    assert row in capsys.readouterr().out
