@@ -187,7 +187,7 @@ def pursuit_action(pose: tuple, target_xy: tuple, drive: DiffDrive = _DEFAULT_DR
 
 
 def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 100,
-               env=None) -> dict:
+               env=None, drive_model: str = 'physics') -> dict:
     """
     Drive the planned path through a :class:`~sim_node.env.MazeEnv` and record it.
 
@@ -195,6 +195,7 @@ def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 1
     :param path: waypoints; planned with :func:`plan_path` when None
     :param max_steps: episode step limit
     :param env: an existing MazeEnv of this maze to use (else one is made and closed)
+    :param drive_model: the made env's drive model (``'physics'`` or ``'kinematic'``)
     :return: ``{'maze', 'success', 'collision', 'steps', 'return', 'path', 'plan'}``
         where ``path`` is the driven [(x, y), ...] including the start
     """
@@ -205,7 +206,8 @@ def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 1
     if path is None:
         path = plan_path(maze, drive.base_radius_m + PLAN_MARGIN_M)
     own_env = env is None
-    env = env if env is not None else MazeEnv(maze, max_steps=max_steps)
+    env = env if env is not None else MazeEnv(maze, max_steps=max_steps,
+                                                drive_model=drive_model)
     try:
         _, info = env.reset(seed=0)
         driven = [tuple(info['pose'][:2])]
@@ -229,15 +231,16 @@ def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 1
             'plan': [(round(x, 4), round(y, 4)) for x, y in path]}
 
 
-def calibrate(maze: Maze | str) -> dict:
+def calibrate(maze: Maze | str, drive_model: str = 'physics') -> dict:
     """
     Run the scripted near-optimal driver on a maze.
 
     :param maze: maze name, path or Maze
+    :param drive_model: ``'physics'`` (default) or ``'kinematic'`` (see sim_node.world)
     :return: ``{'maze', 'success', 'steps', 'return', 'path', ...}`` plus the paper's
         reference (``paper_steps``, ``t1``, ``t2``) and ``accepted`` where the maze has one
     """
-    result = drive_path(maze)
+    result = drive_path(maze, drive_model=drive_model)
     name = result['maze']
     if name in THRESHOLDS:
         t1, t2 = THRESHOLDS[name]
@@ -367,7 +370,7 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     names = known_mazes() if args.maze == 'all' else [args.maze]
     results = []
     for name in names:
-        result = calibrate(name)
+        result = calibrate(name, args.drive_model)
         results.append(result)
         out_png = None
         if args.plot and len(names) == 1:
@@ -402,4 +405,6 @@ def add_commands(subparsers) -> None:
     parser.add_argument('--plot', metavar='FILE.png', help='write the driven path (one maze)')
     parser.add_argument('--plot-dir', metavar='DIR',
                         help='write calibration_maze_<name>.png per maze here')
+    parser.add_argument('--drive-model', choices=('physics', 'kinematic'), default='physics',
+                        help='robot model of the simulator (default physics)')
     parser.set_defaults(func=_run_calibrate)

@@ -79,7 +79,9 @@ class MazeEnv(gymnasium.Env):
     ``scan_rays`` (LiDAR rays over the full circle), ``max_range_m`` (LiDAR range mapping
     to 1.0), ``max_steps``, ``reward`` (:class:`~qrl_nav.reward.RewardConfig`),
     ``start_noise_m``, ``start_noise_yaw_rad``, ``render_mode`` (None or 'rgb_array'),
-    ``drive`` (:class:`~qrl_nav.kinematics.DiffDrive`).
+    ``drive`` (:class:`~qrl_nav.kinematics.DiffDrive`), ``drive_model`` (``'physics'``:
+    wheels under Bullet velocity control, or ``'kinematic'``: ideal wheels, ~5x faster;
+    see :mod:`sim_node.world`).
 
     ``info`` holds ``success``, ``collision``, ``distance_m``, ``pose`` (x, y, yaw),
     ``wheel_speeds`` (the clipped action applied) and ``steps``.
@@ -91,7 +93,7 @@ class MazeEnv(gymnasium.Env):
                  max_range_m: float = 5.0, max_steps: int = 100,
                  reward: RewardConfig = _DEFAULT_REWARD, start_noise_m: float = 0.0,
                  start_noise_yaw_rad: float = 0.0, render_mode: str | None = None,
-                 drive: DiffDrive = _DEFAULT_DRIVE) -> None:
+                 drive: DiffDrive = _DEFAULT_DRIVE, drive_model: str = 'physics') -> None:
         """Build the world; see the class docstring for the arguments."""
         if render_mode is not None and render_mode not in self.metadata['render_modes']:
             raise ValueError(f'render_mode {render_mode!r} is not one of '
@@ -116,7 +118,7 @@ class MazeEnv(gymnasium.Env):
                 f'start_noise_m {self.start_noise_m} could put the robot into an obstacle: '
                 f'the start has {start_clearance_m:.3f} m clearance')
         self.world = World(self.maze, scan_rays=scan_rays, max_range_m=max_range_m,
-                           drive=drive)
+                           drive=drive, drive_model=drive_model)
         self._feature_rays = scan_indices(self.world.scan_angle_min,
                                           self.world.scan_angle_increment,
                                           self.world.scan_rays, self.features.lidar_angles_rad)
@@ -232,17 +234,19 @@ class MazeEnv(gymnasium.Env):
         self.world.close()
 
 
-def bench_env_steps(maze: str = '3x3', steps: int = 2000, seed: int = 0) -> dict:
+def bench_env_steps(maze: str = '3x3', steps: int = 2000, seed: int = 0,
+                    drive_model: str = 'physics') -> dict:
     """
     Measure in-process environment steps per second with random actions and resets.
 
     :param maze: maze name or path
     :param steps: number of environment steps to time
     :param seed: seed of the action sampler and the environment
-    :return: ``{'maze', 'steps', 'episodes', 'seconds', 'steps_per_s',
+    :param drive_model: ``'physics'`` or ``'kinematic'`` (see :mod:`sim_node.world`)
+    :return: ``{'maze', 'drive_model', 'steps', 'episodes', 'seconds', 'steps_per_s',
         'physics_steps_per_action', 'physics_dt_s'}``
     """
-    env = MazeEnv(maze)
+    env = MazeEnv(maze, drive_model=drive_model)
     try:
         env.action_space.seed(seed)
         env.reset(seed=seed)
@@ -256,6 +260,6 @@ def bench_env_steps(maze: str = '3x3', steps: int = 2000, seed: int = 0) -> dict
         seconds = time.perf_counter() - start_s
     finally:
         env.close()
-    return {'maze': env.maze.name, 'steps': int(steps), 'episodes': episodes,
-            'seconds': seconds, 'steps_per_s': int(steps) / seconds,
+    return {'maze': env.maze.name, 'drive_model': drive_model, 'steps': int(steps),
+            'episodes': episodes, 'seconds': seconds, 'steps_per_s': int(steps) / seconds,
             'physics_steps_per_action': SUBSTEPS_PER_ACTION, 'physics_dt_s': PHYSICS_DT_S}

@@ -20,10 +20,23 @@ z up; m, rad, s):
   layout ``angle_min = -pi``, ``angle_increment = 2 pi / scan_rays``, ``+inf`` where no
   hit within ``max_range_m``.
 
-Collision rule: after every 10 ms physics step the robot is checked for contact with
-the walls and obstacles (the ground does not count). A graze in the middle of an action
-is a collision even if the robot is clear again at its end; the action stops at the
-first contact (the episode ends there), so the reported pose is the contact pose.
+Drive models (``drive_model``):
+
+- ``'physics'`` (default): Bullet integrates the robot every 10 ms; the wheels' joint
+  motors reach the commanded speed within a few steps and the robot moves through tyre
+  friction (full speed: 0.1675 m in the first action from rest, then 0.175 m per action;
+  a one-wheel turn 0.76 rad per action).
+- ``'kinematic'``: ideal wheels: every 10 ms the robot is put on the exact
+  differential-drive arc of the commanded wheel speeds (0.175 m per full-speed action
+  from the first one), Bullet only finds contacts and casts rays. About 5x faster; no
+  acceleration, no slip.
+
+Collision rule (both models): after every 10 ms physics step the robot is checked for
+contact with the walls and obstacles (the ground does not count). A graze in the middle
+of an action is a collision even if the robot is clear again at its end; the action stops
+at the first contact (the episode ends there), so the reported pose is the contact pose.
+The queries are skipped for an action that starts farther from every obstacle than the
+robot can travel in it, where no contact is possible.
 """
 
 import functools
@@ -32,7 +45,8 @@ import math
 import numpy as np
 import pybullet
 
-from qrl_nav.kinematics import DiffDrive
+from qrl_nav.features import wrap_angle
+from qrl_nav.kinematics import DiffDrive, wheels_to_twist
 from sim_node.mazes import OBSTACLE_HALF_HEIGHT_M, WALL_HEIGHT_M, WALL_THICKNESS_M, Maze, load_maze
 
 PHYSICS_DT_S = 0.01
@@ -53,6 +67,12 @@ FRICTION = 1.0
 # vs 0.1681 m for full speed from rest, 0.758 vs 0.760 rad for a one-wheel turn) at half
 # the cost. The multibody contact solve is the simulator's hot spot.
 SOLVER_ITERATIONS = 10
+DRIVE_MODELS = ('physics', 'kinematic')
+# Contact queries are skipped for an action when the robot's clearance exceeds the
+# farthest it can get in that action (speed bound x duration x this factor + slack):
+# no contact is possible then, so the rule "checked every physics step" still holds.
+_REACH_FACTOR = 1.25
+_REACH_SLACK_M = 0.02
 _DEFAULT_DRIVE = DiffDrive()
 
 
@@ -80,7 +100,7 @@ class World:
     """A maze and a robot in their own PyBullet DIRECT client."""
 
     def __init__(self, maze: Maze | str, scan_rays: int = 360, max_range_m: float = 5.0,
-                 drive: DiffDrive = _DEFAULT_DRIVE) -> None:
+                 drive: DiffDrive = _DEFAULT_DRIVE, drive_model: str = 'physics') -> None:
         """
         Build the world.
 
@@ -88,7 +108,13 @@ class World:
         :param scan_rays: number of LiDAR rays over the full circle (>= 1)
         :param max_range_m: LiDAR maximum range (m); farther returns read ``+inf``
         :param drive: robot geometry and wheel-speed bounds
+        :param drive_model: ``'physics'`` (wheels under Bullet velocity control, the
+            robot moved by tyre friction) or ``'kinematic'`` (ideal wheels: the exact
+            differential-drive arc, Bullet used for contacts and rays only; ~5x faster)
         """
+        if drive_model not in DRIVE_MODELS:
+            raise ValueError(f'drive_model {drive_model!r} is not one of {DRIVE_MODELS}')
+        self.drive_model = drive_model
         self.maze = load_maze(maze) if not isinstance(maze, Maze) else maze
         if int(scan_rays) < 1:
             raise ValueError(f'scan_rays must be >= 1, got {scan_rays}')
@@ -110,6 +136,8 @@ class World:
         self._wheel_joints = [0, 1]
         angles = self.scan_angle_min + self.scan_angle_increment * np.arange(self.scan_rays)
         self._ray_directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self._kinematic_pose = (0.0, 0.0, 0.0)
+        self._kinematic_twist = (0.0, 0.0)
         self.reset(*self.maze.start_xy, self.maze.start_yaw)
 
     # -- building ---------------------------------------------------------------------
@@ -217,6 +245,8 @@ class World:
         for joint in self._wheel_joints:
             client.resetJointState(self._robot_id, joint, 0.0, 0.0)
         self._set_wheel_speeds(0.0, 0.0)
+        self._kinematic_pose = (float(x), float(y), wrap_angle(float(yaw)))
+        self._kinematic_twist = (0.0, 0.0)
 
     def _set_wheel_speeds(self, left_radps: float, right_radps: float) -> None:
         self._client.setJointMotorControlArray(
@@ -237,7 +267,13 @@ class World:
         :return: whether the robot touched a wall or an obstacle (checked every physics
             step; the action stops at the first contact)
         """
+        if self.drive_model == 'kinematic':
+            return self._step_kinematic(float(left_radps), float(right_radps), int(substeps))
         self._set_wheel_speeds(float(left_radps), float(right_radps))
+        linear_mps = abs(self.velocity()[0])
+        reach_m = (max(linear_mps, self.drive.linear_speed_max_mps) * substeps * PHYSICS_DT_S
+                   * _REACH_FACTOR + _REACH_SLACK_M)
+        check_contacts = self._clearance_m() <= reach_m
         # Bound methods in locals: this loop is the simulator's hot path.
         step_simulation = self._client.stepSimulation
         contact_points = self._client.getContactPoints
@@ -245,10 +281,58 @@ class World:
         for _ in range(int(substeps)):
             step_simulation()
             self.sim_time_s += PHYSICS_DT_S
-            points = contact_points(robot_id, obstacles_id)
-            # Manifold points can linger at a small positive distance: only touching
-            # (distance <= 0, field 8) counts.
-            if points and any(point[8] <= 0.0 for point in points):
+            if check_contacts and self._touching(contact_points(robot_id, obstacles_id)):
+                return True
+        return False
+
+    @staticmethod
+    def _touching(points) -> bool:
+        # Manifold points can linger at a small positive distance: only touching
+        # (distance <= 0, field 8) counts.
+        return bool(points) and any(point[8] <= 0.0 for point in points)
+
+    def _clearance_m(self) -> float:
+        """Gap between the robot's footprint and the nearest wall or obstacle (m)."""
+        x, y, _ = self.pose()
+        return self.maze.clearance_m(x, y) - self.drive.base_radius_m
+
+    def _arc_pose(self, start: tuple, linear_mps: float, angular_radps: float,
+                  duration_s: float) -> tuple[float, float, float]:
+        """Pose after driving a constant twist for ``duration_s`` (the exact arc)."""
+        x, y, yaw = start
+        turn_rad = angular_radps * duration_s
+        if abs(turn_rad) < 1e-9:
+            return (x + linear_mps * duration_s * math.cos(yaw),
+                    y + linear_mps * duration_s * math.sin(yaw), yaw)
+        radius_m = linear_mps / angular_radps
+        return (x + radius_m * (math.sin(yaw + turn_rad) - math.sin(yaw)),
+                y - radius_m * (math.cos(yaw + turn_rad) - math.cos(yaw)),
+                wrap_angle(yaw + turn_rad))
+
+    def _step_kinematic(self, left_radps: float, right_radps: float, substeps: int) -> bool:
+        drive = self.drive
+        linear_mps, angular_radps = wheels_to_twist(left_radps, right_radps,
+                                                    drive.wheel_radius_m,
+                                                    drive.wheel_separation_m)
+        self._kinematic_twist = (linear_mps, angular_radps)
+        start = self._kinematic_pose
+        duration_s = substeps * PHYSICS_DT_S
+        if self._clearance_m() > abs(linear_mps) * duration_s + _REACH_SLACK_M:
+            self._kinematic_pose = self._arc_pose(start, linear_mps, angular_radps, duration_s)
+            self.sim_time_s += duration_s
+            return False
+        client = self._client
+        height_m = drive.wheel_radius_m
+        for index in range(1, substeps + 1):
+            pose = self._arc_pose(start, linear_mps, angular_radps, index * PHYSICS_DT_S)
+            self._kinematic_pose = pose
+            self.sim_time_s += PHYSICS_DT_S
+            client.resetBasePositionAndOrientation(
+                self._robot_id, [pose[0], pose[1], height_m],
+                [0.0, 0.0, math.sin(pose[2] / 2.0), math.cos(pose[2] / 2.0)])
+            client.performCollisionDetection()
+            if self._touching(client.getContactPoints(self._robot_id, self._obstacles_id)):
+                self._kinematic_twist = (0.0, 0.0)  # the bumper stops the robot
                 return True
         return False
 
@@ -256,6 +340,8 @@ class World:
 
     def pose(self) -> tuple[float, float, float]:
         """Return the robot pose (x_m, y_m, yaw_rad) of ``base_link`` in the world frame."""
+        if self.drive_model == 'kinematic':
+            return self._kinematic_pose
         position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
         x, y, z, w = orientation
         yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
@@ -263,6 +349,8 @@ class World:
 
     def velocity(self) -> tuple[float, float]:
         """Return (linear_mps, angular_radps) in the body frame, as odometry's twist reports."""
+        if self.drive_model == 'kinematic':
+            return self._kinematic_twist
         linear, angular = self._client.getBaseVelocity(self._robot_id)
         yaw = self.pose()[2]
         forward_mps = linear[0] * math.cos(yaw) + linear[1] * math.sin(yaw)

@@ -188,19 +188,25 @@ def test_physics_facts_match_the_predecessor():
         world.close()
 
 
-def test_collision_terminates_with_penalty(env3):
-    env3.reset(options={'pose': (2.5, 0.5, 0.0)})  # 0.324 m from the east wall
-    for _ in range(5):
-        _, reward, terminated, truncated, info = env3.step(np.array([10, 10], np.float32))
-        if terminated:
-            break
-    assert terminated and not truncated and info['collision'] and not info['success']
-    assert reward == -1.0
-    # The action stopped at the first contact: the robot touches the wall.
-    assert env3.maze.clearance_m(*info['pose'][:2]) == pytest.approx(0.176, abs=0.01)
+@pytest.mark.parametrize('drive_model', ['physics', 'kinematic'])
+def test_collision_terminates_with_penalty(drive_model):
+    env = MazeEnv('3x3', drive_model=drive_model)
+    try:
+        env.reset(options={'pose': (2.5, 0.5, 0.0)})  # 0.324 m from the east wall
+        for _ in range(5):
+            _, reward, terminated, truncated, info = env.step(np.array([10, 10], np.float32))
+            if terminated:
+                break
+        assert terminated and not truncated and info['collision'] and not info['success']
+        assert reward == -1.0
+        # The action stopped at the first contact: the robot touches the wall.
+        assert env.maze.clearance_m(*info['pose'][:2]) == pytest.approx(0.176, abs=0.01)
+    finally:
+        env.close()
 
 
-def test_mid_action_graze_is_a_collision(tmp_path):
+@pytest.mark.parametrize('drive_model', ['physics', 'kinematic'])
+def test_mid_action_graze_is_a_collision(tmp_path, drive_model):
     # A cylinder beside a straight run: 6 mm of overlap at mid-action, clear at both ends.
     # Contact is checked every 10 ms physics step, so this is a collision.
     start_x, start_y = 1.0, 1.0
@@ -210,7 +216,8 @@ def test_mid_action_graze_is_a_collision(tmp_path):
     open_file.write_text(layout)
     maze_file.write_text(layout + f'cylinders:\n  - {{center: [{start_x + 0.084}, '
                          f'{start_y + lateral_m}], radius_m: 0.2}}\n')
-    open_world, graze_world = World(open_file), World(maze_file)
+    open_world = World(open_file, drive_model=drive_model)
+    graze_world = World(maze_file, drive_model=drive_model)
     try:
         open_world.reset(start_x, start_y, 0.0)
         assert not open_world.step(10.0, 10.0)
@@ -225,6 +232,48 @@ def test_mid_action_graze_is_a_collision(tmp_path):
     finally:
         open_world.close()
         graze_world.close()
+
+
+def test_kinematic_model_drives_the_exact_arc():
+    world = World('5x5', drive_model='kinematic')
+    try:
+        world.reset(1.5, 3.0, 0.0)
+        assert not world.step(10.0, 10.0)
+        assert world.pose() == pytest.approx((1.675, 3.0, 0.0))
+        assert world.velocity() == pytest.approx((0.35, 0.0))
+        assert not world.step(0.0, 10.0)
+        turn_rad = 0.35 / 0.23 * 0.5
+        radius_m = 0.175 / (0.35 / 0.23)
+        assert world.pose() == pytest.approx(
+            (1.675 + radius_m * math.sin(turn_rad), 3.0 + radius_m * (1 - math.cos(turn_rad)),
+             turn_rad))
+        assert world.sim_time_s == pytest.approx(1.0)
+    finally:
+        world.close()
+
+
+@pytest.mark.parametrize('drive_model, n_actions', [('physics', 40), ('kinematic', 300)])
+def test_skipping_contact_queries_far_from_obstacles_changes_nothing(drive_model,
+                                                                      n_actions):
+    actions = np.random.default_rng(5).uniform(0, 10, (n_actions, 2))
+    traces = []
+    for skip in (True, False):
+        world = World('5x5', drive_model=drive_model)
+        if not skip:
+            world._clearance_m = lambda: -1.0  # always query contacts
+        try:
+            trace, collisions = [], 0
+            for action in actions:
+                collided = world.step(*action)
+                trace.append((collided, world.pose()))
+                if collided:
+                    collisions += 1
+                    world.reset(*world.maze.start_xy, 0.0)
+            traces.append(trace)
+        finally:
+            world.close()
+    assert collisions > 0  # the comparison covered collisions
+    assert traces[0] == traces[1]
 
 
 def test_goal_ends_episode_with_success():
