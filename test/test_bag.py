@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """Bags: written by qrl_nav, read back by rosbags and mcap_ros2; truncation and recovery."""
 
+import json
 import math
 import os
 from pathlib import Path
@@ -237,3 +238,56 @@ def test_shipped_bags_read_by_rosbags_and_mcap_ros2(bag_dir):
         decoded = list(make_reader(stream, decoder_factories=[DecoderFactory()])
                        .iter_decoded_messages())
     assert len(decoded) == ours['message_count']
+
+
+# Counts what arrives per topic until /clock and /odom have argv[1] samples, or for 20 s.
+LISTENER = """
+import json, sys, time
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init()
+node = transport.Node('listener')
+counts = {'/clock': 0, '/odom': 0, '/scan': 0}
+def counter(topic):
+    def callback(msg):
+        counts[topic] += 1
+    return callback
+node.create_subscription(msgs.Clock, '/clock', counter('/clock'), transport.RELIABLE_QOS)
+node.create_subscription(msgs.Odometry, '/odom', counter('/odom'), transport.RELIABLE_QOS)
+node.create_subscription(msgs.LaserScan, '/scan', counter('/scan'), transport.SENSOR_QOS)
+print('ready', flush=True)
+deadline = time.monotonic() + 20
+while min(counts['/clock'], counts['/odom']) < int(sys.argv[1]) and (
+        time.monotonic() < deadline):
+    transport.spin_once(node, 0.05)
+print(json.dumps(counts), flush=True)
+"""
+
+
+@pytest.mark.dds
+def test_replay_republishes_over_dds(tmp_path):
+    example = SHIPPED_BAGS[0]
+    counts = bag.BagReader(example).info()['topics']
+    env = dict(os.environ, QRL_NAV_TRANSPORT='dds', QRL_NAV_DDS_TAG=f'replay_{os.getpid()}',
+               PYTHONPATH=str(REPO) + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    env.pop('CYCLONEDDS_URI', None)
+    domain_id = str(100 + os.getpid() % 100)
+    listener = subprocess.Popen(
+        [sys.executable, '-c', LISTENER, str(counts['/clock']['count'])],
+        env=dict(env, ROS_DOMAIN_ID=domain_id), stdout=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        assert listener.stdout.readline().strip() == 'ready'
+        replay = subprocess.run(
+            [sys.executable, '-m', 'qrl_nav.cli', 'bag', 'replay', str(example), '--rate', '8',
+             '--topics', '/clock', '/odom', '/scan', '--domain-id', domain_id],
+            env=env, capture_output=True, text=True, timeout=30, cwd=REPO)
+        assert replay.returncode == 0, replay.stderr
+        assert 'replayed' in replay.stdout
+        received = json.loads(listener.communicate(timeout=30)[0].strip().splitlines()[-1])
+    finally:
+        if listener.poll() is None:
+            listener.kill()
+            listener.communicate()
+    assert received['/clock'] == counts['/clock']['count']
+    assert received['/odom'] == counts['/odom']['count']
+    assert received['/scan'] >= counts['/scan']['count'] - 2  # best effort

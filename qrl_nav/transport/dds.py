@@ -23,6 +23,7 @@ from pathlib import Path
 import signal
 import statistics
 import sys
+import threading
 import time
 from typing import Any
 
@@ -64,6 +65,7 @@ class _State:
     remaps: dict = dataclasses.field(default_factory=dict)
     initialized: bool = False
     shutdown_requested: bool = False
+    spinning: int = 0  # depth of spin/spin_once calls: signals there end the loop quietly
     participant: DomainParticipant | None = None
     topics: dict = dataclasses.field(default_factory=dict)
     wake_conditions: list = dataclasses.field(default_factory=list)
@@ -93,11 +95,25 @@ def domain_id() -> int:
     return int(value)
 
 
-def _request_shutdown(signum=None, frame=None) -> None:
+def _request_shutdown() -> None:
     """Stop every spin loop; safe inside a signal handler (flag plus guard conditions)."""
     _state.shutdown_requested = True
     for condition in _state.wake_conditions:
         condition.set(True)
+
+
+def _on_signal(signum, frame) -> None:
+    """
+    SIGINT/SIGTERM: inside ``spin``, end it (it raises ``ExternalShutdownException``).
+
+    Outside ``spin`` raise at once, as Python's default SIGINT does, so that ``finally``
+    blocks still run (the default SIGTERM would kill the process without them).
+    """
+    _request_shutdown()
+    if not _state.spinning:
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt()
+        raise ExternalShutdownException(f'signal {signal.Signals(signum).name}')
 
 
 def init(args: list[str] | None = None) -> None:
@@ -113,8 +129,9 @@ def init(args: list[str] | None = None) -> None:
     for condition in _state.wake_conditions:
         condition.set(False)
     select_loopback_config()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _request_shutdown)
+    if threading.current_thread() is threading.main_thread():  # Python's rule for handlers
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, _on_signal)
 
 
 def ok() -> bool:
@@ -520,15 +537,19 @@ def spin_once(node: Node, timeout_sec: float | None = None) -> None:
     Unlike rclpy, every ready callback runs, not just one.
     """
     deadline_ns = None if timeout_sec is None else time.monotonic_ns() + int(timeout_sec * 1e9)
-    while not _state.shutdown_requested:
-        if node.run_ready():
-            return
-        now_ns = time.monotonic_ns()
-        wake_ns = min(t for t in (deadline_ns, node.next_timer_ns(), now_ns + WAIT_SLICE_NS)
-                      if t is not None)
-        if deadline_ns is not None and now_ns >= deadline_ns:
-            return
-        node.waitset.wait(max(0, wake_ns - now_ns))
+    _state.spinning += 1
+    try:
+        while not _state.shutdown_requested:
+            if node.run_ready():
+                return
+            now_ns = time.monotonic_ns()
+            wake_ns = min(t for t in (deadline_ns, node.next_timer_ns(), now_ns + WAIT_SLICE_NS)
+                          if t is not None)
+            if deadline_ns is not None and now_ns >= deadline_ns:
+                return
+            node.waitset.wait(max(0, wake_ns - now_ns))
+    finally:
+        _state.spinning -= 1
 
 
 def spin(node: Node) -> None:
@@ -537,8 +558,12 @@ def spin(node: Node) -> None:
 
     :raises ExternalShutdownException: after SIGINT, SIGTERM or ``shutdown()``.
     """
-    while not _state.shutdown_requested:
-        spin_once(node, None)
+    _state.spinning += 1
+    try:
+        while not _state.shutdown_requested:
+            spin_once(node, None)
+    finally:
+        _state.spinning -= 1
     raise ExternalShutdownException()
 
 
