@@ -244,22 +244,25 @@ def bench_env_steps(maze: str = '3x3', steps: int = 2000, seed: int = 0,
     :param seed: seed of the action sampler and the environment
     :param drive_model: ``'physics'`` or ``'kinematic'`` (see :mod:`sim_node.world`)
     :return: ``{'maze', 'drive_model', 'steps', 'episodes', 'seconds', 'steps_per_s',
-        'physics_steps_per_action', 'physics_dt_s'}``
+        'cpu_seconds', 'steps_per_cpu_s', 'physics_steps_per_action', 'physics_dt_s'}``
     """
     env = MazeEnv(maze, drive_model=drive_model)
     try:
         env.action_space.seed(seed)
         env.reset(seed=seed)
         episodes = 1
-        start_s = time.perf_counter()
+        start_s, start_cpu_s = time.perf_counter(), time.process_time()
         for _ in range(int(steps)):
             _, _, terminated, truncated, _ = env.step(env.action_space.sample())
             if terminated or truncated:
                 env.reset()
                 episodes += 1
         seconds = time.perf_counter() - start_s
+        cpu_seconds = time.process_time() - start_cpu_s
     finally:
         env.close()
     return {'maze': env.maze.name, 'drive_model': drive_model, 'steps': int(steps),
             'episodes': episodes, 'seconds': seconds, 'steps_per_s': int(steps) / seconds,
+            # CPU time of this process: the rate on an idle core even when others share it.
+            'cpu_seconds': cpu_seconds, 'steps_per_cpu_s': int(steps) / max(cpu_seconds, 1e-9),
             'physics_steps_per_action': SUBSTEPS_PER_ACTION, 'physics_dt_s': PHYSICS_DT_S}

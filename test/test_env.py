@@ -369,3 +369,25 @@ def test_maze_path_environment_variable(tmp_path, monkeypatch):
     monkeypatch.setenv('QRL_NAV_MAZE_PATH', str(tmp_path))
     assert 'mine' in known_mazes()
     assert load_maze('mine').cylinders[0].center_xy == (2.0, 0.5)
+
+
+def test_bad_env_arguments():
+    with pytest.raises(ValueError, match='start_noise_m'):
+        MazeEnv('3x3', start_noise_m=0.5)  # the start has 0.324 m clearance
+    with pytest.raises(ValueError, match='render_mode'):
+        MazeEnv('3x3', render_mode='human')
+    with pytest.raises(ValueError, match='drive_model'):
+        World('3x3', drive_model='teleport')
+    with pytest.raises(ConfigError, match='known mazes'):
+        MazeEnv('maze_9x9')
+
+
+def test_start_noise_stays_within_bounds():
+    env = MazeEnv('3x3', start_noise_m=0.05, start_noise_yaw_rad=0.1)
+    try:
+        poses = [env.reset(seed=seed)[1]['pose'] for seed in range(20)]
+    finally:
+        env.close()
+    offsets = np.array(poses) - np.array([0.5, 0.5, 0.0])
+    assert np.all(np.abs(offsets[:, :2]) <= 0.05) and np.all(np.abs(offsets[:, 2]) <= 0.1)
+    assert offsets[:, :2].std() > 0.01  # it does vary
