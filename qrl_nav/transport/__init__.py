@@ -47,6 +47,7 @@ _chosen: dict[str, ModuleType] = {}
 __all__ = [
     'BACKENDS', 'ExternalShutdownException', 'Node', 'QosSpec', 'RELIABLE_QOS', 'SENSOR_QOS',
     'backend_module', 'backend_name', 'deserialize', 'init', 'msgs', 'ns_to_time', 'ok',
+    'remove_ros_args', 'ros_type_name',
     'serialize', 'shutdown', 'spin', 'spin_once', 'time_to_ns', 'try_shutdown',
 ]
 
@@ -92,6 +93,24 @@ def init(args: list[str] | None = None, backend: str | None = None) -> None:
     :param backend: ``'rclpy'`` or ``'dds'``; None: ``QRL_NAV_TRANSPORT``, else by import.
     """
     backend_module(backend).init(args)
+
+
+def remove_ros_args(args: list[str]) -> list[str]:
+    """
+    Return ``args`` without its ``--ros-args ... [--]`` sections (rclpy's helper of the name).
+
+    :param args: a command line such as ``sys.argv``.
+    :return: the words a node's own argparse should see.
+    """
+    kept, in_ros_args = [], False
+    for word in args:
+        if word == '--ros-args':
+            in_ros_args = True
+        elif in_ros_args and word == '--':
+            in_ros_args = False
+        elif not in_ros_args:
+            kept.append(word)
+    return kept
 
 
 def ok() -> bool:

@@ -264,31 +264,46 @@ class Parameter:
 
 
 class Logger:
-    """Print ``[LEVEL] [epoch] [node]: message`` to stderr, like rcutils' default format."""
+    """
+    Print ``[LEVEL] [epoch] [node]: message`` to stderr, like rcutils' default format.
+
+    Takes rclpy's ``once`` and ``throttle_duration_sec`` keywords, keyed by call site.
+    """
 
     def __init__(self, name: str):
         self.name = name
+        self._last_s: dict[tuple, float] = {}
 
-    def _log(self, level: str, message: str) -> None:
+    def _log(self, level: str, message: str, once: bool = False,
+             throttle_duration_sec: float | None = None) -> None:
+        if once or throttle_duration_sec:
+            caller = sys._getframe(2)
+            site = (level, caller.f_code.co_filename, caller.f_lineno)
+            now = time.monotonic()
+            if site in self._last_s and (once or now - self._last_s[site]
+                                         < throttle_duration_sec):
+                return
+            self._last_s[site] = now
         print(f'[{level}] [{time.time():.9f}] [{self.name}]: {message}', file=sys.stderr,
               flush=True)
 
-    def debug(self, message: str) -> None:
+    def debug(self, message: str, **kwargs) -> None:
         pass  # rcutils' default level is INFO
 
-    def info(self, message: str) -> None:
-        self._log('INFO', message)
+    def info(self, message: str, **kwargs) -> None:
+        self._log('INFO', message, **kwargs)
 
-    def warn(self, message: str) -> None:
-        self._log('WARN', message)
+    def warn(self, message: str, **kwargs) -> None:
+        self._log('WARN', message, **kwargs)
 
-    warning = warn
+    def warning(self, message: str, **kwargs) -> None:
+        self._log('WARN', message, **kwargs)
 
-    def error(self, message: str) -> None:
-        self._log('ERROR', message)
+    def error(self, message: str, **kwargs) -> None:
+        self._log('ERROR', message, **kwargs)
 
-    def fatal(self, message: str) -> None:
-        self._log('FATAL', message)
+    def fatal(self, message: str, **kwargs) -> None:
+        self._log('FATAL', message, **kwargs)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -610,10 +625,15 @@ def bench_round_trip(n: int = 1000, payload_floats: int = 8) -> dict:
 
     :param n: timed round trips (after 20 warm-up ones).
     :param payload_floats: floats per ping (a Float32MultiArray, reliable QoS).
-    :return: ``{'n', 'median_us', 'p99_us', 'mean_us', 'min_us', 'discovery_s'}``.
+    :return: ``{'n', 'payload_bytes', 'median_us', 'p99_us', 'mean_us', 'min_us',
+        'discovery_s'}``.
     """
     import multiprocessing
 
+    if _state.participant is not None:
+        raise RuntimeError('bench_round_trip needs a process without a DDS participant '
+                           '(it picks its own domain id and Discovery Tag)')
+    saved_env = {key: os.environ.get(key) for key in ('ROS_DOMAIN_ID', 'QRL_NAV_DDS_TAG')}
     domain = 200 + os.getpid() % 30
     tag = f'qrl_nav_bench_{os.getpid()}'
     os.environ['ROS_DOMAIN_ID'], os.environ['QRL_NAV_DDS_TAG'] = str(domain), tag
@@ -650,8 +670,15 @@ def bench_round_trip(n: int = 1000, payload_floats: int = 8) -> dict:
         node.destroy_node()
         echo.terminate()
         echo.join(5)
+        shutdown()
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
     samples_us.sort()
-    return {'n': n, 'median_us': statistics.median(samples_us),
+    return {'n': n, 'payload_bytes': len(serialize(msg)),
+            'median_us': statistics.median(samples_us),
             'p99_us': samples_us[min(len(samples_us) - 1, math.ceil(0.99 * len(samples_us)) - 1)],
             'mean_us': statistics.fmean(samples_us), 'min_us': samples_us[0],
             'discovery_s': discovery_s}
