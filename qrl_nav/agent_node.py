@@ -1,0 +1,313 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+agent_node: policy inference for any differential-drive robot (``ros2 run qrl_nav agent_node``).
+
+Subscribes ``scan`` (sensor_msgs/LaserScan, any layout: -pi..pi or 0..2pi, any ray count,
++inf = no return; the rays nearest ``lidar_angles_rad`` are used) and ``odom``
+(nav_msgs/Odometry, twist in the body frame), computes the six features with
+:func:`qrl_nav.features.observation`, runs the actor (wheel speeds in rad/s) and publishes
+``cmd_vel`` as geometry_msgs/Twist or TwistStamped (``cmd_type``), converted with the
+drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
+
+- ``lockstep: false``: a command every ``1 / rate_hz`` s of wall time from the latest
+  scan and odom. ``lockstep: true``: one command per new observation, i.e. per scan/odom
+  pair with equal stamps, stamped (TwistStamped) with that observation's stamp; a resent
+  observation gets the same command again (the sim drops duplicates by stamp).
+- Watchdog: when the last scan or odom arrived more than ``watchdog_timeout_s`` ago (wall
+  time), the command is zero (free-running: every tick; lockstep: once, stamped with the
+  node's clock so it answers no observation). The node never publishes NaN: a NaN ray, a
+  scan that does not cover the wanted angles, a bad orientation or a NaN action give a
+  zero command and a throttled warning.
+- ``exploration_noise`` > 0 (training) adds N(0, std) rad/s per wheel from a generator
+  seeded with ``seed``, clipped to the actor's action bounds.
+- ``policy_weights`` (std_msgs/Float32MultiArray): a flat weight vector as
+  :func:`qrl_nav.ddpg.flat_parameters` writes it replaces the actor's weights; a vector of
+  the wrong length or with NaN is ignored with a warning.
+
+``policy`` is a shipped policy name, a ``policy.pt``, a run directory, a ``checkpoint.pt``,
+or a zoo model name (``c_7_7``, ``q_8_5``: fresh weights, for training where
+``policy_weights`` brings the learner's).
+"""
+
+import math
+from pathlib import Path
+import time
+
+import numpy as np
+import torch
+
+from qrl_nav import transport
+from qrl_nav.checkpoint import CHECKPOINT_FORMAT, load_file, load_policy, load_weights
+from qrl_nav.ddpg import load_flat_parameters
+from qrl_nav.episode import Throttle, observation_from_messages, stamp_ns
+from qrl_nav.errors import CheckpointError, ConfigError
+from qrl_nav.features import LIDAR_ANGLES_RAD, FeatureConfig
+from qrl_nav.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.transport import msgs
+
+CMD_TYPES = ('twist', 'twist_stamped')
+WATCHDOG_TICK_S = 0.05
+_DRIVE = DiffDrive()
+
+
+def load_actor(policy: str, seed: int = 0) -> tuple[torch.nn.Module, str]:
+    """
+    Build the actor named by the ``policy`` parameter (see the module docstring).
+
+    :param policy: shipped name, policy file, run directory, checkpoint file or model name
+    :param seed: seed of the initial weights for a bare model name
+    :return: (actor in eval mode, a description for the log)
+    :raises CheckpointError: when nothing matches
+    """
+    from qrl_nav.models.zoo import build_actor_critic, parse_model_name
+
+    if not policy:
+        raise CheckpointError('parameter policy is empty: give a shipped policy name, a '
+                              'policy or checkpoint file, a run directory or a model name')
+    path = Path(policy)
+    checkpoint = path / 'checkpoint.pt' if path.is_dir() else path
+    try:
+        actor, metadata = load_policy(policy)
+        return actor, f'policy {policy} ({actor.model_name})'
+    except CheckpointError as error:
+        if checkpoint.is_file() and not (path / 'policy.pt').is_file():
+            state = load_file(checkpoint, CHECKPOINT_FORMAT)
+            config = state['config']
+            actor, _ = build_actor_critic(config['model'],
+                                          feature_scaling=config.get('feature_scaling', 'raw'))
+            load_weights(actor, state['learner']['actor'], str(checkpoint))
+            actor.eval()
+            return actor, f'checkpoint {checkpoint} ({config["model"]})'
+        try:
+            parse_model_name(policy)
+        except ConfigError:
+            raise error from None
+    actor, _ = build_actor_critic(policy, generator=torch.Generator().manual_seed(seed))
+    actor.eval()
+    return actor, f'model {policy} with fresh weights (seed {seed})'
+
+
+class Agent:
+    """Features, policy, noise and watchdog of agent_node, free of any middleware."""
+
+    def __init__(self, actor: torch.nn.Module, features: FeatureConfig, cmd_type: str = 'twist',
+                 lockstep: bool = False, watchdog_timeout_s: float = 0.5,
+                 exploration_noise: float = 0.0, seed: int = 0, warn=None) -> None:
+        if cmd_type not in CMD_TYPES:
+            raise ConfigError(f'cmd_type {cmd_type!r} is not one of {list(CMD_TYPES)}')
+        self.actor = actor
+        self.features = features
+        self.drive = features.drive
+        self.cmd_type = cmd_type
+        self.lockstep = lockstep
+        self.watchdog_timeout_s = watchdog_timeout_s
+        self.exploration_noise = exploration_noise
+        self.generator = torch.Generator().manual_seed(seed)
+        self.warn = warn or (lambda message: None)
+        self.throttle = Throttle(1.0)
+        self.n_weights = sum(p.numel() for p in actor.parameters())
+        low = (actor.action_bias - actor.action_scale).float()
+        high = (actor.action_bias + actor.action_scale).float()
+        self.action_low = torch.maximum(low, torch.tensor(self.drive.wheel_speed_min_radps))
+        self.action_high = torch.minimum(high, torch.tensor(self.drive.wheel_speed_max_radps))
+        self.scan = self.odom = None
+        self.scan_rx_s = self.odom_rx_s = -math.inf
+        self.answered_stamp_ns = None
+        self.last_command = None
+        self.zero_sent = False
+        self.commands = 0
+
+    # -- inputs -------------------------------------------------------------------------
+
+    def on_scan(self, msg, now_s: float, now_ns: int):
+        """Store a scan; in lockstep, return the command if it completes an observation."""
+        self.scan, self.scan_rx_s, self.zero_sent = msg, now_s, False
+        if not self.lockstep:
+            return None
+        if self.answered_stamp_ns == stamp_ns(msg.header):
+            return self.last_command  # the sim resent an observation: same answer again
+        return self._lockstep_answer(now_ns)
+
+    def on_odom(self, msg, now_s: float, now_ns: int):
+        """Store an odometry; in lockstep, return the command if it completes an observation."""
+        self.odom, self.odom_rx_s, self.zero_sent = msg, now_s, False
+        if not self.lockstep or self.answered_stamp_ns == stamp_ns(msg.header):
+            return None
+        return self._lockstep_answer(now_ns)
+
+    def on_weights(self, msg) -> bool:
+        """
+        Replace the actor's weights with a flat vector (``ddpg.flat_parameters`` order).
+
+        :return: whether the weights were taken
+        """
+        flat = np.asarray(msg.data, dtype=np.float32)
+        if flat.size != self.n_weights:
+            self.warn(f'ignoring policy_weights: {flat.size} values, the actor '
+                      f'{getattr(self.actor, "model_name", "?")} has {self.n_weights}')
+            return False
+        if not np.isfinite(flat).all():
+            self.warn('ignoring policy_weights with NaN or inf')
+            return False
+        load_flat_parameters(self.actor, torch.from_numpy(flat))
+        return True
+
+    def _lockstep_answer(self, now_ns: int):
+        if self.scan is None or self.odom is None:
+            return None
+        stamp = stamp_ns(self.scan.header)
+        if stamp != stamp_ns(self.odom.header):
+            return None
+        self.answered_stamp_ns = stamp
+        self.last_command = self.act(now_ns, stamp)
+        return self.last_command
+
+    # -- outputs ------------------------------------------------------------------------
+
+    def stale(self, now_s: float) -> bool:
+        """Whether scan or odom is older than the watchdog timeout (or missing)."""
+        return (now_s - self.scan_rx_s > self.watchdog_timeout_s
+                or now_s - self.odom_rx_s > self.watchdog_timeout_s)
+
+    def tick(self, now_s: float, now_ns: int):
+        """Free-running control tick: the policy's command, or zero when stale."""
+        if self.stale(now_s):
+            self.zero_sent = True
+            return self.command(0.0, 0.0, now_ns)
+        return self.act(now_ns, now_ns)
+
+    def watchdog(self, now_s: float, now_ns: int):
+        """Return a zero command once when the sensors go stale (between control ticks)."""
+        if self.zero_sent or self.scan is None and self.odom is None or not self.stale(now_s):
+            return None
+        self.zero_sent = True
+        self.warn(f'scan or odom older than {self.watchdog_timeout_s} s: zero command')
+        return self.command(0.0, 0.0, now_ns)
+
+    def act(self, now_ns: int, stamp: int):
+        """
+        Return the policy's command for the latest scan and odom (zero for unusable input).
+
+        :param now_ns: the node's clock (ns), used when no observation stamp applies
+        :param stamp: the stamp to put on a TwistStamped
+        :return: the command message
+        """
+        try:
+            obs = observation_from_messages(self.scan, self.odom, self.features)
+        except (ValueError, AttributeError) as error:
+            if self.throttle('observation'):
+                self.warn(f'unusable observation, zero command: {error}')
+            return self.command(0.0, 0.0, stamp)
+        left, right = self.policy_action(obs)
+        if not (math.isfinite(left) and math.isfinite(right)):
+            if self.throttle('action'):
+                self.warn('the policy returned NaN, zero command')
+            return self.command(0.0, 0.0, stamp)
+        return self.command(left, right, stamp)
+
+    def policy_action(self, obs: np.ndarray) -> tuple[float, float]:
+        """Wheel speeds (rad/s) of the actor for one observation, plus exploration noise."""
+        with torch.no_grad():
+            action = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0]
+            if self.exploration_noise > 0.0:
+                noise = torch.randn(action.shape, generator=self.generator, dtype=action.dtype)
+                action = action + noise * self.exploration_noise
+            action = torch.minimum(torch.maximum(action, self.action_low), self.action_high)
+        return float(action[0]), float(action[1])
+
+    def command(self, left_radps: float, right_radps: float, stamp: int):
+        """Build the Twist / TwistStamped message for wheel speeds."""
+        linear_mps, angular_radps = wheels_to_twist(left_radps, right_radps,
+                                                    self.drive.wheel_radius_m,
+                                                    self.drive.wheel_separation_m)
+        twist = msgs.Twist()
+        twist.linear.x, twist.angular.z = linear_mps, angular_radps
+        self.commands += 1
+        if self.cmd_type == 'twist':
+            return twist
+        stamped = msgs.TwistStamped(twist=twist)
+        stamped.header.stamp, stamped.header.frame_id = transport.ns_to_time(stamp), 'base_link'
+        return stamped
+
+
+class AgentNode(transport.Node):
+    """The ROS shell around :class:`Agent`."""
+
+    def __init__(self) -> None:
+        super().__init__('agent_node')
+        policy = self.declare_parameter('policy', '').value
+        lidar_angles = self.declare_parameter('lidar_angles_rad', list(LIDAR_ANGLES_RAD)).value
+        max_range_m = self.declare_parameter('max_range_m', FeatureConfig.max_range_m).value
+        drive = DiffDrive(
+            wheel_radius_m=self.declare_parameter('wheel_radius_m', _DRIVE.wheel_radius_m).value,
+            wheel_separation_m=self.declare_parameter(
+                'wheel_separation_m', _DRIVE.wheel_separation_m).value,
+            wheel_speed_min_radps=self.declare_parameter(
+                'wheel_speed_min_radps', _DRIVE.wheel_speed_min_radps).value,
+            wheel_speed_max_radps=self.declare_parameter(
+                'wheel_speed_max_radps', _DRIVE.wheel_speed_max_radps).value)
+        cmd_type = self.declare_parameter('cmd_type', 'twist').value
+        rate_hz = self.declare_parameter('rate_hz', 2.0).value
+        lockstep = self.declare_parameter('lockstep', False).value
+        watchdog_timeout_s = self.declare_parameter('watchdog_timeout_s', 0.5).value
+        exploration_noise = self.declare_parameter('exploration_noise', 0.0).value
+        seed = self.declare_parameter('seed', 0).value
+        torch.set_num_threads(self.declare_parameter('threads', 1).value)
+        actor, description = load_actor(policy, seed)
+        features = FeatureConfig(max_range_m=max_range_m,
+                                 lidar_angles_rad=tuple(float(a) for a in lidar_angles),
+                                 drive=drive)
+        self.agent = Agent(actor, features, cmd_type, lockstep, watchdog_timeout_s,
+                           exploration_noise, seed, warn=self.get_logger().warn)
+
+        msg_type = msgs.TwistStamped if cmd_type == 'twist_stamped' else msgs.Twist
+        self.cmd_pub = self.create_publisher(msg_type, 'cmd_vel', transport.RELIABLE_QOS)
+        self.create_subscription(msgs.LaserScan, 'scan', self.scan_callback,
+                                 transport.SENSOR_QOS)
+        self.create_subscription(msgs.Odometry, 'odom', self.odom_callback, transport.SENSOR_QOS)
+        self.create_subscription(msgs.Float32MultiArray, 'policy_weights', self.weights_callback,
+                                 transport.RELIABLE_QOS)
+
+        if not lockstep:
+            self.create_timer(1.0 / rate_hz, self.control_callback)
+        self.create_timer(min(WATCHDOG_TICK_S, watchdog_timeout_s / 4.0), self.watchdog_callback)
+        self.get_logger().info(f'{description}, {"lockstep" if lockstep else f"{rate_hz} Hz"}, '
+                               f'cmd_type {cmd_type}, exploration noise {exploration_noise}')
+
+    def now(self) -> tuple[float, int]:
+        return time.monotonic(), self.get_clock().now().nanoseconds
+
+    def publish(self, command) -> None:
+        if command is not None:
+            self.cmd_pub.publish(command)
+
+    def scan_callback(self, msg) -> None:
+        self.publish(self.agent.on_scan(msg, *self.now()))
+
+    def odom_callback(self, msg) -> None:
+        self.publish(self.agent.on_odom(msg, *self.now()))
+
+    def weights_callback(self, msg) -> None:
+        self.agent.on_weights(msg)
+
+    def control_callback(self) -> None:
+        self.publish(self.agent.tick(*self.now()))
+
+    def watchdog_callback(self) -> None:
+        self.publish(self.agent.watchdog(*self.now()))
+
+
+def main(args: list[str] | None = None) -> None:
+    transport.init(args)
+    node = AgentNode()
+    try:
+        transport.spin(node)
+    except (KeyboardInterrupt, transport.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        transport.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,353 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+sim_node: the maze world behind ROS 2 topics (``ros2 run qrl_nav sim_node``).
+
+Topics (REP 103/105, SI units; every stamp is sim time, also published on ``/clock``):
+
+=================  ====================================  ========  ============================
+topic              type                                  QoS       meaning
+=================  ====================================  ========  ============================
+``scan``           sensor_msgs/LaserScan                 sensor    full LiDAR scan, frame
+                                                                   ``base_scan``; ray i at
+                                                                   angle_min + i increment,
+                                                                   angle_min = -pi, +inf = no
+                                                                   return within range_max
+``odom``           nav_msgs/Odometry                     sensor    ``odom`` -> ``base_link``;
+                                                                   the odom frame is the maze
+                                                                   frame (start at (0.5, 0.5));
+                                                                   twist in ``base_link``
+``collision``      std_msgs/Bool                         reliable  contact with a wall or an
+                                                                   obstacle during the last
+                                                                   control period (one per new
+                                                                   observation, never resent)
+``/clock``         rosgraph_msgs/Clock                   reliable  sim time
+``/tf``            tf2_msgs/TFMessage                    reliable  odom -> base_link
+``cmd_vel``        geometry_msgs/Twist or TwistStamped   reliable  ``cmd_type`` 'twist' /
+                                                                   'twist_stamped'; converted
+                                                                   with the drive kinematics
+``wheel_cmd``      std_msgs/Float32MultiArray            reliable  ``cmd_type`` 'wheels':
+                                                                   ``data = [left, right]``
+                                                                   wheel speeds (rad/s)
+``initialpose``    geometry_msgs/PoseWithCovarianceSt.   reliable  reset the robot to this pose
+=================  ====================================  ========  ============================
+
+Commands are clipped to the wheel-speed bounds of :class:`~qrl_nav.kinematics.DiffDrive`
+and rounded to float32, the dtype of ``MazeEnv``'s action space, so a command over topics
+applies exactly the wheel speeds the in-process environment applies for the same action.
+A command with a NaN is ignored with a warning.
+
+Lockstep protocol (``lockstep: true``; what makes topic training reproducible):
+
+1. Every new observation is published as ``/clock``, ``collision``, ``scan``, ``odom``,
+   ``/tf``, all stamped with the same sim time ``S``. Sim time is an integer count of
+   nanoseconds that only moves forward: one control period (0.5 s) per applied command,
+   one physics tick (10 ms) per reset, so every observation has its own stamp. At
+   start-up the world is reset to the maze start and that observation is published.
+2. The sim then waits for exactly one *answer* to observation ``S``: a command or a
+   reset. A TwistStamped or an ``initialpose`` answers ``S`` only if its
+   ``header.stamp`` equals ``S``; Twist and wheel commands carry no stamp and answer
+   whichever observation is pending. Everything else (a second answer, a stamp of an
+   older observation) is dropped, so a late command can never move the next episode.
+   An ``initialpose`` stamped zero resets unconditionally (RViz-style tools).
+3. A command advances the world one control period (50 x 10 ms physics steps; the step
+   stops at the first contact) and publishes the next observation; a reset places the
+   robot at rest at the pose (exactly the maze start when the pose is the maze start)
+   and publishes the fresh observation with ``collision`` false.
+4. While unanswered, ``scan``, ``odom`` and ``/clock`` of ``S`` are resent every
+   ``resend_period_s`` (same stamp), so a late-joining or lossy peer still gets them;
+   ``collision`` is not resent, so a subscriber can pair each ``collision`` with the first
+   new stamp after its own answer.
+
+Free-running (``lockstep: false``): the world advances one control period per
+``control_period_s`` of wall time with the latest command (zero wheels after
+``cmd_timeout_s`` without one), as a real robot would; resets apply at once.
+"""
+
+import inspect
+import math
+import time
+
+from qrl_nav import transport
+from qrl_nav.episode import clip_wheels, twist_command
+from qrl_nav.features import FeatureConfig, yaw_from_quaternion
+from qrl_nav.kinematics import DiffDrive
+from qrl_nav.transport import msgs
+from sim_node.mazes import load_maze
+from sim_node.world import PHYSICS_DT_S, World
+
+CMD_TYPES = ('twist', 'twist_stamped', 'wheels')
+NS_PER_S = 1_000_000_000
+RESET_TICK_NS = round(PHYSICS_DT_S * NS_PER_S)
+_DRIVE = DiffDrive()
+_WORLD_DEFAULTS = inspect.signature(World).parameters
+# A reset pose this close to the maze start is taken as the start itself (quaternion
+# round trips are not bit exact).
+_START_TOLERANCE = 1e-9
+
+
+def yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
+    """
+    Return the quaternion (x, y, z, w) of a rotation by ``yaw_rad`` about z.
+
+    :param yaw_rad: heading (rad)
+    :return: (0, 0, sin(yaw / 2), cos(yaw / 2))
+    """
+    return 0.0, 0.0, math.sin(yaw_rad / 2.0), math.cos(yaw_rad / 2.0)
+
+
+class Simulator:
+    """
+    The world plus the lockstep bookkeeping, free of any middleware (see the module doc).
+
+    Methods return the messages to publish as ``{topic: msg}`` (empty when nothing is due).
+    """
+
+    def __init__(self, maze: str, scan_rays: int, max_range_m: float, control_period_s: float,
+                 drive: DiffDrive, lockstep: bool) -> None:
+        self.maze = load_maze(maze)
+        self.drive = drive
+        self.lockstep = lockstep
+        self.substeps = max(1, round(control_period_s / PHYSICS_DT_S))
+        self.control_period_ns = round(self.substeps * PHYSICS_DT_S * NS_PER_S)
+        self.world = World(self.maze, scan_rays=scan_rays, max_range_m=max_range_m,
+                           drive=drive)
+        self.sim_time_ns = 0
+        self.pending_stamp_ns = None  # the observation waiting for an answer (lockstep)
+        self.answered = True
+        self.collided = False
+        self.wheels = (0.0, 0.0)
+        self.dropped = 0
+        self.steps = 0
+        self.last_observation: dict = {}
+
+    # -- answers ------------------------------------------------------------------------
+
+    def accepts(self, stamp_ns: int | None) -> bool:
+        """
+        Whether an answer with this stamp (None: unstamped) may be applied now.
+
+        :param stamp_ns: the answer's ``header.stamp`` in ns, or None
+        :return: True in free-running mode; in lockstep, for the first answer to the
+            pending observation
+        """
+        if not self.lockstep:
+            return True
+        if self.answered or (stamp_ns is not None and stamp_ns != self.pending_stamp_ns):
+            self.dropped += 1
+            return False
+        return True
+
+    def command(self, wheels: tuple[float, float] | None, stamp_ns: int | None = None) -> dict:
+        """
+        Take a wheel command; in lockstep, step and return the next observation.
+
+        :param wheels: clipped (left, right) from :func:`clip_wheels`, None for a bad one
+        :param stamp_ns: the command's stamp (TwistStamped), None for unstamped commands
+        :return: messages to publish
+        """
+        if wheels is None or not self.accepts(stamp_ns):
+            return {}
+        self.wheels = wheels
+        if not self.lockstep:
+            return {}
+        return self.step()
+
+    def step(self) -> dict:
+        """Advance one control period with the current wheel speeds; return the observation."""
+        self.collided = self.world.step(self.wheels[0], self.wheels[1], self.substeps)
+        self.sim_time_ns += self.control_period_ns
+        self.steps += 1
+        return self.observation()
+
+    def reset(self, x: float, y: float, yaw: float, stamp_ns: int | None = None) -> dict:
+        """
+        Put the robot at rest at a pose and return the fresh observation.
+
+        :param x: position x (m, maze frame)
+        :param y: position y (m)
+        :param yaw: heading (rad)
+        :param stamp_ns: the request's stamp; 0 or None resets unconditionally
+        :return: messages to publish
+        :raises ValueError: for a non-finite pose or one inside a wall or an obstacle
+        """
+        if not all(math.isfinite(value) for value in (x, y, yaw)):
+            raise ValueError(f'reset pose must be finite, got ({x}, {y}, {yaw})')
+        if self.maze.clearance_m(x, y) - self.drive.base_radius_m <= 0.0:
+            raise ValueError(f'reset pose ({x:.3f}, {y:.3f}) puts the robot into a wall or an '
+                             f'obstacle of maze {self.maze.name}')
+        if stamp_ns and not self.accepts(stamp_ns):
+            return {}
+        start_x, start_y = self.maze.start_xy
+        if (abs(x - start_x) <= _START_TOLERANCE and abs(y - start_y) <= _START_TOLERANCE
+                and abs(yaw - self.maze.start_yaw) <= _START_TOLERANCE):
+            x, y, yaw = float(start_x), float(start_y), float(self.maze.start_yaw)
+        self.world.reset(x, y, yaw)
+        self.wheels = (0.0, 0.0)
+        self.collided = False
+        self.sim_time_ns += RESET_TICK_NS
+        return self.observation()
+
+    # -- observations -------------------------------------------------------------------
+
+    def observation(self) -> dict:
+        """Build the messages of the current state, stamped with the sim time; mark pending."""
+        stamp = transport.ns_to_time(self.sim_time_ns)
+        x, y, yaw = self.world.pose()
+        linear_mps, angular_radps = self.world.velocity()
+        ranges = self.world.scan()
+        world = self.world
+        scan = msgs.LaserScan(
+            angle_min=world.scan_angle_min,
+            angle_max=world.scan_angle_min + (world.scan_rays - 1) * world.scan_angle_increment,
+            angle_increment=world.scan_angle_increment, time_increment=0.0,
+            scan_time=self.control_period_ns / NS_PER_S, range_min=0.0,
+            range_max=world.max_range_m, ranges=ranges.tolist())
+        scan.header.stamp, scan.header.frame_id = stamp, 'base_scan'
+        qx, qy, qz, qw = yaw_quaternion(yaw)
+        odom = msgs.Odometry(child_frame_id='base_link')
+        odom.header.stamp, odom.header.frame_id = stamp, 'odom'
+        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+        orientation = odom.pose.pose.orientation
+        orientation.x, orientation.y, orientation.z, orientation.w = qx, qy, qz, qw
+        odom.twist.twist.linear.x, odom.twist.twist.angular.z = linear_mps, angular_radps
+        transform = msgs.TransformStamped(child_frame_id='base_link')
+        transform.header.stamp, transform.header.frame_id = stamp, 'odom'
+        transform.transform.translation.x, transform.transform.translation.y = x, y
+        rotation = transform.transform.rotation
+        rotation.x, rotation.y, rotation.z, rotation.w = qx, qy, qz, qw
+        self.pending_stamp_ns, self.answered = self.sim_time_ns, False
+        self.last_observation = {
+            'clock': msgs.Clock(clock=stamp), 'collision': msgs.Bool(data=bool(self.collided)),
+            'scan': scan, 'odom': odom, 'tf': msgs.TFMessage(transforms=[transform])}
+        return self.last_observation
+
+    def resend(self) -> dict:
+        """Return the pending observation again (lockstep), without ``collision``."""
+        if not self.lockstep or self.answered or not self.last_observation:
+            return {}
+        return {topic: msg for topic, msg in self.last_observation.items()
+                if topic != 'collision'}
+
+    def close(self) -> None:
+        self.world.close()
+
+
+class SimNode(transport.Node):
+    """The ROS shell around :class:`Simulator`: parameters, QoS, topics, timers."""
+
+    def __init__(self) -> None:
+        super().__init__('sim_node')
+        maze = self.declare_parameter('maze', '3x3').value
+        lockstep = self.declare_parameter('lockstep', True).value
+        control_period_s = self.declare_parameter('control_period_s', 0.5).value
+        scan_rays = self.declare_parameter('scan_rays',
+                                           _WORLD_DEFAULTS['scan_rays'].default).value
+        max_range_m = self.declare_parameter('max_range_m', FeatureConfig.max_range_m).value
+        self.cmd_type = self.declare_parameter('cmd_type', 'twist').value
+        drive = DiffDrive(
+            wheel_radius_m=self.declare_parameter('wheel_radius_m', _DRIVE.wheel_radius_m).value,
+            wheel_separation_m=self.declare_parameter(
+                'wheel_separation_m', _DRIVE.wheel_separation_m).value,
+            base_radius_m=self.declare_parameter('base_radius_m', _DRIVE.base_radius_m).value,
+            wheel_speed_min_radps=self.declare_parameter(
+                'wheel_speed_min_radps', _DRIVE.wheel_speed_min_radps).value,
+            wheel_speed_max_radps=self.declare_parameter(
+                'wheel_speed_max_radps', _DRIVE.wheel_speed_max_radps).value)
+        resend_period_s = self.declare_parameter('resend_period_s', 1.0).value
+        self.cmd_timeout_s = self.declare_parameter('cmd_timeout_s', 1.0).value
+        if self.cmd_type not in CMD_TYPES:
+            raise ValueError(f'cmd_type {self.cmd_type!r} is not one of {list(CMD_TYPES)}')
+        self.sim = Simulator(maze, scan_rays, max_range_m, control_period_s, drive, lockstep)
+        self.last_cmd_s = time.monotonic()
+
+        sensor_qos, reliable_qos = transport.SENSOR_QOS, transport.RELIABLE_QOS
+        self.pubs = {
+            'clock': self.create_publisher(msgs.Clock, '/clock', reliable_qos),
+            'collision': self.create_publisher(msgs.Bool, 'collision', reliable_qos),
+            'scan': self.create_publisher(msgs.LaserScan, 'scan', sensor_qos),
+            'odom': self.create_publisher(msgs.Odometry, 'odom', sensor_qos),
+            'tf': self.create_publisher(msgs.TFMessage, '/tf', reliable_qos),
+        }
+        if self.cmd_type == 'wheels':
+            self.create_subscription(msgs.Float32MultiArray, 'wheel_cmd', self.wheels_callback,
+                                     reliable_qos)
+        elif self.cmd_type == 'twist_stamped':
+            self.create_subscription(msgs.TwistStamped, 'cmd_vel', self.twist_stamped_callback,
+                                     reliable_qos)
+        else:
+            self.create_subscription(msgs.Twist, 'cmd_vel', self.twist_callback, reliable_qos)
+        self.create_subscription(msgs.PoseWithCovarianceStamped, 'initialpose',
+                                 self.initialpose_callback, reliable_qos)
+
+        if lockstep:
+            self.create_timer(resend_period_s, self.resend_callback)
+        else:
+            self.create_timer(control_period_s, self.step_callback)
+        start_x, start_y = self.sim.maze.start_xy
+        self.publish(self.sim.reset(start_x, start_y, self.sim.maze.start_yaw))
+        self.get_logger().info(
+            f'maze {self.sim.maze.name}, {"lockstep" if lockstep else "free-running"}, '
+            f'{scan_rays} rays, cmd_type {self.cmd_type}')
+
+    def publish(self, messages: dict) -> None:
+        for topic, msg in messages.items():
+            self.pubs[topic].publish(msg)
+
+    def twist_callback(self, msg) -> None:
+        self.on_command(twist_command(msg.linear.x, msg.angular.z, self.sim.drive))
+
+    def twist_stamped_callback(self, msg) -> None:
+        twist = msg.twist
+        self.on_command(twist_command(twist.linear.x, twist.angular.z, self.sim.drive),
+                        transport.time_to_ns(msg.header.stamp))
+
+    def wheels_callback(self, msg) -> None:
+        if len(msg.data) != 2:
+            self.get_logger().warn(f'wheel_cmd needs [left, right], got {len(msg.data)} values')
+            return
+        self.on_command(clip_wheels(msg.data[0], msg.data[1], self.sim.drive))
+
+    def on_command(self, wheels, stamp_ns: int | None = None) -> None:
+        if wheels is None:
+            self.get_logger().warn('ignoring a command with NaN')
+            return
+        self.last_cmd_s = time.monotonic()
+        self.publish(self.sim.command(wheels, stamp_ns))
+
+    def initialpose_callback(self, msg) -> None:
+        pose = msg.pose.pose
+        q = pose.orientation
+        try:
+            yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+            self.publish(self.sim.reset(pose.position.x, pose.position.y, yaw,
+                                        transport.time_to_ns(msg.header.stamp)))
+        except ValueError as error:
+            self.get_logger().warn(f'ignoring initialpose: {error}')
+
+    def resend_callback(self) -> None:
+        self.publish(self.sim.resend())
+
+    def step_callback(self) -> None:
+        if time.monotonic() - self.last_cmd_s > self.cmd_timeout_s:
+            self.sim.wheels = (0.0, 0.0)
+        self.publish(self.sim.step())
+
+    def destroy_node(self) -> None:
+        self.sim.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    transport.init(args)
+    node = SimNode()
+    try:
+        transport.spin(node)
+    except (KeyboardInterrupt, transport.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        transport.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

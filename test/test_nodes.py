@@ -1,0 +1,330 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+Node logic without a middleware, checked against the in-process MazeEnv.
+
+sim_node's Simulator, agent_node's Agent and trainer_node's TopicTrainer are wired by an
+in-memory bus that delivers in a random order, with repeats and resends. No DDS
+participant is created here: only message classes are used.
+"""
+
+import math
+import random
+
+import numpy as np
+import pytest
+import torch
+
+from qrl_nav import transport
+from qrl_nav.agent_node import Agent, load_actor
+from qrl_nav.ddpg import DDPGConfig, flat_parameters
+from qrl_nav.episode import (
+    EpisodeTracker,
+    Observation,
+    clip_wheels,
+    observation_from_messages,
+    replay_in_env,
+    stamp_ns,
+    twist_command,
+)
+from qrl_nav.errors import CheckpointError
+from qrl_nav.features import FeatureConfig
+from qrl_nav.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.train import TrainConfig
+from qrl_nav.trainer_node import TopicTrainer
+from qrl_nav.transport import msgs
+
+torch.set_num_threads(1)
+DRIVE = DiffDrive()
+FEATURES = FeatureConfig()
+
+
+def scan_msg(ranges, angle_min=-math.pi, stamp=1_000, increment=None):
+    n = len(ranges)
+    increment = increment or 2 * math.pi / n
+    msg = msgs.LaserScan(angle_min=angle_min, angle_increment=increment,
+                         angle_max=angle_min + (n - 1) * increment, range_max=5.0,
+                         ranges=list(ranges))
+    msg.header.stamp = transport.ns_to_time(stamp)
+    return msg
+
+
+def odom_msg(x=0.5, y=0.5, yaw=0.0, linear=0.0, angular=0.0, stamp=1_000):
+    msg = msgs.Odometry()
+    msg.header.stamp = transport.ns_to_time(stamp)
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = linear, angular
+    return msg
+
+
+def make_agent(**kwargs) -> Agent:
+    actor, _ = load_actor('c_7_7', seed=3)
+    return Agent(actor, FEATURES, **kwargs)
+
+
+def twist_of(command):
+    return command.twist if hasattr(command, 'twist') else command
+
+
+# -- pure helpers -----------------------------------------------------------------------
+
+def test_commands_are_clipped_float32_and_nan_is_refused():
+    assert clip_wheels(12.0, -3.0) == (10.0, 0.0)
+    left, right = clip_wheels(1.1, 2.2)
+    assert (left, right) == (float(np.float32(1.1)), float(np.float32(2.2)))
+    assert clip_wheels(math.nan, 1.0) is None
+    # A twist made from float32 wheel speeds gives exactly those speeds back.
+    wheels = np.float32([3.3, 7.7])
+    twist = wheels_to_twist(float(wheels[0]), float(wheels[1]), DRIVE.wheel_radius_m,
+                            DRIVE.wheel_separation_m)
+    assert twist_command(*twist) == (float(wheels[0]), float(wheels[1]))
+
+
+def test_observation_from_any_scan_layout():
+    ranges = np.linspace(0.5, 4.5, 360)
+    odom = odom_msg(yaw=0.3, linear=0.2, angular=0.1)
+    reference = observation_from_messages(scan_msg(ranges), odom, FEATURES)
+    # The same rays in a 0..2pi layout: ray j of the new scan is ray (j + 180) % 360.
+    rolled = np.roll(ranges, -180)
+    shifted = observation_from_messages(scan_msg(rolled, angle_min=0.0), odom, FEATURES)
+    np.testing.assert_array_equal(reference, shifted)
+    assert reference[3] == pytest.approx(0.3)
+
+
+def test_episode_tracker_follows_the_env_rules():
+    tracker = EpisodeTracker((2.5, 2.5), 0.4, max_steps=2)
+    features = np.zeros(6, np.float32)
+    tracker.start(Observation(0, features, (0.5, 0.5, 0.0), False))
+    step = tracker.step(np.float32([1, 1]), Observation(1, features, (0.6, 0.5, 0.0), False))
+    assert step.reward == pytest.approx(math.hypot(2, 2) - math.hypot(1.9, 2))
+    assert not step.terminated and not step.truncated
+    step = tracker.step(np.float32([1, 1]), Observation(2, features, (0.6, 0.5, 0.0), False))
+    assert step.reward == -0.2 and step.truncated and not step.terminated
+    tracker.start(Observation(3, features, (2.3, 2.3, 0.0), False))
+    step = tracker.step(np.float32([0, 0]), Observation(4, features, (2.3, 2.3, 0.0), True))
+    assert step.terminated and step.success and not step.collision and step.reward == 10.0
+
+
+# -- agent ------------------------------------------------------------------------------
+
+def test_agent_lockstep_answers_each_observation_once_with_its_stamp():
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True)
+    ranges = np.full(360, 2.0)
+    assert agent.on_scan(scan_msg(ranges, stamp=5), 0.0, 0) is None
+    command = agent.on_odom(odom_msg(stamp=5), 0.0, 0)
+    assert stamp_ns(command.header) == 5
+    assert math.isfinite(command.twist.linear.x)
+    # A resent observation gets the same command, the odom of it nothing.
+    assert agent.on_scan(scan_msg(ranges, stamp=5), 0.1, 0) is command
+    assert agent.on_odom(odom_msg(stamp=5), 0.1, 0) is None
+    # Mismatched stamps wait for the pair.
+    assert agent.on_odom(odom_msg(stamp=6), 0.2, 0) is None
+    assert stamp_ns(agent.on_scan(scan_msg(ranges, stamp=6), 0.2, 0).header) == 6
+
+
+@pytest.mark.parametrize('ranges', [
+    np.full(360, math.nan),  # NaN everywhere
+    np.full(100, 1.0),  # a short scan: 100 one-degree rays from -pi miss -pi/4, 0, pi/4
+    np.zeros(0),  # empty
+])
+def test_agent_publishes_zero_for_unusable_scans(ranges):
+    warnings = []
+    agent = make_agent(warn=warnings.append)
+    scan = scan_msg(ranges, increment=math.radians(1.0)) if len(ranges) else msgs.LaserScan()
+    agent.on_scan(scan, 0.0, 0)
+    agent.on_odom(odom_msg(), 0.0, 0)
+    command = agent.tick(0.1, 0)
+    assert (command.linear.x, command.angular.z) == (0.0, 0.0)
+    assert warnings and 'zero command' in warnings[0]
+    agent.tick(0.2, 0)
+    assert len(warnings) == 1  # throttled
+
+
+def test_agent_watchdog_zeroes_stale_sensors():
+    agent = make_agent(watchdog_timeout_s=0.5)
+    agent.on_scan(scan_msg(np.full(360, 2.0)), 10.0, 0)
+    agent.on_odom(odom_msg(linear=0.1), 10.0, 0)
+    moving = agent.tick(10.1, 0)
+    assert moving.linear.x != 0.0
+    assert agent.watchdog(10.4, 0) is None
+    zero = agent.watchdog(10.51, 0)
+    assert (zero.linear.x, zero.angular.z) == (0.0, 0.0)
+    assert agent.watchdog(10.6, 0) is None  # once
+    assert agent.tick(10.7, 0).linear.x == 0.0
+    # Fresh data brings the policy back.
+    agent.on_scan(scan_msg(np.full(360, 2.0)), 11.0, 0)
+    agent.on_odom(odom_msg(linear=0.1), 11.0, 0)
+    assert agent.tick(11.1, 0).linear.x != 0.0
+
+
+def test_agent_takes_weights_of_the_right_length_only():
+    warnings = []
+    agent = make_agent(warn=warnings.append)
+    other, _ = load_actor('c_7_7', seed=9)
+    flat = flat_parameters(other)
+    assert not agent.on_weights(msgs.Float32MultiArray(data=flat[:-1].tolist()))
+    assert 'ignoring policy_weights' in warnings[-1]
+    bad = flat.clone()
+    bad[0] = math.nan
+    assert not agent.on_weights(msgs.Float32MultiArray(data=bad.tolist()))
+    assert agent.on_weights(msgs.Float32MultiArray(data=flat.tolist()))
+    assert torch.equal(flat_parameters(agent.actor), flat)
+
+
+def test_load_actor_errors_name_the_choices():
+    with pytest.raises(CheckpointError, match='neither'):
+        load_actor('no_such_policy')
+    with pytest.raises(CheckpointError, match='empty'):
+        load_actor('')
+
+
+# -- sim --------------------------------------------------------------------------------
+
+def test_sim_lockstep_takes_one_answer_per_observation():
+    from sim_node.node import Simulator
+
+    sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)
+    try:
+        first = sim.reset(0.5, 0.5, 0.0)
+        stamp = stamp_ns(first['scan'].header)
+        assert stamp > 0 and set(first) == {'clock', 'collision', 'scan', 'odom', 'tf'}
+        assert sim.command((5.0, 5.0), stamp + 1) == {}  # answers no observation
+        after = sim.command((5.0, 5.0), stamp)
+        assert stamp_ns(after['odom'].header) == stamp + 500_000_000
+        assert sim.command((5.0, 5.0), stamp) == {}  # late duplicate
+        assert sim.reset(0.5, 0.5, 0.0, stamp) == {}  # a reset for an old observation
+        assert 'collision' not in sim.resend()
+        fresh = sim.reset(0.5, 0.5, 0.0, stamp_ns(after['scan'].header))
+        assert fresh['odom'].pose.pose.position.x == 0.5 and not fresh['collision'].data
+        assert sim.reset(0.5, 0.5, 0.0, 0)  # stamp zero: unconditional
+        with pytest.raises(ValueError, match='wall'):
+            sim.reset(0.05, 0.05, 0.0)
+    finally:
+        sim.close()
+
+
+# -- the three together, over a scrambling in-memory bus -----------------------------------
+
+class Bus:
+    """Deliver messages between the node logics in a random order, with repeats."""
+
+    def __init__(self, sim, agent, trainer, seed: int) -> None:
+        self.sim, self.agent, self.trainer = sim, agent, trainer
+        self.rng = random.Random(seed)
+        self.queue: list = []
+        self.now_s = 0.0
+        self.commands = []
+
+    def post(self, source: str, messages: dict) -> None:
+        if messages is None:
+            return
+        if not isinstance(messages, dict):
+            messages = {'proposal': messages}
+        for topic, msg in messages.items():
+            self.queue.append((source, topic, msg))
+
+    def deliver(self, source, topic, msg) -> None:
+        now = self.now_s
+        if source == 'sim':
+            if topic == 'scan':
+                self.post('agent', self.agent.on_scan(msg, now, 0))
+                self.post('trainer', self.trainer.on_scan(msg, now))
+            elif topic == 'odom':
+                self.post('agent', self.agent.on_odom(msg, now, 0))
+                self.post('trainer', self.trainer.on_odom(msg, now))
+            elif topic == 'collision':
+                self.post('trainer', self.trainer.on_collision(msg, now))
+        elif source == 'agent':
+            self.post('trainer', self.trainer.on_proposal(msg, now))
+        elif topic == 'command':
+            self.commands.append(msg)
+            twist = msg.twist
+            self.post('sim', self.sim.command(twist_command(twist.linear.x, twist.angular.z),
+                                              stamp_ns(msg.header)))
+        elif topic == 'initialpose':
+            pose = msg.pose.pose
+            self.post('sim', self.sim.reset(pose.position.x, pose.position.y, 0.0,
+                                            stamp_ns(msg.header)))
+        elif topic == 'policy_weights':
+            self.agent.on_weights(msg)
+
+    def run(self, max_rounds: int = 200_000) -> None:
+        for _ in range(max_rounds):
+            if self.trainer.state == 'done':
+                return
+            self.now_s += 0.001
+            if not self.queue or self.rng.random() < 0.01:
+                self.post('sim', self.sim.resend())  # resends, as the sim's timer does
+                self.post('trainer', self.trainer.tick(self.now_s))
+                continue
+            # Any pending message may go first: cross-topic order is not guaranteed.
+            source, topic, msg = self.queue.pop(self.rng.randrange(len(self.queue)))
+            self.deliver(source, topic, msg)
+            if topic != 'collision' and self.rng.random() < 0.02:
+                # A repeat (a reliable topic never repeats, and collision is sent once).
+                self.deliver(source, topic, msg)
+        trainer = self.trainer
+        raise AssertionError(
+            f'the loop stalled in state {trainer.state}: answered {trainer.answered_stamp_ns}, '
+            f'completed {trainer.completed_stamp_ns}, sim pending {self.sim.pending_stamp_ns} '
+            f'answered {self.sim.answered}, scans {sorted(trainer.scans)}, odoms '
+            f'{sorted(trainer.odoms)}, collision {trainer.collision}, queue {len(self.queue)}')
+
+
+def test_lockstep_transitions_equal_the_env(tmp_path):
+    from sim_node.node import Simulator
+
+    config = TrainConfig(model='c_7_7', maze='3x3', seed=4, steps=160, checkpoint_every=80,
+                         max_episode_steps=30,
+                         ddpg=DDPGConfig(learning_starts=60, batch_size=8, buffer_size=500))
+    sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True, exploration_noise=1.0)
+    trainer = TopicTrainer(config, tmp_path / 'run', FEATURES, publish_weights_every=5)
+    bus = Bus(sim, agent, trainer, seed=1)
+    try:
+        bus.post('sim', sim.reset(0.5, 0.5, 0.0))  # sim_node's start-up observation
+        bus.run()
+    finally:
+        sim.close()
+    buffer = trainer.buffer
+    assert trainer.global_step == len(buffer) == 160 and trainer.episode >= 5
+    assert (tmp_path / 'run' / 'checkpoint.pt').exists()
+    assert (tmp_path / 'run' / 'policy.pt').exists()
+    # Random actions before learning_starts come from the trainer's own seeded generator.
+    expected = np.random.default_rng(config.seed + 1).uniform(0, 10, size=2).astype(np.float32)
+    np.testing.assert_array_equal(buffer.actions[0], expected)
+    errors = replay_in_env(buffer.obs[:160], buffer.actions[:160], buffer.rewards[:160],
+                           buffer.next_obs[:160], buffer.dones[:160], '3x3', 30)
+    assert errors['episodes'] == trainer.episode + (trainer.tracker.steps < 30
+                                                    and not buffer.dones[159])
+    assert errors['done_mismatches'] == 0
+    assert errors['obs_error'] <= 1e-6 and errors['next_obs_error'] <= 1e-6
+    assert errors['reward_error'] <= 1e-6
+
+
+def test_trainer_resumes_from_its_checkpoint(tmp_path):
+    from sim_node.node import Simulator
+
+    config = TrainConfig(model='c_7_7', maze='3x3', seed=2, steps=60, checkpoint_every=20,
+                         max_episode_steps=15,
+                         ddpg=DDPGConfig(learning_starts=10, batch_size=4, buffer_size=100))
+    sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True)
+    first = TopicTrainer(config, tmp_path, FEATURES)
+    try:
+        config.steps = 30
+        bus = Bus(sim, agent, first, seed=2)
+        bus.post('sim', sim.reset(0.5, 0.5, 0.0))
+        bus.run()
+        saved_step = first.global_step
+        config.steps = 60
+        second = TopicTrainer(config, tmp_path, FEATURES)
+        assert second.global_step == saved_step and len(second.buffer) == saved_step
+        bus = Bus(sim, agent, second, seed=3)
+        bus.post('sim', sim.resend())  # the sim still waits on its last observation
+        bus.run()
+    finally:
+        sim.close()
+    assert second.global_step == 60
+    with pytest.raises(CheckpointError, match='finished'):
+        TopicTrainer(config, tmp_path, FEATURES)
