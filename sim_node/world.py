@@ -24,11 +24,11 @@ Drive models (``drive_model``):
 
 - ``'physics'`` (default): Bullet integrates the robot every 10 ms; the wheels' joint
   motors reach the commanded speed within a few steps and the robot moves through tyre
-  friction (full speed: 0.1675 m in the first action from rest, then 0.175 m per action;
-  a one-wheel turn 0.76 rad per action).
+  friction (full speed: 0.165 m in the first action from rest, then 0.173-0.175 m per
+  action; a one-wheel turn 0.76 rad per action).
 - ``'kinematic'``: ideal wheels: every 10 ms the robot is put on the exact
   differential-drive arc of the commanded wheel speeds (0.175 m per full-speed action
-  from the first one), Bullet only finds contacts and casts rays. About 5x faster; no
+  from the first one), Bullet only finds contacts and casts rays. About 8x faster; no
   acceleration, no slip.
 
 Collision rule (both models): after every 10 ms physics step the robot is checked for
@@ -63,10 +63,11 @@ CASTER_RADIUS_M = 0.0175
 # motion is then limited by tyre friction, as on the real robot.
 WHEEL_MAX_TORQUE_NM = 5.0
 FRICTION = 1.0
-# Bullet's default is 50; 10 moves the robot within 1 % of that per action (measured: 0.1675
-# vs 0.1681 m for full speed from rest, 0.758 vs 0.760 rad for a one-wheel turn) at half
-# the cost. The multibody contact solve is the simulator's hot spot.
-SOLVER_ITERATIONS = 10
+# Bullet's default is 50. The multibody contact solve is the simulator's hot spot; 5
+# iterations move the robot within 2 % of 50 (measured: full speed from rest 0.1648 vs
+# 0.1686 m in the first action, a one-wheel turn 0.7597 vs 0.7609 rad) and leave the
+# calibration unchanged (same steps, returns within 0.01), at 40 % of the cost.
+SOLVER_ITERATIONS = 5
 DRIVE_MODELS = ('physics', 'kinematic')
 # Contact queries are skipped for an action when the robot's clearance exceeds the
 # farthest it can get in that action (speed bound x duration x this factor + slack):
@@ -110,7 +111,7 @@ class World:
         :param drive: robot geometry and wheel-speed bounds
         :param drive_model: ``'physics'`` (wheels under Bullet velocity control, the
             robot moved by tyre friction) or ``'kinematic'`` (ideal wheels: the exact
-            differential-drive arc, Bullet used for contacts and rays only; ~5x faster)
+            differential-drive arc, Bullet used for contacts and rays only; ~8x faster)
         """
         if drive_model not in DRIVE_MODELS:
             raise ValueError(f'drive_model {drive_model!r} is not one of {DRIVE_MODELS}')
