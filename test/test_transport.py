@@ -129,6 +129,43 @@ while subscription.get_publisher_count() and time.monotonic() - start < 15:
 print(f'{time.monotonic() - start:.3f}', flush=True)
 """
 
+# Publishes one Twist once matched, then deletes its writer (which disposes the instance).
+LEAVING_NODE = """
+import time
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init()
+node = transport.Node('leaving')
+publisher = node.create_publisher(msgs.Twist, '/cmd_vel', 10)
+while not publisher.get_subscription_count():
+    transport.spin_once(node, 0.01)
+publisher.publish(msgs.Twist(linear=msgs.Vector3(x=1.0)))
+time.sleep(0.5)
+node.destroy_node()
+transport.shutdown()
+"""
+
+# Reports what the reader took (Twist or InvalidSample) and what reached the callback.
+COUNTING_NODE = """
+import json, time
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init()
+node = transport.Node('counting')
+callbacks, taken = [], []
+subscription = node.create_subscription(msgs.Twist, '/cmd_vel', callbacks.append, 10)
+reader_take = subscription.reader.take
+def take(N):
+    samples = reader_take(N=N)
+    taken.extend(type(sample).__name__ for sample in samples)
+    return samples
+subscription.reader.take = take
+deadline = time.monotonic() + 15
+while 'InvalidSample' not in taken and time.monotonic() < deadline:
+    transport.spin_once(node, 0.05)
+print(json.dumps({'taken': taken, 'callbacks': [type(m).__name__ for m in callbacks]}))
+"""
+
 
 @pytest.fixture
 def dds_env(tmp_path, request):
@@ -230,6 +267,23 @@ def test_killed_peer_noticed_after_the_lease(dds_env):
         assert 0.5 < float(out.split()[-1]) < 3.0, err
     finally:
         for process in (victim, watcher):
+            if process.poll() is None:
+                process.kill()
+            process.communicate()
+
+
+@pytest.mark.dds
+def test_samples_without_valid_data_are_skipped(dds_env):
+    counting = start(COUNTING_NODE, dds_env)
+    leaving = start(LEAVING_NODE, dds_env)
+    try:
+        out, err = counting.communicate(timeout=30)
+        assert counting.returncode == 0, err
+        report = json.loads(out.strip().splitlines()[-1])
+        assert report['taken'] == ['Twist', 'InvalidSample']  # the dispose, as DDS delivers it
+        assert report['callbacks'] == ['Twist']
+    finally:
+        for process in (counting, leaving):
             if process.poll() is None:
                 process.kill()
             process.communicate()
