@@ -13,7 +13,8 @@ from qrl_nav.transport.msg_defs import MSG_DEFINITIONS, msg_definition, parse_fi
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 TYPE_NAMES = sorted(MSG_DEFINITIONS)
 NUMPY_DTYPES = {'float32': np.float32, 'float64': np.float64, 'int32': np.int32,
-                'uint32': np.uint32, 'uint8': np.uint8, 'int8': np.int8, 'bool': np.bool_}
+                'uint32': np.uint32, 'uint8': np.uint8, 'char': np.uint8, 'int8': np.int8,
+                'bool': np.bool_}
 
 # Jazzy's hashes as `ros2 topic info -v` prints them (also rosbags' values).
 KNOWN_HASHES = {
@@ -35,6 +36,8 @@ def primitive_value(base_type: str, counter) -> object:
         return k % 2 == 1
     if base_type.startswith('float'):
         return -1.5 * k + 0.25 if k % 2 else float(k) + 0.125
+    if base_type in ('char', 'byte', 'uint8'):
+        return (37 * k) % 256
     if base_type.startswith('uint'):
         return 1_000_000 + k
     return -k - 7
@@ -78,7 +81,7 @@ def to_plain(msg) -> object:
     if hasattr(msg, '__dataclass_fields__'):
         return {name: to_plain(getattr(msg, name)) for name in msg.__dataclass_fields__
                 if name != '__msgtype__'}
-    if isinstance(msg, (list, tuple, np.ndarray)):
+    if isinstance(msg, (list, tuple, np.ndarray, bytes)):  # uint8 arrays may come as bytes
         return [to_plain(item) for item in msg]
     return msg.item() if isinstance(msg, np.generic) else msg
 

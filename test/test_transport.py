@@ -48,7 +48,9 @@ finally:
 PING_NODE = """
 import json, math, time
 from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
-from cyclonedds.core import Policy
+from cyclonedds.core import Policy, Qos
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
 from qrl_nav import transport
 from qrl_nav.transport import dds, msgs
 transport.init()
@@ -75,16 +77,29 @@ endpoints = {}
 for sample in BuiltinDataReader(dds.participant(), BuiltinTopicDcpsPublication).take(N=100):
     if sample.topic_name.endswith('_back'):
         endpoints[sample.topic_name] = {
-            'type_name': sample.type_name,
+            'type_name': sample.type_name, 'guid': sample.key.hex,
             'user_data': sample.qos[Policy.Userdata].data.decode(),
             'best_effort': sample.qos[Policy.Reliability] == Policy.Reliability.BestEffort}
+# The ROS 2 graph: the echo participant lists node 'echo' and its writers' GUIDs.
+graph_qos = Qos(Policy.Reliability.Reliable(0), Policy.Durability.TransientLocal,
+                Policy.DataRepresentation(use_cdrv0_representation=True))
+graph_reader = DataReader(dds.participant(), Topic(
+    dds.participant(), 'ros_discovery_info', msgs.ParticipantEntitiesInfo), qos=graph_qos)
+graph = {}
+deadline = time.monotonic() + 5
+while 'echo' not in graph and time.monotonic() < deadline:
+    for info in graph_reader.take(N=10):
+        for node_info in getattr(info, 'node_entities_info_seq', []):
+            graph[node_info.node_name] = sorted(
+                bytes(gid.data).hex() for gid in node_info.writer_gid_seq)
+    time.sleep(0.05)
 print(json.dumps({
     'scan': scans and [scans[-1].header.frame_id, scans[-1].header.stamp.sec,
                        scans[-1].header.stamp.nanosec, scans[-1].ranges,
                        scans[-1].intensities, scans[-1].range_max],
     'twist': twists and [twists[-1].linear.x, twists[-1].angular.z],
     'reliable_reader_matches': reliable.get_publisher_count(),
-    'endpoints': endpoints}))
+    'endpoints': endpoints, 'graph': graph}))
 node.destroy_node()
 transport.shutdown()
 """
@@ -217,6 +232,7 @@ def test_round_trip_qos_typehash_and_sigterm(dds_env):
         cmd_back = report['endpoints']['rt/cmd_vel_back']
         assert cmd_back['user_data'] == f'typehash={type_hash("geometry_msgs/msg/Twist")};'
         assert not cmd_back['best_effort']
+        assert report['graph']['echo'] == sorted([scan_back['guid'], cmd_back['guid']])
         echo.send_signal(signal.SIGTERM)
         out, err = echo.communicate(timeout=10)
         assert echo.returncode == 0, err

@@ -69,6 +69,8 @@ class _State:
     participant: DomainParticipant | None = None
     topics: dict = dataclasses.field(default_factory=dict)
     wake_conditions: list = dataclasses.field(default_factory=list)
+    nodes: list = dataclasses.field(default_factory=list)
+    graph_writer: DataWriter | None = None
 
 
 _state = _State()
@@ -145,6 +147,8 @@ def shutdown() -> None:
     _state.initialized = False
     if _state.participant is not None:
         _state.topics.clear()
+        _state.nodes.clear()
+        _state.graph_writer = None
         _state.participant = None  # the binding deletes DDS entities when garbage collected
 
 
@@ -383,6 +387,36 @@ def _topic(name: str, msg_type: type[IdlStruct]) -> Topic:
     return _state.topics[key]
 
 
+def _gid(entity):
+    """Return a DDS entity's GUID as rmw's gid (rmw_cyclonedds copies the 16 bytes)."""
+    return msgs.Gid(data=list(entity.get_guid().bytes))
+
+
+def publish_graph() -> None:
+    """
+    Announce this participant's nodes and their endpoints on ``ros_discovery_info``.
+
+    rmw_cyclonedds does the same; it is how ``ros2 node list`` and ``ros2 topic info -v``
+    learn node names (topics and traffic work without it).
+    """
+    info_type = msgs.ParticipantEntitiesInfo
+    if _state.graph_writer is None:
+        qos = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+                  Policy.History.KeepLast(1), Policy.Durability.TransientLocal,
+                  Policy.DataRepresentation(use_cdrv0_representation=True),
+                  Policy.Userdata(data=f'typehash={type_hash(info_type.ros_type_name)};'
+                                  .encode()))
+        # No 'rt/' prefix: rmw creates it with avoid_ros_namespace_conventions.
+        topic = Topic(participant(), 'ros_discovery_info', info_type)
+        _state.graph_writer = DataWriter(participant(), topic, qos=qos)
+    _state.graph_writer.write(info_type(gid=_gid(participant()), node_entities_info_seq=[
+        msgs.NodeEntitiesInfo(
+            node_namespace=node.namespace, node_name=node.name,
+            reader_gid_seq=[_gid(s.reader) for s in node.subscriptions],
+            writer_gid_seq=[_gid(p.writer) for p in node.publishers])
+        for node in _state.nodes]))
+
+
 class Publisher:
     """A DDS writer that takes ``msgs`` instances (rclpy's ``Publisher.publish``)."""
 
@@ -456,11 +490,13 @@ class Node:
         self.waitset = WaitSet(participant())
         self.waitset.attach(self.wake)
         _state.wake_conditions.append(self.wake)
+        _state.nodes.append(self)
         use_sim_time = self.declare_parameter('use_sim_time', False).value
         self.clock = Clock(use_sim_time)
         if use_sim_time:
             self.create_subscription(msgs.Clock, '/clock', self._clock_callback,
                                      common.RELIABLE_QOS)
+        publish_graph()
 
     def _clock_callback(self, msg) -> None:
         self.clock.sim_time_ns = common.time_to_ns(msg.clock)
@@ -493,6 +529,7 @@ class Node:
     def create_publisher(self, msg_type, topic: str, qos) -> Publisher:
         publisher = Publisher(msg_type, self.resolve_topic(topic), common.qos_spec(qos))
         self.publishers.append(publisher)
+        publish_graph()
         return publisher
 
     def create_subscription(self, msg_type, topic: str, callback: Callable,
@@ -501,6 +538,7 @@ class Node:
                                     common.qos_spec(qos))
         self.waitset.attach(subscription.condition)
         self.subscriptions.append(subscription)
+        publish_graph()
         return subscription
 
     def create_timer(self, period_s: float, callback: Callable) -> Timer:
@@ -522,6 +560,9 @@ class Node:
         self.timers.clear()
         if self.wake in _state.wake_conditions:
             _state.wake_conditions.remove(self.wake)
+        if self in _state.nodes:
+            _state.nodes.remove(self)
+            publish_graph()
 
     def run_ready(self) -> int:
         """Run the callbacks of every sample taken and every due timer; return how many."""

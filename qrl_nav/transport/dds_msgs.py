@@ -35,6 +35,8 @@ def _field_type_and_default(spec: FieldSpec):
     """Return the IDL annotation and a dataclass field with rclpy's default for one spec."""
     if spec.base_type in PRIMITIVES:
         annotation, zero = PRIMITIVES[spec.base_type]
+        if spec.string_capacity:
+            annotation = idl_types.bounded_str[spec.string_capacity]
         if spec.default is not None:
             zero = type(zero)(spec.default)
         if spec.array_size is None:
@@ -104,3 +106,6 @@ TransformStamped = STRUCTS['geometry_msgs/msg/TransformStamped']
 TFMessage = STRUCTS['tf2_msgs/msg/TFMessage']
 Odometry = STRUCTS['nav_msgs/msg/Odometry']
 LaserScan = STRUCTS['sensor_msgs/msg/LaserScan']
+Gid = STRUCTS['rmw_dds_common/msg/Gid']
+NodeEntitiesInfo = STRUCTS['rmw_dds_common/msg/NodeEntitiesInfo']
+ParticipantEntitiesInfo = STRUCTS['rmw_dds_common/msg/ParticipantEntitiesInfo']

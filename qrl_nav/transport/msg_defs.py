@@ -45,6 +45,13 @@ MSG_DEFINITIONS: dict[str, str] = {
     'nav_msgs/msg/Odometry':
         'std_msgs/msg/Header header\nstring child_frame_id\n'
         'geometry_msgs/msg/PoseWithCovariance pose\ngeometry_msgs/msg/TwistWithCovariance twist',
+    # The ROS 2 graph: rmw_cyclonedds publishes one per participant on ros_discovery_info.
+    'rmw_dds_common/msg/Gid': 'char[16] data',
+    'rmw_dds_common/msg/NodeEntitiesInfo':
+        'string<=256 node_namespace\nstring<=256 node_name\n'
+        'rmw_dds_common/msg/Gid[] reader_gid_seq\nrmw_dds_common/msg/Gid[] writer_gid_seq',
+    'rmw_dds_common/msg/ParticipantEntitiesInfo':
+        'rmw_dds_common/msg/Gid gid\nrmw_dds_common/msg/NodeEntitiesInfo[] node_entities_info_seq',
     'sensor_msgs/msg/LaserScan':
         'std_msgs/msg/Header header\nfloat32 angle_min\nfloat32 angle_max\n'
         'float32 angle_increment\nfloat32 time_increment\nfloat32 scan_time\n'
@@ -56,6 +63,7 @@ TYPE_IDS = {'int8': 2, 'uint8': 3, 'int16': 4, 'uint16': 5, 'int32': 6, 'uint32'
             'int64': 8, 'uint64': 9, 'float32': 10, 'float64': 11, 'char': 13, 'bool': 15,
             'byte': 16, 'string': 17}
 TYPE_ID_NESTED = 1
+TYPE_ID_BOUNDED_STRING = 21
 TYPE_ID_ARRAY_OFFSET = 48
 TYPE_ID_SEQUENCE_OFFSET = 144
 DEFINITION_SEPARATOR = '=' * 80
@@ -69,6 +77,7 @@ class FieldSpec:
     base_type: str  # a primitive or a full type name such as 'std_msgs/msg/Header'
     array_size: int | None  # None: a single value; 0: unbounded sequence; N: fixed array
     default: str | None  # the default literal after the name, if any
+    string_capacity: int = 0  # N of a bounded 'string<=N' (0: unbounded)
 
 
 def parse_fields(type_name: str) -> list[FieldSpec]:
@@ -85,7 +94,9 @@ def parse_fields(type_name: str) -> list[FieldSpec]:
         if type_token.endswith(']'):
             type_token, size = type_token[:-1].split('[')
             array_size = int(size) if size else 0
-        fields.append(FieldSpec(name, type_token, array_size, default[0] if default else None))
+        type_token, _, capacity = type_token.partition('<=')
+        fields.append(FieldSpec(name, type_token, array_size, default[0] if default else None,
+                                int(capacity or 0)))
     return fields
 
 
@@ -121,6 +132,8 @@ def _short_msg_text(type_name: str) -> str:
     lines = []
     for spec in parse_fields(type_name):
         base = spec.base_type.replace('/msg/', '/')
+        if spec.string_capacity:
+            base += f'<={spec.string_capacity}'
         suffix = '' if spec.array_size is None else f'[{spec.array_size or ""}]'
         lines.append(f'{base}{suffix} {spec.name}')
     return '\n'.join(lines) + '\n'
@@ -144,12 +157,15 @@ def _hash_field(spec: FieldSpec) -> dict:
     """Return one field of a REP 2016 type description."""
     nested = spec.base_type not in TYPE_IDS
     type_id = TYPE_ID_NESTED if nested else TYPE_IDS[spec.base_type]
+    if spec.string_capacity:
+        type_id = TYPE_ID_BOUNDED_STRING
     if spec.array_size:
         type_id += TYPE_ID_ARRAY_OFFSET
     elif spec.array_size == 0:
         type_id += TYPE_ID_SEQUENCE_OFFSET
     return {'name': spec.name, 'type': {
-        'type_id': type_id, 'capacity': spec.array_size or 0, 'string_capacity': 0,
+        'type_id': type_id, 'capacity': spec.array_size or 0,
+        'string_capacity': spec.string_capacity,
         'nested_type_name': spec.base_type if nested else ''}}
 
 
