@@ -9,6 +9,8 @@ Conventions: x forward, y left, z up; a positive angular speed turns counter-clo
 from dataclasses import dataclass
 import math
 
+from qrl_nav.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class DiffDrive:
@@ -26,15 +28,18 @@ class DiffDrive:
     wheel_speed_max_radps: float = 10.0
 
     def __post_init__(self) -> None:
-        """Reject geometry that would divide by zero or give an empty action range."""
+        """Reject geometry that would divide by zero or give an empty action range.
+
+        :raises ConfigError: (a ValueError) naming the bad field
+        """
         for name in ('wheel_radius_m', 'wheel_separation_m', 'base_radius_m'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'{name} must be a positive finite number, got {value!r}')
+                raise ConfigError(f'{name} must be a positive finite number, got {value!r}')
         if not (math.isfinite(self.wheel_speed_min_radps)
                 and math.isfinite(self.wheel_speed_max_radps)
                 and self.wheel_speed_max_radps > self.wheel_speed_min_radps):
-            raise ValueError(
+            raise ConfigError(
                 'wheel_speed_max_radps must be finite and above wheel_speed_min_radps, got '
                 f'{self.wheel_speed_min_radps!r}..{self.wheel_speed_max_radps!r}')
 
