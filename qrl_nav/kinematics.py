@@ -28,7 +28,8 @@ class DiffDrive:
     wheel_speed_max_radps: float = 10.0
 
     def __post_init__(self) -> None:
-        """Reject geometry that would divide by zero or give an empty action range.
+        """
+        Reject geometry that would divide by zero or give an empty action range.
 
         :raises ConfigError: (a ValueError) naming the bad field
         """
