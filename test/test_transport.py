@@ -262,9 +262,12 @@ def test_parameters_from_ros_args_and_params_file(dds_env, tmp_path):
     """))
     result = subprocess.run(
         [sys.executable, '-c', PARAM_NODE, '--ros-args', '--params-file', str(params),
-         '-p', 'max_range:=2', '-p', 'lockstep:=true'],
+         '-p', 'max_range:=2', '-p', 'lockstep:=true', '-p', 'noise:=0.9',
+         '-p', 'other_node:rate:=7.0'],
         env=dds_env, cwd=REPO, capture_output=True, text=True, timeout=30)
     assert result.returncode == 0, result.stderr
+    # As in rclpy: node-specific file entries beat -p (rcl files -p under /**), later beats
+    # earlier, an int override of a float parameter widens, '-p other_node:...' is not ours.
     assert json.loads(result.stdout) == {
         'max_range': 2.0, 'maze': 'maze_4x4', 'rate': 5.0, 'noise': 0.2, 'lockstep': True,
         'angles': [-0.785, 0.0, 0.785]}

@@ -209,7 +209,7 @@ def load_params_file(path: str) -> list[tuple[str, dict]]:
 
 def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
     """
-    Read ``-p name:=value``, ``--params-file FILE`` and ``-r from:=to`` after ``--ros-args``.
+    Read ``-p [node:]name:=value``, ``--params-file FILE``, ``-r from:=to`` after ``--ros-args``.
 
     Values are YAML, as in rcl (``-p rate:=10`` is an int, ``-p maze:=maze_3x3`` a string).
 
@@ -234,15 +234,31 @@ def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
                 raise ConfigError(f'--ros-args {word} {value!r}: expected name:=value')
             elif word in ('-p', '--param'):
                 name, text = value.split(':=', 1)
-                overrides.append(('**', {name: yaml.safe_load(text) if text else ''}))
+                node_key, _, name = name.rpartition(':')  # '-p node:name:=v' is node-specific
+                overrides.append((node_key.lstrip('/') or '**',
+                                  {name: yaml.safe_load(text) if text else ''}))
             else:
                 source, target = value.split(':=', 1)
                 remaps[source] = target
     return overrides, remaps
 
 
-def _node_matches(key: str, node_name: str) -> bool:
-    return key in ('**', node_name) or key.endswith('/' + node_name) or key == '/**'
+def override_for(name: str, node_name: str, overrides: list) -> tuple[bool, Any]:
+    """
+    Find a parameter's override as rclpy does: wildcard entries, then the node's own.
+
+    rcl files ``-p name:=value`` under ``/**``, so a node-specific entry in a parameter
+    file beats it; among entries of one kind the later source wins.
+
+    :return: ``(found, value)``.
+    """
+    found, value = False, None
+    for specific in (False, True):
+        for key, params in overrides:
+            is_specific = key == node_name or key.endswith('/' + node_name)
+            if name in params and (is_specific if specific else key == '**'):
+                found, value = True, params[name]
+    return found, value
 
 
 def _coerce(name: str, value: Any, default: Any) -> Any:
@@ -515,9 +531,9 @@ class Node:
     def declare_parameter(self, name: str, value: Any = None) -> Parameter:
         if name in self.parameters:
             raise ConfigError(f'{self.name}: parameter {name!r} is already declared')
-        for key, params in _state.overrides:
-            if name in params and _node_matches(key, self.name):
-                value = _coerce(name, params[name], value)
+        found, override = override_for(name, self.name, _state.overrides)
+        if found:
+            value = _coerce(name, override, value)
         self.parameters[name] = Parameter(name, value)
         return self.parameters[name]
 
