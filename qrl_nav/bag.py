@@ -326,6 +326,11 @@ class BagReader:
         return {channel.topic: self.summary.schemas[channel.schema_id].name
                 for channel in self.summary.channels.values()}
 
+    def known_topics(self) -> dict[str, str]:
+        """Return the topics whose type qrl_nav defines (the ones ``messages`` decodes)."""
+        return {topic: type_name for topic, type_name in self.topics().items()
+                if type_name in MSG_DEFINITIONS}
+
     def qos(self, topic: str) -> str:
         """Return ``'sensor'`` for a topic recorded as best effort, else ``'reliable'``."""
         for channel in self.summary.channels.values():
@@ -349,9 +354,14 @@ class BagReader:
 
         :param topics: only these topics (all when None).
         """
+        known = self.known_topics()
+        unknown = sorted(set(topics or []) - set(known))
+        if unknown:
+            raise BagError(f'{self.path}: cannot decode {", ".join(unknown)}: no such topic, '
+                           f'or a type qrl_nav does not define')
         classes = {topic: transport.msgs.by_type_name(type_name)
-                   for topic, type_name in self.topics().items()}
-        for topic, timestamp_ns, data in self.raw_messages(topics):
+                   for topic, type_name in known.items()}
+        for topic, timestamp_ns, data in self.raw_messages(topics or list(known)):
             yield topic, timestamp_ns, transport.deserialize(data, classes[topic])
 
     def info(self) -> dict:
@@ -470,11 +480,11 @@ def replay(path: str | os.PathLike, *, rate: float = 1.0, fast: bool = False,
     if not fast and not rate > 0:
         raise BagError(f'--rate must be > 0, got {rate}')
     reader = BagReader(path)
-    wanted = topics or list(reader.topics())
-    missing = sorted(set(wanted) - set(reader.topics()))
+    wanted = topics or list(reader.known_topics())
+    missing = sorted(set(wanted) - set(reader.known_topics()))
     if missing:
-        raise BagError(f'{path}: no topic(s) {", ".join(missing)} (has '
-                       f'{", ".join(sorted(reader.topics()))})')
+        raise BagError(f'{path}: cannot replay {", ".join(missing)} (replayable: '
+                       f'{", ".join(sorted(reader.known_topics()))})')
     transport.init([])
     node = transport.Node('qrl_nav_bag_player')
     publishers = {}

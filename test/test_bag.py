@@ -14,6 +14,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 import yaml
 
@@ -291,3 +292,29 @@ def test_replay_republishes_over_dds(tmp_path):
     assert received['/clock'] == counts['/clock']['count']
     assert received['/odom'] == counts['/odom']['count']
     assert received['/scan'] >= counts['/scan']['count'] - 2  # best effort
+
+
+def test_reads_a_bag_rosbags_wrote_with_a_foreign_type(tmp_path):
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    string_type = typestore.types['std_msgs/msg/String']
+    vector_type = typestore.types['geometry_msgs/msg/Vector3']
+    twist_type = typestore.types['geometry_msgs/msg/Twist']
+    with Writer(tmp_path / 'other', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        chatter = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=typestore)
+        cmd_vel = writer.add_connection('/cmd_vel', 'geometry_msgs/msg/Twist',
+                                        typestore=typestore)
+        for step in range(3):
+            writer.write(chatter, 10 + step, typestore.serialize_cdr(
+                string_type(data=f'hello {step}'), 'std_msgs/msg/String'))
+            twist = twist_type(linear=vector_type(x=0.5 * step, y=0.0, z=0.0),
+                               angular=vector_type(x=0.0, y=0.0, z=-1.0))
+            writer.write(cmd_vel, 20 + step, typestore.serialize_cdr(
+                twist, 'geometry_msgs/msg/Twist'))
+    reader = bag.BagReader(tmp_path / 'other')
+    assert reader.topics() == {'/chatter': 'std_msgs/msg/String',
+                               '/cmd_vel': 'geometry_msgs/msg/Twist'}
+    assert reader.info()['topics']['/chatter']['count'] == 3
+    decoded = [(topic, stamp, msg.linear.x) for topic, stamp, msg in reader.messages()]
+    assert decoded == [('/cmd_vel', 20, 0.0), ('/cmd_vel', 21, 0.5), ('/cmd_vel', 22, 1.0)]
+    with pytest.raises(BagError, match='cannot decode /chatter'):
+        list(reader.messages(['/chatter']))
