@@ -105,6 +105,7 @@ class Agent:
         self.generator = torch.Generator().manual_seed(seed)
         self.warn = warn or (lambda message: None)
         self.throttle = Throttle(1.0)
+        self.stale_throttle = Throttle(10.0)  # lockstep: a paused sim is stale too
         self.n_weights = sum(p.numel() for p in actor.parameters())
         low = (actor.action_bias - actor.action_scale).float()
         high = (actor.action_bias + actor.action_scale).float()
@@ -181,7 +182,8 @@ class Agent:
         if self.zero_sent or self.scan is None and self.odom is None or not self.stale(now_s):
             return None
         self.zero_sent = True
-        self.warn(f'scan or odom older than {self.watchdog_timeout_s} s: zero command')
+        if self.stale_throttle('stale'):
+            self.warn(f'scan or odom older than {self.watchdog_timeout_s} s: zero command')
         return self.command(0.0, 0.0, now_ns)
 
     def act(self, now_ns: int, stamp: int):

@@ -1,0 +1,274 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+sim_node, agent_node and trainer_node as real processes over Cyclone DDS on loopback.
+
+Every process is a ``subprocess`` child with the test's own ROS_DOMAIN_ID and Discovery
+Tag and the shipped loopback config; no participant exists in the pytest process. Every
+wait has a deadline, and the fixture kills whatever is left when a test ends.
+"""
+
+import json
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.dds
+
+
+class Processes:
+    """Children of one test, with their output in files; all killed at the end."""
+
+    def __init__(self, env: dict, log_dir: Path) -> None:
+        self.env, self.log_dir = env, log_dir
+        self.children: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, *args: str, code: str | None = None) -> subprocess.Popen:
+        command = [sys.executable, '-c', textwrap.dedent(code)] if code else \
+            [sys.executable, '-m', *args]
+        with open(self.log_dir / f'{name}.out', 'w') as out, \
+                open(self.log_dir / f'{name}.err', 'w') as err:
+            child = subprocess.Popen(command + (list(args) if code else []), env=self.env,
+                                     cwd=REPO, stdout=out, stderr=err, text=True)
+        self.children[name] = child
+        return child
+
+    def output(self, name: str) -> str:
+        return (self.log_dir / f'{name}.out').read_text()
+
+    def logs(self) -> str:
+        return '\n'.join(f'--- {path.name}\n{path.read_text()[-3000:]}'
+                         for path in sorted(self.log_dir.glob('*.err')))
+
+    def wait(self, name: str, timeout_s: float) -> int:
+        try:
+            return self.children[name].wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'{name} did not finish within {timeout_s} s\n{self.logs()}')
+
+    def stop(self, name: str, timeout_s: float = 10.0) -> int:
+        """SIGTERM, as ros2 launch sends, and the exit code."""
+        self.children[name].send_signal(signal.SIGTERM)
+        return self.wait(name, timeout_s)
+
+    def kill_all(self) -> None:
+        for child in self.children.values():
+            if child.poll() is None:
+                child.kill()
+                child.wait(10)
+
+
+@pytest.fixture
+def procs(tmp_path, request):
+    env = dict(os.environ)
+    env.pop('CYCLONEDDS_URI', None)  # every child selects the shipped loopback config
+    env['ROS_DOMAIN_ID'] = str(1 + (os.getpid() + sum(map(ord, request.node.name))) % 99)
+    env['QRL_NAV_DDS_TAG'] = f'qrl_nav_nodes_{os.getpid()}_{request.node.name}'
+    env['QRL_NAV_TRANSPORT'] = 'dds'
+    env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')
+    logs = tmp_path / 'logs'
+    logs.mkdir()
+    processes = Processes(env, logs)
+    yield processes
+    processes.kill_all()
+
+
+def wait_for(predicate, timeout_s: float, what: str, procs: Processes) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f'timed out after {timeout_s} s waiting for {what}\n{procs.logs()}')
+        time.sleep(0.05)
+
+
+# -- training over topics --------------------------------------------------------------
+
+def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
+    """Sim, agent and trainer in lockstep; the trainer is SIGKILLed and resumes."""
+    from qrl_nav.checkpoint import CHECKPOINT_FORMAT, load_file
+    from qrl_nav.episode import replay_in_env, twist_command
+
+    run = tmp_path / 'run'
+    params = tmp_path / 'trainer.yaml'
+    params.write_text(yaml.safe_dump({'trainer_node': {'ros__parameters': {
+        'model': 'c_7_7', 'maze': '3x3', 'seed': 3, 'steps': 240, 'checkpoint_every': 60,
+        'max_episode_steps': 25, 'output_dir': str(run), 'publish_weights_every': 5,
+        'ddpg': {'learning_starts': 80, 'batch_size': 16, 'buffer_size': 1000}}}}))
+    procs.start('sim', 'sim_node.node', '--ros-args', '-p', 'lockstep:=true',
+                '-p', 'cmd_type:=twist_stamped', '-r', 'cmd_vel:=/trainer/cmd_vel')
+    procs.start('agent', 'qrl_nav.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
+                '-p', 'exploration_noise:=1.0', '-p', 'seed:=3')
+    trainer = procs.start('trainer', 'qrl_nav.trainer_node', '--ros-args',
+                          '--params-file', str(params))
+    checkpoint = run / 'checkpoint.pt'
+    wait_for(checkpoint.exists, 60, 'the first checkpoint', procs)
+    trainer.kill()  # SIGKILL mid-run
+    trainer.wait(10)
+    saved_step = load_file(checkpoint, CHECKPOINT_FORMAT)['global_step']
+    assert 60 <= saved_step < 240
+    procs.start('resumed', 'qrl_nav.trainer_node', '--ros-args', '--params-file', str(params))
+    assert procs.wait('resumed', 60) == 0, procs.logs()
+    assert f'resuming {run} at step {saved_step}' in (procs.log_dir / 'resumed.err').read_text()
+    summary = json.loads((run / 'summary.json').read_text())
+    assert summary['steps'] == 240
+
+    # The transitions equal the in-process environment's for the same actions.
+    state = load_file(checkpoint, CHECKPOINT_FORMAT)
+    buffer = state['buffer']
+    assert len(buffer['obs']) == 240
+    errors = replay_in_env(buffer['obs'], buffer['actions'], buffer['rewards'],
+                           buffer['next_obs'], buffer['dones'], '3x3', 25)
+    assert errors['done_mismatches'] == 0, errors
+    assert errors['obs_error'] <= 1e-6 and errors['next_obs_error'] <= 1e-6, errors
+    assert errors['reward_error'] <= 1e-6, errors
+    # Random actions until learning_starts, from the trainer's seed + 1 generator.
+    expected = np.random.default_rng(4).uniform(0.0, 10.0, size=(80, 2)).astype(np.float32)
+    np.testing.assert_array_equal(buffer['actions'][:80], expected)
+
+    # The resumed run's bag, read by rosbags: its commands are the stored actions.
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = run / 'bag_1'
+    commands, counts = {}, {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for connection, _, raw in reader.messages():
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            if connection.topic == '/trainer/cmd_vel':
+                msg = reader.deserialize(raw, connection.msgtype)
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                commands[stamp] = twist_command(msg.twist.linear.x, msg.twist.angular.z)
+    assert counts['/scan'] >= 240 - saved_step and counts['/odom'] >= 240 - saved_step
+    assert counts['/initialpose'] >= 1 and counts['/policy_weights'] >= 1
+    assert counts['/cmd_vel'] >= 240 - saved_step
+    recorded = np.array([commands[stamp] for stamp in sorted(commands)], dtype=np.float32)
+    np.testing.assert_array_equal(recorded, buffer['actions'][saved_step:])
+
+    # Clean exit on SIGTERM.
+    assert procs.stop('agent') == 0, procs.logs()
+    assert procs.stop('sim') == 0, procs.logs()
+
+
+# -- faults ----------------------------------------------------------------------------
+
+FAULT_DRIVER = """
+import json, math, sys, time
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init([])
+node = transport.Node('fault_driver')
+scan_pub = node.create_publisher(msgs.LaserScan, 'scan', transport.SENSOR_QOS)
+odom_pub = node.create_publisher(msgs.Odometry, 'odom', transport.SENSOR_QOS)
+commands = []
+node.create_subscription(
+    msgs.Twist, 'cmd_vel',
+    lambda m: commands.append((time.monotonic(), m.linear.x, m.angular.z)),
+    transport.RELIABLE_QOS)
+
+def scan(ranges, increment):
+    return msgs.LaserScan(angle_min=-math.pi, angle_increment=increment,
+                          angle_max=-math.pi + (len(ranges) - 1) * increment,
+                          range_max=5.0, ranges=ranges)
+
+full = 2 * math.pi / 360
+phases = [('nan', scan([math.nan] * 360, full)),
+          ('short', scan([1.0] * 100, full)),
+          ('good', scan([2.0] * 360, full))]
+odom = msgs.Odometry()
+deadline = time.monotonic() + 30
+while not (scan_pub.get_subscription_count() and odom_pub.get_subscription_count()
+           and node.impl.subscriptions[0].get_publisher_count()):
+    if time.monotonic() > deadline:
+        sys.exit('agent_node never appeared')
+    transport.spin_once(node, 0.05)
+marks = {}
+for name, msg in phases:
+    marks[name] = time.monotonic()
+    end = marks[name] + 1.2
+    while time.monotonic() < end:
+        scan_pub.publish(msg)
+        odom_pub.publish(odom)
+        transport.spin_once(node, 0.05)
+marks['stop'] = time.monotonic()
+while time.monotonic() < marks['stop'] + 1.5:
+    transport.spin_once(node, 0.02)
+print(json.dumps({'marks': marks, 'commands': commands}), flush=True)
+"""
+
+
+def test_agent_survives_bad_scans_and_zeroes_stale_sensors(procs):
+    agent = procs.start('agent', 'qrl_nav.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                        '-p', 'rate_hz:=20.0', '-p', 'watchdog_timeout_s:=0.5')
+    procs.start('driver', code=FAULT_DRIVER)
+    assert procs.wait('driver', 60) == 0, procs.logs()
+    result = json.loads(procs.output('driver'))
+    marks, commands = result['marks'], result['commands']
+    assert agent.poll() is None, procs.logs()  # NaN and short scans did not crash it
+    assert all(math.isfinite(x) and math.isfinite(z) for _, x, z in commands)
+
+    def between(start, end):
+        return [(x, z) for t, x, z in commands if start <= t < end]
+
+    # Bad scans: zero commands only (after the first tick of each phase).
+    for phase, following in (('nan', 'short'), ('short', 'good')):
+        seen = between(marks[phase] + 0.15, marks[following])
+        assert seen and all(c == (0.0, 0.0) for c in seen), (phase, seen)
+    assert any(c != (0.0, 0.0) for c in between(marks['good'] + 0.15, marks['stop']))
+    # Stale sensors: zero within the 0.5 s watchdog (+ one 50 ms tick and delivery).
+    first_zero = min(t for t, x, z in commands if t > marks['stop'] and (x, z) == (0.0, 0.0))
+    assert first_zero - marks['stop'] <= 0.5 + 0.2
+    assert all(c == (0.0, 0.0) for c in between(first_zero, math.inf))
+    assert procs.stop('agent') == 0, procs.logs()
+
+
+RECORDER = """
+import json, os, sys, time
+from qrl_nav import transport
+from qrl_nav.transport import msgs
+transport.init([])
+node = transport.Node('recorder')
+commands = []
+sub = node.create_subscription(
+    msgs.Twist, 'cmd_vel',
+    lambda m: commands.append((time.monotonic(), m.linear.x, m.angular.z)),
+    transport.RELIABLE_QOS)
+stop_file = sys.argv[1]
+deadline = time.monotonic() + 60
+while time.monotonic() < deadline and not os.path.exists(stop_file):
+    transport.spin_once(node, 0.02)
+print(json.dumps(commands), flush=True)
+"""
+
+
+def test_killing_sim_node_stops_the_agent(procs, tmp_path):
+    sim = procs.start('sim', 'sim_node.node', '--ros-args', '-p', 'lockstep:=false',
+                      '-p', 'control_period_s:=0.1')
+    procs.start('agent', 'qrl_nav.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                '-p', 'rate_hz:=10.0')
+    stop_file = tmp_path / 'stop'
+    procs.start('recorder', str(stop_file), code=RECORDER)
+    # Wait until the agent drives (a non-zero command), then kill the simulator.
+    wait_for(lambda: 'c_7_7' in (procs.log_dir / 'agent.err').read_text()
+             and 'maze 3x3' in (procs.log_dir / 'sim.err').read_text(), 40, 'the nodes', procs)
+    time.sleep(3.0)
+    sim.kill()
+    killed = time.monotonic()
+    time.sleep(2.0)
+    stop_file.touch()
+    assert procs.wait('recorder', 40) == 0, procs.logs()
+    commands = json.loads(procs.output('recorder'))
+    before = [(x, z) for t, x, z in commands if t < killed]
+    after = [(x, z) for t, x, z in commands if t > killed + 0.5 + 0.2]
+    assert any(c != (0.0, 0.0) for c in before), commands[:5]
+    assert after and all(c == (0.0, 0.0) for c in after)
+    assert procs.stop('agent') == 0, procs.logs()
