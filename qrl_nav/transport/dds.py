@@ -3,11 +3,11 @@
 Standalone transport: ROS 2 wire conventions over Cyclone DDS, without ROS 2 installed.
 
 What makes a ROS 2 (rmw_cyclonedds) node match us: topic ``rt/<name>``, type
-``<pkg>::msg::dds_::<Name>_`` (see ``msgs.py``), XCDR1 pinned with the DataRepresentation
+``<pkg>::msg::dds_::<Name>_`` (see ``dds_msgs.py``), XCDR1 pinned with the DataRepresentation
 policy on every reader and writer (a Python writer would otherwise pick XCDR2, which ROS 2
 cannot read), sensor QoS best effort keep-last 5, others reliable keep-last 10, volatile,
-``ROS_DOMAIN_ID``, and ``typehash=RIHS01_...;`` in every endpoint's USER_DATA (Jazzy
-warns about endpoints without one).
+``ROS_DOMAIN_ID``, and ``typehash=RIHS01_...;`` in every endpoint's USER_DATA (where
+Jazzy's rmw reads the type hash). Nodes are announced on ``ros_discovery_info``.
 
 Process rules: one participant per process, created on first use; never fork after that
 (start children with ``spawn``); the loopback config ships in ``qrl_nav/config`` and is
@@ -148,6 +148,7 @@ def shutdown() -> None:
     if _state.participant is not None:
         _state.topics.clear()
         _state.nodes.clear()
+        _state.wake_conditions.clear()
         _state.graph_writer = None
         _state.participant = None  # the binding deletes DDS entities when garbage collected
 
