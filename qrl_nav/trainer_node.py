@@ -519,18 +519,26 @@ def main(args: list[str] | None = None) -> None:
 # --------------------------------------------------------------------------- benchmark
 
 def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360,
+                   maze: str = '3x3', max_episode_steps: int = 100,
                    timeout_s: float = 120.0) -> dict:
     """
     Measure lockstep steps per second over topics: sim_node and agent_node processes.
 
-    Both run as subprocesses on their own ROS_DOMAIN_ID and Discovery Tag with the loopback
-    config; this process counts sim_node's ``/clock`` messages (one per observation).
+    Both run as subprocesses (started before this process creates its participant) on
+    their own ROS_DOMAIN_ID and Discovery Tag with the loopback config. This process
+    counts sim_node's ``/clock`` messages that advance by a control period (steps; resets
+    advance by one physics tick and are not counted) and ends episodes like training does,
+    with an ``initialpose`` (stamped zero) on collision or after ``max_episode_steps``, so
+    the robot is not left pushing a wall, where a step stops at the first contact.
 
     :param steps: lockstep steps to time (after 20 warm-up steps)
     :param model: zoo model the agent runs (fresh weights)
-    :param scan_rays: LiDAR rays per scan
+    :param scan_rays: LiDAR rays per scan (sim_node casts them all every step)
+    :param maze: maze name
+    :param max_episode_steps: steps before a reset
     :param timeout_s: give up after this long
-    :return: ``{'steps', 'seconds', 'steps_per_s', 'model', 'scan_rays', 'machine'}``
+    :return: ``{'steps', 'resets', 'seconds', 'steps_per_s', 'model', 'scan_rays', 'maze',
+        'machine'}``
     """
     env = dict(os.environ)
     env.pop('CYCLONEDDS_URI', None)
@@ -543,21 +551,45 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
     children = [
         subprocess.Popen([sys.executable, '-m', 'sim_node.node', '--ros-args',
                           '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
-                          '-p', f'scan_rays:={scan_rays}'], env=env),
+                          '-p', f'scan_rays:={scan_rays}', '-p', f'maze:={maze}'], env=env),
         subprocess.Popen([sys.executable, '-m', 'qrl_nav.agent_node', '--ros-args',
                           '-p', f'policy:={model}', '-p', 'lockstep:=true',
                           '-p', 'cmd_type:=twist_stamped'], env=env),
     ]
     transport.init([])
     node = transport.Node('bench_lockstep')
-    times: list[float] = []
-    node.create_subscription(msgs.Clock, '/clock', lambda msg: times.append(time.perf_counter()),
+    reset_pub = node.create_publisher(msgs.PoseWithCovarianceStamped, 'initialpose',
+                                      transport.RELIABLE_QOS)
+    start_pose = msgs.PoseWithCovarianceStamped()
+    maze_spec = load_maze(maze)
+    start_pose.pose.pose.position.x, start_pose.pose.pose.position.y = maze_spec.start_xy
+    start_pose.pose.pose.orientation.z = math.sin(maze_spec.start_yaw / 2.0)
+    start_pose.pose.pose.orientation.w = math.cos(maze_spec.start_yaw / 2.0)
+    step_times: list[float] = []
+    counts = {'episode_steps': 0, 'resets': 0, 'last_ns': None}
+
+    def clock_callback(msg) -> None:
+        now_ns = transport.time_to_ns(msg.clock)
+        if counts['last_ns'] is not None and now_ns - counts['last_ns'] >= 100_000_000:
+            step_times.append(time.perf_counter())
+            counts['episode_steps'] += 1
+            if counts['episode_steps'] >= max_episode_steps:
+                reset()
+        counts['last_ns'] = now_ns
+
+    def reset() -> None:
+        counts['episode_steps'] = 0
+        counts['resets'] += 1
+        reset_pub.publish(start_pose)
+
+    node.create_subscription(msgs.Clock, '/clock', clock_callback, transport.RELIABLE_QOS)
+    node.create_subscription(msgs.Bool, 'collision', lambda msg: msg.data and reset(),
                              transport.RELIABLE_QOS)
     try:
         deadline = time.monotonic() + timeout_s
-        while len(times) < steps + 21:
+        while len(step_times) < steps + 21:
             if time.monotonic() > deadline or any(c.poll() is not None for c in children):
-                raise RuntimeError(f'lockstep bench stalled after {len(times)} steps')
+                raise RuntimeError(f'lockstep bench stalled after {len(step_times)} steps')
             transport.spin_once(node, 0.1)
     finally:
         node.destroy_node()
@@ -568,10 +600,10 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
                 child.wait(10)
             except subprocess.TimeoutExpired:
                 child.kill()
-    seconds = times[20 + steps] - times[20]
-    return {'steps': steps, 'seconds': round(seconds, 3),
+    seconds = step_times[20 + steps] - step_times[20]
+    return {'steps': steps, 'resets': counts['resets'], 'seconds': round(seconds, 3),
             'steps_per_s': round(steps / seconds, 1), 'model': model, 'scan_rays': scan_rays,
-            'machine': machine_description()}
+            'maze': maze, 'machine': machine_description()}
 
 
 if __name__ == '__main__':

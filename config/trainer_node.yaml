@@ -1,0 +1,31 @@
+# SPDX-License-Identifier: Apache-2.0
+# trainer_node: DDPG over topics (see qrl_nav/trainer_node.py); defaults are TrainConfig's
+# and DDPGConfig's (qrl_nav/train.py, qrl_nav/ddpg.py), the paper's settings.
+#   ros2 run qrl_nav trainer_node --ros-args --params-file config/trainer_node.yaml
+trainer_node:
+  ros__parameters:
+    model: 'q_8_5'             # zoo name: q_<qubits>_<layers>, h_<q>_<l>, c_<h1>_<h2>
+    maze: '3x3'
+    seed: 1
+    steps: 120000              # total environment steps
+    checkpoint_every: 10000    # steps between checkpoints (at episode ends)
+    feature_scaling: 'raw'     # 'raw' or 'pi'
+    reward_variant: 'progress'
+    max_episode_steps: 100
+    threads: 1
+    output_dir: 'runs/trainer_node'  # checkpoint.pt, policy.pt, episodes.csv, bag_<n>/
+    max_range_m: 5.0           # must match sim_node's
+    publish_weights_every: 10  # DDPG updates between policy_weights messages
+    answer_timeout_s: 3.0      # re-send the reset after this long without an observation
+    record_bag: true
+    ddpg:
+      gamma: 0.99
+      tau: 0.005
+      batch_size: 64
+      buffer_size: 20000
+      learning_starts: 5000
+      learning_rate: 0.001
+      output_learning_rate: 0.01
+      exploration_noise: 1.0   # unused here: agent_node adds the noise (its parameter)
+      noise_units: 'wheel'
+      policy_frequency: 2

@@ -1,0 +1,129 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+Launch files and the parameter YAML of the three nodes.
+
+The launch files load under launch_ros (skipped without it); every YAML key is a
+parameter its node declares, and the YAML defaults are the library's (DiffDrive,
+FeatureConfig, TrainConfig, DDPGConfig).
+"""
+
+import importlib.util
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import textwrap
+
+import pytest
+import yaml
+
+from qrl_nav.ddpg import DDPGConfig
+from qrl_nav.features import LIDAR_ANGLES_RAD, FeatureConfig
+from qrl_nav.kinematics import DiffDrive
+from qrl_nav.train import TrainConfig
+
+REPO = Path(__file__).resolve().parent.parent
+NODES = ('sim_node', 'agent_node', 'trainer_node')
+
+
+def params(node: str) -> dict:
+    document = yaml.safe_load((REPO / 'config' / f'{node}.yaml').read_text())
+    return document[node]['ros__parameters']
+
+
+def flatten(values: dict, prefix: str = '') -> dict:
+    flat = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            flat.update(flatten(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def test_yaml_defaults_are_the_library_defaults():
+    drive, features = DiffDrive(), FeatureConfig()
+    for node in ('sim_node', 'agent_node'):
+        values = params(node)
+        for name in ('wheel_radius_m', 'wheel_separation_m', 'wheel_speed_min_radps',
+                     'wheel_speed_max_radps'):
+            assert values[name] == getattr(drive, name), (node, name)
+        assert values['max_range_m'] == features.max_range_m
+    assert params('sim_node')['base_radius_m'] == drive.base_radius_m
+    assert params('agent_node')['lidar_angles_rad'] == list(LIDAR_ANGLES_RAD)
+    trainer = params('trainer_node')
+    defaults = TrainConfig()
+    for name in ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
+                 'reward_variant', 'max_episode_steps', 'threads'):
+        assert trainer[name] == getattr(defaults, name), name
+    assert trainer['ddpg'] == DDPGConfig().to_dict()
+
+
+# Builds the three nodes with their YAML files and prints what they declared.
+DECLARED = """
+import json, sys
+from qrl_nav import transport
+args = ['x', '--ros-args']
+for node in ('sim_node', 'agent_node', 'trainer_node'):
+    args += ['--params-file', f'config/{node}.yaml']
+args += ['--params-file', sys.argv[2]]  # node entries: they beat the files' like -p cannot
+transport.init(args)
+from sim_node.node import SimNode
+from qrl_nav.agent_node import AgentNode
+from qrl_nav.trainer_node import TrainerNode
+declared = {}
+for cls in (SimNode, AgentNode, TrainerNode):
+    node = cls()
+    declared[node.get_name()] = {k: p.value for k, p in node.impl.parameters.items()}
+    node.destroy_node()
+transport.try_shutdown()
+print(json.dumps(declared))
+"""
+
+
+@pytest.mark.dds
+def test_every_yaml_key_is_a_declared_parameter(tmp_path, request):
+    env = dict(os.environ)
+    env.pop('CYCLONEDDS_URI', None)
+    env['ROS_DOMAIN_ID'] = str(1 + (os.getpid() + 7) % 99)
+    env['QRL_NAV_DDS_TAG'] = f'qrl_nav_launch_{os.getpid()}_{request.node.name}'
+    env['QRL_NAV_TRANSPORT'] = 'dds'
+    env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')
+    overrides = tmp_path / 'overrides.yaml'
+    overrides.write_text(yaml.safe_dump({
+        'agent_node': {'ros__parameters': {'policy': 'c_7_7'}},
+        'trainer_node': {'ros__parameters': {'output_dir': str(tmp_path / 'run'),
+                                             'record_bag': False}}}))
+    result = subprocess.run([sys.executable, '-c', textwrap.dedent(DECLARED), str(tmp_path),
+                             str(overrides)],
+                            env=env, cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    declared = json.loads(result.stdout.strip().splitlines()[-1])
+    for node in NODES:
+        for name, value in flatten(params(node)).items():
+            assert name in declared[node], f'{node}.yaml: {name} is not a parameter'
+            if name not in ('output_dir', 'record_bag'):
+                assert declared[node][name] == value, (node, name)
+
+
+def load_launch_file(name: str):
+    spec = importlib.util.spec_from_file_location(name.replace('.', '_'),
+                                                  REPO / 'launch' / name)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize('name, executables', [
+    ('train.launch.py', {'sim_node', 'agent_node', 'trainer_node'}),
+    ('deploy.launch.py', {'sim_node', 'agent_node'}),
+])
+def test_launch_files_describe_the_nodes(name, executables):
+    pytest.importorskip('launch_ros')
+    from launch_ros.actions import Node
+
+    description = load_launch_file(name).generate_launch_description()
+    nodes = [entity for entity in description.entities if isinstance(entity, Node)]
+    assert {node.node_executable for node in nodes} == executables
+    assert all(node.node_package == 'qrl_nav' for node in nodes)
