@@ -10,7 +10,8 @@ Data flow (``launch/train.launch.py``)::
     trainer_node --policy_weights--> agent_node
 
 The trainer is the only node that answers sim_node's observations (sim_node runs with
-``cmd_type: twist_stamped`` and ``cmd_vel`` remapped to ``trainer/cmd_vel``), which makes
+``cmd_type: twist_stamped`` and ``-r cmd_vel:=/trainer/cmd_vel``; agent_node with
+``lockstep: true``, ``cmd_type: twist_stamped``), which makes
 episode ends race-free: for each observation ``S`` it sends exactly one answer, stamped
 ``S`` (see the lockstep protocol in :mod:`sim_node.node`):
 
@@ -134,7 +135,7 @@ class TopicTrainer:
         self.first_scan_s: float | None = None
         self.progress_s = time.monotonic()
         self.started_s = time.monotonic()
-        self.warn_throttle = Throttle(2.0)
+        self.warn_throttle = Throttle(10.0)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         if (self.out_dir / 'checkpoint.pt').exists():
             self.load_checkpoint()
@@ -175,6 +176,11 @@ class TopicTrainer:
         if self.state == 'start':
             if self.first_scan_s is not None and now_s - self.first_scan_s >= START_SETTLE_S:
                 return self._send_reset(self.latest_stamp_ns, now_s)
+        elif (self.state == 'act' and now_s - self.progress_s > self.answer_timeout_s
+              and self.warn_throttle('agent')):
+            self.log(f'no command from agent_node for the observation at '
+                     f'{self.completed_stamp_ns / 1e9:.3f} s; is it running with lockstep:=true '
+                     f'cmd_type:=twist_stamped?')
         elif (self.state == 'reset' and now_s - self.progress_s > self.answer_timeout_s
               and self.latest_stamp_ns is not None
               and self.latest_stamp_ns != self.answered_stamp_ns):
@@ -537,8 +543,10 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
     :param maze: maze name
     :param max_episode_steps: steps before a reset
     :param timeout_s: give up after this long
-    :return: ``{'steps', 'resets', 'seconds', 'steps_per_s', 'model', 'scan_rays', 'maze',
-        'machine'}``
+    :return: ``{'steps', 'resets', 'seconds', 'steps_per_s', 'cpu_ms_per_step' (per node
+        process), 'steps_per_s_one_core_each' (1 / the busiest node's CPU time per step: the
+        rate on an idle machine with a core per node), 'load_average', 'model',
+        'scan_rays', 'maze', 'machine'}``
     """
     env = dict(os.environ)
     env.pop('CYCLONEDDS_URI', None)
@@ -585,12 +593,16 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
     node.create_subscription(msgs.Clock, '/clock', clock_callback, transport.RELIABLE_QOS)
     node.create_subscription(msgs.Bool, 'collision', lambda msg: msg.data and reset(),
                              transport.RELIABLE_QOS)
+    cpu_start = None
     try:
         deadline = time.monotonic() + timeout_s
         while len(step_times) < steps + 21:
             if time.monotonic() > deadline or any(c.poll() is not None for c in children):
                 raise RuntimeError(f'lockstep bench stalled after {len(step_times)} steps')
+            if cpu_start is None and len(step_times) >= 21:
+                cpu_start = [_cpu_seconds(child.pid) for child in children]
             transport.spin_once(node, 0.1)
+        cpu_end = [_cpu_seconds(child.pid) for child in children]
     finally:
         node.destroy_node()
         for child in children:
@@ -601,9 +613,19 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
             except subprocess.TimeoutExpired:
                 child.kill()
     seconds = step_times[20 + steps] - step_times[20]
+    cpu_ms = {name: round(1e3 * (end - start) / steps, 3) for name, start, end
+              in zip(('sim_node', 'agent_node'), cpu_start, cpu_end)}
     return {'steps': steps, 'resets': counts['resets'], 'seconds': round(seconds, 3),
-            'steps_per_s': round(steps / seconds, 1), 'model': model, 'scan_rays': scan_rays,
+            'steps_per_s': round(steps / seconds, 1), 'cpu_ms_per_step': cpu_ms,
+            'steps_per_s_one_core_each': round(1e3 / max(max(cpu_ms.values()), 1e-3), 1),
+            'load_average': os.getloadavg()[0], 'model': model, 'scan_rays': scan_rays,
             'maze': maze, 'machine': machine_description()}
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (Linux ``/proc/<pid>/stat``)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 if __name__ == '__main__':

@@ -154,6 +154,15 @@ def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
     recorded = np.array([commands[stamp] for stamp in sorted(commands)], dtype=np.float32)
     np.testing.assert_array_equal(recorded, buffer['actions'][saved_step:])
 
+    # The SIGKILLed trainer's bag is recovered from its complete chunks.
+    from qrl_nav.bag import recover_bag
+
+    recovered = recover_bag(run / 'bag_0')
+    assert recovered['messages'] > 0
+    with AnyReader([run / 'bag_0'],
+                   default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert sum(1 for _ in reader.messages()) == recovered['messages']
+
     # Clean exit on SIGTERM.
     assert procs.stop('agent') == 0, procs.logs()
     assert procs.stop('sim') == 0, procs.logs()
