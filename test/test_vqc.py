@@ -87,22 +87,21 @@ def random_quaternions(shape: tuple[int, ...], seed: int) -> torch.Tensor:
 
 def quaternion_matrix(quaternions: torch.Tensor) -> torch.Tensor:
     """Complex 2x2 matrices of quaternions through the simulator's matrix map."""
-    return matrix_from_parts(quantum.quaternion_to_matrix(quaternions, quantum._matrix_map()))
+    return matrix_from_parts(quantum.quaternion_to_matrix(quaternions))
 
 
-@pytest.mark.parametrize('axis', ['X', 'Y', 'Z'])
-def test_rotation_quaternion_matches_matrix(axis: str) -> None:
-    angles = torch.linspace(-4.0, 4.0, 9, dtype=F64)
-    directions = quantum.axes_one_hot((axis,))
-    got = quaternion_matrix(quantum.rotation_quaternions(angles.unsqueeze(-1), directions))
-    want = torch.stack([rotation_matrix(axis, float(angle)) for angle in angles]).unsqueeze(1)
+def test_rotation_xyz_matches_matrices() -> None:
+    angles = torch.randn(6, 3, dtype=F64, generator=torch.Generator().manual_seed(0))
+    got = quaternion_matrix(quantum.rotation_xyz(angles))
+    want = torch.stack([rotation_matrix('Z', float(z)) @ rotation_matrix('Y', float(y))
+                        @ rotation_matrix('X', float(x)) for x, y, z in angles])
     assert torch.allclose(got, want, atol=TOLERANCE)
+    assert quantum.ENCODING_AXES == quantum.GROUP_AXES == quantum.VARIATIONAL_AXES
 
 
-def test_quaternion_multiply_is_matrix_product() -> None:
+def test_hamilton_product_is_matrix_product() -> None:
     left, right = random_quaternions((7,), 1), random_quaternions((7,), 2)
-    got = quaternion_matrix(quantum.quaternion_multiply(left, right,
-                                                        quantum._quaternion_structure()))
+    got = quaternion_matrix(quantum.hamilton_product(left, right))
     want = quaternion_matrix(left) @ quaternion_matrix(right)
     assert torch.allclose(got, want, atol=TOLERANCE)
 
@@ -110,7 +109,7 @@ def test_quaternion_multiply_is_matrix_product() -> None:
 @pytest.mark.parametrize('count', [1, 2, 3, 5, 6, 8, 11])
 def test_chain_product_order(count: int) -> None:
     quaternions = random_quaternions((3, count), count)
-    got = quaternion_matrix(quantum.chain_product(quaternions, quantum._quaternion_structure()))
+    got = quaternion_matrix(quantum.chain_product(quaternions))
     matrices = quaternion_matrix(quaternions)
     want = matrices[:, 0]
     for position in range(1, count):
@@ -120,18 +119,30 @@ def test_chain_product_order(count: int) -> None:
 
 def test_complex_kron_and_real_representation() -> None:
     first, second = random_quaternions((4,), 3), random_quaternions((4,), 4)
-    first_parts = quantum.quaternion_to_matrix(first, quantum._matrix_map())
-    second_parts = quantum.quaternion_to_matrix(second, quantum._matrix_map())
-    kron = quantum.complex_kron(first_parts, second_parts, quantum._complex_product_table())
+    first_parts = quantum.quaternion_to_matrix(first)
+    second_parts = quantum.quaternion_to_matrix(second)
+    kron = quantum.complex_kron(first_parts, second_parts)
     want = torch.stack([torch.kron(a, b) for a, b in zip(matrix_from_parts(first_parts),
                                                         matrix_from_parts(second_parts))])
     assert torch.allclose(matrix_from_parts(kron), want, atol=TOLERANCE)
-    real = quantum.real_representation(kron, quantum._real_representation_table())
+    real = quantum.real_representation(kron)
     vector = torch.randn(4, 4, dtype=torch.complex128)
     stacked = torch.cat([vector.real, vector.imag], dim=1).unsqueeze(-1)  # (4, 8, 1)
     product = (real @ stacked).squeeze(-1)
     assert torch.allclose(torch.complex(product[:, :4], product[:, 4:]),
                           (want @ vector.unsqueeze(-1)).squeeze(-1), atol=TOLERANCE)
+
+
+def test_half_matrices_act_on_rows_and_columns() -> None:
+    rows = quantum.kron_matrices(quantum.quaternion_to_matrix(random_quaternions((3, 2), 9)))
+    cols = quantum.kron_matrices(quantum.quaternion_to_matrix(random_quaternions((3, 3), 10)))
+    psi = torch.randn(3, 4, 8, dtype=torch.complex128)
+    want = matrix_from_parts(rows) @ psi @ matrix_from_parts(cols).transpose(-1, -2)
+    state = torch.stack([psi.real, psi.imag], dim=2)  # (B, R, 2, C)
+    state = torch.bmm(quantum.left_real_matrix(rows), state.reshape(3, 8, 8))
+    state = torch.bmm(state.reshape(3, 4, 16), quantum.right_real_matrix(cols))
+    state = state.reshape(3, 4, 2, 8)
+    assert torch.allclose(torch.complex(state[:, :, 0], state[:, :, 1]), want, atol=TOLERANCE)
 
 
 def random_state(batch: int, n_qubits: int, seed: int) -> torch.Tensor:
@@ -167,11 +178,11 @@ def apply_block_plain(state: torch.Tensor, matrix: torch.Tensor,
 def random_block_matrix(batch: int, block_size: int, seed: int) -> torch.Tensor:
     """Real representation of random per-sample block gates (products of single qubits)."""
     quaternions = random_quaternions((batch, block_size), seed)
-    parts = quantum.quaternion_to_matrix(quaternions, quantum._matrix_map())
+    parts = quantum.quaternion_to_matrix(quaternions)
     kron = parts[:, 0]
     for member in range(1, block_size):
-        kron = quantum.complex_kron(kron, parts[:, member], quantum._complex_product_table())
-    return quantum.real_representation(kron, quantum._real_representation_table())
+        kron = quantum.complex_kron(kron, parts[:, member])
+    return quantum.real_representation(kron)
 
 
 BLOCK_IMPLEMENTATIONS = {'bmm': quantum.apply_block, 'plain': apply_block_plain}
@@ -214,23 +225,35 @@ def test_cz_ring_signs_match_cz_products(n_qubits: int) -> None:
 
 def test_product_state_is_kron() -> None:
     quaternions = random_quaternions((2, 3), 8)
-    parts = quantum.quaternion_to_matrix(quaternions, quantum._matrix_map())
+    parts = quantum.quaternion_to_matrix(quaternions)
     columns = parts[..., 0]  # (B, q, 2, 2): U|0>
-    got = to_complex_state(quantum.product_state(columns, quantum._complex_product_table()))
+    got = to_complex_state(quantum.product_state(columns))
     vectors = matrix_from_parts(parts)[..., 0]  # (B, q, 2)
     want = torch.stack([kron_all(list(vectors[b])) for b in range(2)])
     assert torch.allclose(got, want, atol=TOLERANCE)
 
 
-@pytest.mark.parametrize('block_size', [1, 2, 4])
+CIRCUIT_OPTIONS = {
+    'halves': {'method': 'halves'},
+    'blocks-1': {'method': 'blocks', 'block_size': 1},
+    'blocks-2': {'method': 'blocks', 'block_size': 2},
+    'blocks-4': {'method': 'blocks', 'block_size': 4},
+}
+
+
+@pytest.mark.parametrize('implementation', sorted(CIRCUIT_OPTIONS))
 @pytest.mark.parametrize('use_light_cone', [True, False])
-@pytest.mark.parametrize('n_layers,measured', [(1, (0, 1)), (3, (0,)), (4, (0, 1))])
-def test_simulator_matches_dense_reference(block_size: int, use_light_cone: bool,
-                                           n_layers: int, measured: tuple[int, ...]) -> None:
+@pytest.mark.parametrize('n_qubits,n_layers,measured', [(4, 1, (0, 1)), (4, 3, (0,)),
+                                                        (8, 4, (0, 1)), (5, 2, (0,))])
+def test_simulator_matches_dense_reference(implementation: str, use_light_cone: bool,
+                                           n_qubits: int, n_layers: int,
+                                           measured: tuple[int, ...]) -> None:
+    options = CIRCUIT_OPTIONS[implementation]
+    if n_qubits % options.get('block_size', 1):
+        pytest.skip('block size does not divide the qubits')
     generator = torch.Generator().manual_seed(11)
-    circuit = ReuploadingCircuit(8 if block_size == 4 else 4, n_layers, 6, measured,
-                                 dtype=F64, generator=generator, block_size=block_size,
-                                 use_light_cone=use_light_cone)
+    circuit = ReuploadingCircuit(n_qubits, n_layers, 6, measured, dtype=F64,
+                                 generator=generator, use_light_cone=use_light_cone, **options)
     x = torch.randn(2, 6, dtype=F64, generator=generator)
     got = circuit(x)
     want = torch.stack([reference_expectations(circuit, sample) for sample in x])
@@ -240,9 +263,10 @@ def test_simulator_matches_dense_reference(block_size: int, use_light_cone: bool
 def test_light_cone_and_blocks_agree_in_gradient() -> None:
     x = torch.randn(3, 8, dtype=F64, generator=torch.Generator().manual_seed(2))
     results = []
-    for block_size, cone in ((1, False), (2, True), (4, True)):
+    for method, block_size, cone in (('blocks', 1, False), ('blocks', 2, True),
+                                     ('blocks', 4, True), ('halves', None, True)):
         circuit = ReuploadingCircuit(8, 4, 8, (0,), dtype=F64, block_size=block_size,
-                                     use_light_cone=cone,
+                                     use_light_cone=cone, method=method,
                                      generator=torch.Generator().manual_seed(3))
         inputs = x.clone().requires_grad_(True)
         circuit(inputs).sum().backward()
@@ -260,6 +284,8 @@ def test_bad_shapes_name_the_value() -> None:
         ReuploadingCircuit(1, 2, 6, (0,))
     with pytest.raises(ValueError, match='block_size 3 does not divide 4'):
         ReuploadingCircuit(4, 2, 6, (0,), block_size=3)
+    with pytest.raises(ValueError, match="'fast'"):
+        ReuploadingCircuit(4, 2, 6, (0,), method='fast')
 
 
 # ----------------------------------------------------------------------------- PennyLane

@@ -52,202 +52,148 @@ VARIATIONAL_AXES = ('X', 'Y', 'Z')
 
 QUATERNION_SIZE = 4
 REAL, IMAG = 0, 1
-AXIS_INDEX = {'X': 1, 'Y': 2, 'Z': 3}
-"""Position of each Pauli axis in a quaternion (component 0 is the identity)."""
+GROUP_AXES = ('X', 'Y', 'Z')
+"""Rotations fuse in groups of three about X, then Y, then Z (:func:`rotation_xyz`)."""
 
 
-def _quaternion_structure() -> torch.Tensor:
+def rotation_xyz(angles: torch.Tensor) -> torch.Tensor:
     """
-    Table ``T`` of the quaternion product, ``(p q)_i = sum_jk T[j, k, i] p_j q_k``.
+    Quaternion of ``RZ(t3) RY(t2) RX(t1)`` in closed form (RX acts first).
 
-    ``U_p U_q = (p0 q0 - p.q) I - i (p0 q + q0 p + p x q).sigma`` for the convention above.
-
-    :return: float64 tensor of shape (4, 4, 4)
-    """
-    table = torch.zeros(QUATERNION_SIZE, QUATERNION_SIZE, QUATERNION_SIZE,
-                        dtype=torch.float64)
-    table[0, 0, 0] = 1.0
-    for axis in (1, 2, 3):
-        table[axis, axis, 0] = -1.0  # - p . q
-        table[0, axis, axis] = 1.0  # p0 q
-        table[axis, 0, axis] = 1.0  # q0 p
-    for first, second, third in ((1, 2, 3), (2, 3, 1), (3, 1, 2)):
-        table[first, second, third] = 1.0  # p x q
-        table[second, first, third] = -1.0
-    return table
-
-
-def _matrix_map() -> torch.Tensor:
-    """
-    Linear map from a quaternion to its 2x2 matrix, split into real and imaginary parts.
-
-    ``U = [[a0 - i a3, -a2 - i a1], [a2 - i a1, a0 + i a3]]``.
-
-    :return: float64 tensor of shape (4, 2, 2, 2) indexed (component, part, row, column)
-    """
-    table = torch.zeros(QUATERNION_SIZE, 2, 2, 2, dtype=torch.float64)
-    table[0, REAL, 0, 0] = table[0, REAL, 1, 1] = 1.0
-    table[2, REAL, 0, 1] = -1.0
-    table[2, REAL, 1, 0] = 1.0
-    table[3, IMAG, 0, 0] = -1.0
-    table[3, IMAG, 1, 1] = 1.0
-    table[1, IMAG, 0, 1] = table[1, IMAG, 1, 0] = -1.0
-    return table
-
-
-def _complex_product_table() -> torch.Tensor:
-    """
-    Parts of a product of two complex numbers: ``(x y)_z = sum S[x, y, z] x_parts y_parts``.
-
-    :return: float64 tensor of shape (2, 2, 2) indexed (part of x, part of y, part of x y)
-    """
-    table = torch.zeros(2, 2, 2, dtype=torch.float64)
-    table[REAL, REAL, REAL] = 1.0
-    table[IMAG, IMAG, REAL] = -1.0
-    table[REAL, IMAG, IMAG] = table[IMAG, REAL, IMAG] = 1.0
-    return table
-
-
-def _real_representation_table() -> torch.Tensor:
-    """
-    Embedding of a complex matrix ``A + iB`` as the real matrix ``[[A, -B], [B, A]]``.
-
-    :return: float64 tensor of shape (2, 2, 2) indexed (part of the input, output row part,
-        output column part)
-    """
-    table = torch.zeros(2, 2, 2, dtype=torch.float64)
-    table[REAL, REAL, REAL] = table[REAL, IMAG, IMAG] = 1.0
-    table[IMAG, REAL, IMAG] = -1.0
-    table[IMAG, IMAG, REAL] = 1.0
-    return table
-
-
-def axes_one_hot(axes: tuple[str, ...]) -> torch.Tensor:
-    """
-    Quaternion directions of a sequence of rotation axes.
-
-    :param axes: one of 'X', 'Y', 'Z' per rotation
-    :return: float64 tensor of shape (len(axes), 4) with a one at each axis' component
-    """
-    table = torch.zeros(len(axes), QUATERNION_SIZE, dtype=torch.float64)
-    for position, axis in enumerate(axes):
-        if axis not in AXIS_INDEX:
-            raise ValueError(f'rotation axis must be one of {sorted(AXIS_INDEX)}, got {axis!r}')
-        table[position, AXIS_INDEX[axis]] = 1.0
-    return table
-
-
-def rotation_quaternions(angles: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:
-    """
-    Quaternions of rotations ``exp(-i angle/2 sigma_axis)``.
-
-    :param angles: (..., n) rotation angles (rad)
-    :param directions: (n, 4) from :func:`axes_one_hot`
-    :return: (..., n, 4) unit quaternions
+    :param angles: (..., 3) angles (t1, t2, t3) in rad
+    :return: (..., 4)
     """
     half = 0.5 * angles
-    identity = torch.zeros_like(directions)
-    identity[:, 0] = 1.0
-    # (..., n, 1) * (n, 4) -> (..., n, 4)
-    return torch.cos(half).unsqueeze(-1) * identity + torch.sin(half).unsqueeze(-1) * directions
+    cos_x, cos_y, cos_z = torch.cos(half).unbind(-1)
+    sin_x, sin_y, sin_z = torch.sin(half).unbind(-1)
+    return torch.stack([cos_z * cos_y * cos_x + sin_z * sin_y * sin_x,
+                        cos_z * cos_y * sin_x - sin_z * sin_y * cos_x,
+                        cos_z * sin_y * cos_x + sin_z * cos_y * sin_x,
+                        sin_z * cos_y * cos_x - cos_z * sin_y * sin_x], dim=-1)
 
 
-def quaternion_multiply(left: torch.Tensor, right: torch.Tensor,
-                        structure: torch.Tensor) -> torch.Tensor:
+def hamilton_product(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
     """
     Quaternion of the matrix product ``U_left U_right`` (``right`` acts first).
 
+    ``U_p U_q = (p0 q0 - p.q) I - i (p0 q + q0 p + p x q).sigma`` for the convention above.
+
     :param left: (..., 4)
     :param right: (..., 4), broadcastable against ``left``
-    :param structure: (4, 4, 4) from :func:`_quaternion_structure`, in the dtype of the inputs
     :return: (..., 4)
     """
-    # (..., 4, 1) * (..., 1, 4) -> (..., 4, 4) -> (..., 16)
-    outer = (left.unsqueeze(-1) * right.unsqueeze(-2)).flatten(-2)
-    # (..., 16) @ (16, 4) -> (..., 4)
-    return outer @ structure.reshape(QUATERNION_SIZE * QUATERNION_SIZE, QUATERNION_SIZE)
+    p0, p1, p2, p3 = left.unbind(-1)
+    q0, q1, q2, q3 = right.unbind(-1)
+    return torch.stack([p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
+                        p0 * q1 + q0 * p1 + p2 * q3 - p3 * q2,
+                        p0 * q2 + q0 * p2 + p3 * q1 - p1 * q3,
+                        p0 * q3 + q0 * p3 + p1 * q2 - p2 * q1], dim=-1)
 
 
-def chain_product(quaternions: torch.Tensor, structure: torch.Tensor) -> torch.Tensor:
+def chain_product(quaternions: torch.Tensor) -> torch.Tensor:
     """
     Product ``R_{n-1} ... R_1 R_0`` of a sequence of quaternions (``R_0`` acts first).
 
-    Pairs are multiplied level by level, so n rotations cost ceil(log2 n) batched products.
+    Pairs are multiplied level by level, so n factors cost ceil(log2 n) batched products.
 
     :param quaternions: (..., n, 4)
-    :param structure: (4, 4, 4) quaternion product table
     :return: (..., 4)
     """
     while quaternions.shape[-2] > 1:
         count = quaternions.shape[-2]
         pairs = count // 2
         # (..., n, 4) -> (..., n // 2, 4): R_{2i+1} R_{2i}
-        merged = quaternion_multiply(quaternions[..., 1:2 * pairs:2, :],
-                                     quaternions[..., 0:2 * pairs:2, :], structure)
+        merged = hamilton_product(quaternions[..., 1:2 * pairs:2, :],
+                                  quaternions[..., 0:2 * pairs:2, :])
         if count % 2:
-            # the unpaired last rotation acts last: keep it at the end of the sequence
+            # the unpaired last factor acts last: keep it at the end of the sequence
             merged = torch.cat([merged, quaternions[..., -1:, :]], dim=-2)
         quaternions = merged
     return quaternions.squeeze(-2)
 
 
-def quaternion_to_matrix(quaternions: torch.Tensor, matrix_map: torch.Tensor) -> torch.Tensor:
+def quaternion_to_matrix(quaternions: torch.Tensor) -> torch.Tensor:
     """
-    2x2 unitaries of quaternions, as real and imaginary parts.
+    2x2 unitaries of quaternions, ``[[a0 - i a3, -a2 - i a1], [a2 - i a1, a0 + i a3]]``.
 
     :param quaternions: (..., 4)
-    :param matrix_map: (4, 2, 2, 2) from :func:`_matrix_map`
     :return: (..., 2, 2, 2) indexed (part, row, column)
     """
-    # (..., 4) @ (4, 8) -> (..., 8) -> (..., 2, 2, 2)
-    flat = quaternions @ matrix_map.reshape(QUATERNION_SIZE, 8)
-    return flat.unflatten(-1, (2, 2, 2))
+    a0, a1, a2, a3 = quaternions.unbind(-1)
+    real = torch.stack([torch.stack([a0, -a2], dim=-1), torch.stack([a2, a0], dim=-1)], dim=-2)
+    imag = torch.stack([torch.stack([-a3, -a1], dim=-1), torch.stack([-a1, a3], dim=-1)],
+                       dim=-2)
+    return torch.stack([real, imag], dim=-3)
 
 
-def complex_kron(first: torch.Tensor, second: torch.Tensor,
-                 product_table: torch.Tensor) -> torch.Tensor:
+def complex_kron(first: torch.Tensor, second: torch.Tensor) -> torch.Tensor:
     """
     Kronecker product of complex matrices held as (part, row, column) real tensors.
 
     :param first: (..., 2, m, m), the more significant factor
     :param second: (..., 2, n, n)
-    :param product_table: (2, 2, 2) from :func:`_complex_product_table`
     :return: (..., 2, m n, m n)
     """
-    rows, cols = first.shape[-2] * second.shape[-2], first.shape[-1] * second.shape[-1]
-    # (..., 2, m, m) x (..., 2, n, n) -> (..., 2, m, n, m, n) -> (..., 2, m n, m n)
-    kron = torch.einsum('xyz,...xac,...ybd->...zabcd', product_table, first, second)
-    return kron.reshape(*kron.shape[:-4], rows, cols)
+    size = first.shape[-1] * second.shape[-1]
+    # (..., m, 1, m, 1) x (..., 1, n, 1, n) -> (..., m, n, m, n)
+    first_re, first_im = first[..., 0, :, None, :, None], first[..., 1, :, None, :, None]
+    second_re, second_im = second[..., 0, None, :, None, :], second[..., 1, None, :, None, :]
+    real = first_re * second_re - first_im * second_im
+    imag = first_re * second_im + first_im * second_re
+    # (..., 2, m, n, m, n) -> (..., 2, m n, m n)
+    return torch.stack([real, imag], dim=-5).reshape(*real.shape[:-4], 2, size, size)
 
 
-def real_representation(matrix: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+def kron_matrices(factors: torch.Tensor) -> torch.Tensor:
     """
-    Real matrix ``[[A, -B], [B, A]]`` acting on stacked (real, imaginary) vectors.
+    Kronecker product of per-qubit 2x2 matrices along an axis, the first most significant.
 
-    :param matrix: (..., 2, d, d) complex matrix ``A + iB`` as (part, row, column)
-    :param table: (2, 2, 2) from :func:`_real_representation_table`
-    :return: (..., 2 d, 2 d), rows and columns indexed (part, amplitude)
+    :param factors: (..., n, 2, 2, 2) matrices as (part, row, column)
+    :return: (..., 2, 2**n, 2**n)
     """
-    size = 2 * matrix.shape[-1]
-    # (..., 2, d, d) -> (..., 2 [row part], d, 2 [column part], d) -> (..., 2d, 2d)
-    embedded = torch.einsum('zpq,...zrc->...prqc', table, matrix)
-    return embedded.reshape(*embedded.shape[:-4], size, size)
+    result = factors[..., 0, :, :, :]
+    for member in range(1, factors.shape[-4]):
+        result = complex_kron(result, factors[..., member, :, :, :])
+    return result
 
 
-def product_state(columns: torch.Tensor, product_table: torch.Tensor) -> torch.Tensor:
+def kron_vectors(factors: torch.Tensor) -> torch.Tensor:
+    """
+    Kronecker product of per-qubit vectors along an axis, the first most significant.
+
+    :param factors: (B, n, 2, 2) vectors as (part, amplitude)
+    :return: (B, 2, 2**n)
+    """
+    result = factors[:, 0]  # (B, 2, 2)
+    for member in range(1, factors.shape[1]):
+        # (B, m, 1) x (B, 1, 2) -> (B, m, 2) per part, then (B, 2, 2 m)
+        first_re, first_im = result[:, 0, :, None], result[:, 1, :, None]
+        second_re, second_im = factors[:, member, 0, None, :], factors[:, member, 1, None, :]
+        result = torch.stack([first_re * second_re - first_im * second_im,
+                              first_re * second_im + first_im * second_re], dim=1).flatten(2)
+    return result
+
+
+def product_state(columns: torch.Tensor) -> torch.Tensor:
     """
     State of independent qubits from their single-qubit vectors.
 
     :param columns: (B, q, 2, 2) per qubit the vector ``U |0>`` as (part, amplitude)
-    :param product_table: (2, 2, 2) from :func:`_complex_product_table`
     :return: (B, 2, 2**q) with qubit 0 most significant
     """
-    state = columns[:, 0]  # (B, 2, 2)
-    for qubit in range(1, columns.shape[1]):
-        # (B, 2, n) x (B, 2, 2) -> (B, 2, n, 2) -> (B, 2, 2 n)
-        state = torch.einsum('xyz,bxi,byj->bzij', product_table, state,
-                             columns[:, qubit]).flatten(2)
-    return state
+    return kron_vectors(columns)
+
+
+def real_representation(matrix: torch.Tensor) -> torch.Tensor:
+    """
+    Real matrix ``[[A, -B], [B, A]]`` acting on stacked (real, imaginary) vectors.
+
+    :param matrix: (..., 2, d, d) complex matrix ``A + iB`` as (part, row, column)
+    :return: (..., 2 d, 2 d), rows and columns indexed (part, amplitude)
+    """
+    real, imag = matrix[..., 0, :, :], matrix[..., 1, :, :]
+    return torch.cat([torch.cat([real, -imag], dim=-1), torch.cat([imag, real], dim=-1)],
+                     dim=-2)
 
 
 def roll_qubits(state: torch.Tensor, shift: int, n_qubits: int) -> torch.Tensor:
@@ -350,6 +296,45 @@ def default_block_size(n_qubits: int) -> int:
     return 1
 
 
+SIMULATION_METHODS = ('halves', 'blocks')
+"""'halves': the state as a matrix between two qubit halves, gates as one batched matrix
+product per half and layer, no transposes (q <= MAX_HALF_QUBITS * 2); 'blocks': dense
+blocks of ``block_size`` qubits rolled through the axes (any q)."""
+
+MAX_HALF_QUBITS = 5
+"""Largest half for 'halves' (a 2**5 x 2**5 complex gate per sample and layer)."""
+
+
+def left_real_matrix(gate: torch.Tensor) -> torch.Tensor:
+    """
+    Real matrix of ``G`` acting on the rows of a (row, part, column) state matrix.
+
+    :param gate: (..., 2, R, R) complex gate ``A + iB`` as (part, row, column)
+    :return: (..., 2R, 2R), rows and columns indexed (row, part)
+    """
+    real, imag = gate[..., 0, :, :], gate[..., 1, :, :]
+    size = 2 * real.shape[-1]
+    # (..., R, R, 2 [in part]) per out part -> (..., R, 2 [out part], R, 2 [in part])
+    embedded = torch.stack([torch.stack([real, -imag], dim=-1),
+                            torch.stack([imag, real], dim=-1)], dim=-3)
+    return embedded.reshape(*real.shape[:-2], size, size)
+
+
+def right_real_matrix(gate: torch.Tensor) -> torch.Tensor:
+    """
+    Real matrix ``N`` with ``S N`` = ``G`` on the columns of a (row, part, column) state.
+
+    :param gate: (..., 2, C, C) complex gate ``A + iB`` as (part, row, column)
+    :return: (..., 2C, 2C), rows indexed (in part, in column), columns (out part, out column)
+    """
+    real_t, imag_t = gate[..., 0, :, :].transpose(-1, -2), gate[..., 1, :, :].transpose(-1, -2)
+    size = 2 * real_t.shape[-1]
+    # (..., C [in], 2 [out part], C [out]) per in part -> (..., 2, C, 2, C)
+    embedded = torch.stack([torch.stack([real_t, imag_t], dim=-2),
+                            torch.stack([-imag_t, real_t], dim=-2)], dim=-4)
+    return embedded.reshape(*real_t.shape[:-2], size, size)
+
+
 class ReuploadingCircuit(nn.Module):
     """
     The horizontally shifting re-uploading ansatz; ``forward(x) -> <Z>`` of measured qubits.
@@ -361,8 +346,9 @@ class ReuploadingCircuit(nn.Module):
 
     def __init__(self, n_qubits: int, n_layers: int, n_features: int,
                  measured: tuple[int, ...], *, dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None, block_size: int | None = None,
-                 use_light_cone: bool = True) -> None:
+                 generator: torch.Generator | None = None, method: str | None = None,
+                 block_size: int | None = None, use_light_cone: bool = True,
+                 compile: bool = False) -> None:
         """
         Create the circuit parameters.
 
@@ -372,8 +358,12 @@ class ReuploadingCircuit(nn.Module):
         :param measured: qubits whose <Z> are returned, in this order
         :param dtype: parameter dtype (float64 for tests against PennyLane)
         :param generator: random source of the N(0, 1) initialisation
-        :param block_size: qubits per dense block (default :func:`default_block_size`)
+        :param method: one of :data:`SIMULATION_METHODS` (default: 'halves' where q allows)
+        :param block_size: qubits per dense block of 'blocks' (default
+            :func:`default_block_size`)
         :param use_light_cone: skip gates that cannot reach the measured qubits
+        :param compile: run the simulation through ``torch.compile`` (seconds to minutes of
+            warm-up per input shape and grad mode, then several times faster)
         """
         super().__init__()
         if n_qubits < 2:
@@ -387,10 +377,19 @@ class ReuploadingCircuit(nn.Module):
             raise ValueError(f'measured qubits {measured} must be in 0..{n_qubits - 1}')
         self.n_qubits, self.n_layers, self.n_features = n_qubits, n_layers, n_features
         self.measured = tuple(measured)
+        if method is None:
+            method = 'halves' if n_qubits <= 2 * MAX_HALF_QUBITS else 'blocks'
+        if method not in SIMULATION_METHODS:
+            raise ValueError(f'method must be one of {SIMULATION_METHODS}, got {method!r}')
+        if method == 'halves' and n_qubits > 2 * MAX_HALF_QUBITS:
+            raise ValueError(f"method 'halves' handles up to {2 * MAX_HALF_QUBITS} qubits, "
+                             f'got {n_qubits}')
+        self.method = method
         self.block_size = block_size or default_block_size(n_qubits)
         if n_qubits % self.block_size:
             raise ValueError(f'block_size {self.block_size} does not divide {n_qubits} qubits')
         self.use_light_cone = use_light_cone
+        self.compile = compile
 
         def normal(*shape: int) -> nn.Parameter:
             values = torch.empty(*shape, dtype=dtype)
@@ -401,27 +400,30 @@ class ReuploadingCircuit(nn.Module):
         self.weights = normal(n_layers, n_qubits, len(VARIATIONAL_AXES))
         self.lambdas = normal(n_layers, n_qubits, n_features)
 
-        encoding_axes = tuple(ENCODING_AXES[k % len(ENCODING_AXES)] for k in range(n_features))
+        group = len(GROUP_AXES)
+        self.encoding_padding = -n_features % group
         shifts = [[(qubit + k) % n_features for k in range(n_features)]
                   for qubit in range(n_qubits)]
         constants = {
             'feature_index': torch.tensor(shifts, dtype=torch.long),  # (q, f)
-            'encoding_directions': axes_one_hot(encoding_axes).to(dtype),  # (f, 4)
-            'variational_directions': axes_one_hot(VARIATIONAL_AXES).to(dtype),  # (3, 4)
-            'quaternion_table': _quaternion_structure().to(dtype),
-            'matrix_map': _matrix_map().to(dtype),
-            'complex_table': _complex_product_table().to(dtype),
-            'real_table': _real_representation_table().to(dtype),
-            'cz_signs': cz_ring_signs(n_qubits, dtype),
+            'cz_signs': cz_ring_signs(n_qubits, dtype),  # (2**q,)
         }
         for name, value in constants.items():
             self.register_buffer(name, value, persistent=False)
+        self._cones = (light_cone(n_qubits, n_layers, self.measured) if use_light_cone
+                       else [set(range(n_qubits))] * n_layers)
         self._schedule = self._build_schedule()
+        rows = n_qubits // 2
+        self._halves = (rows, n_qubits - rows)
+        self._final_offset = self._schedule[1] if method == 'blocks' else 0
+        positions = tuple((qubit - self._final_offset) % n_qubits for qubit in self.measured)
+        self.register_buffer('measure_signs', z_signs(n_qubits, positions, dtype),
+                             persistent=False)  # (2**q, m)
 
     def extra_repr(self) -> str:
         """Summarise the circuit's shape."""
         return (f'qubits={self.n_qubits}, layers={self.n_layers}, '
-                f'features={self.n_features}, measured={self.measured}')
+                f'features={self.n_features}, measured={self.measured}, method={self.method}')
 
     def _build_schedule(self) -> tuple[list[list[int]], int]:
         """
@@ -430,11 +432,9 @@ class ReuploadingCircuit(nn.Module):
         :return: (blocks per layer, offset of the axis order after the last layer)
         """
         block, count = self.block_size, self.n_qubits // self.block_size
-        cones = (light_cone(self.n_qubits, self.n_layers, self.measured)
-                 if self.use_light_cone else [set(range(self.n_qubits))] * self.n_layers)
         offset, schedule = 0, []
         for layer in range(1, self.n_layers):
-            active = {qubit // block for qubit in cones[layer]}
+            active = {qubit // block for qubit in self._cones[layer]}
             start = offset // block
             order = [(start + step) % count for step in range(count)
                      if (start + step) % count in active]
@@ -447,20 +447,23 @@ class ReuploadingCircuit(nn.Module):
         """
         One fused unitary per sample, layer and qubit (initial block folded into layer 0).
 
+        The f encoding rotations, padded with zero angles (identities) to a multiple of 3,
+        fuse in X, Y, Z triples; the variational and initial blocks are one triple each and
+        do not depend on the sample.
+
         :param x: (B, f) input features
         :return: (B, L, q, 4)
         """
-        table = self.quaternion_table
         # (B, f)[:, (q, f)] -> (B, q, f) -> (B, 1, q, f) * (L, q, f) -> (B, L, q, f)
         angles = x[:, self.feature_index].unsqueeze(1) * self.lambdas
-        encoding = chain_product(rotation_quaternions(angles, self.encoding_directions), table)
-        variational = chain_product(
-            rotation_quaternions(self.weights, self.variational_directions), table)  # (L, q, 4)
-        initial = chain_product(
-            rotation_quaternions(self.initial_weights, self.variational_directions),
-            table)  # (q, 4)
-        layers = quaternion_multiply(variational, encoding, table)  # (B, L, q, 4)
-        first = quaternion_multiply(layers[:, 0], initial, table)  # (B, q, 4)
+        if self.encoding_padding:
+            angles = nn.functional.pad(angles, (0, self.encoding_padding))
+        # (B, L, q, 3 n) -> (B, L, q, n, 3) -> (B, L, q, n, 4) -> (B, L, q, 4)
+        encoding = chain_product(rotation_xyz(angles.unflatten(-1, (-1, len(GROUP_AXES)))))
+        variational = rotation_xyz(self.weights)  # (L, q, 4)
+        initial = rotation_xyz(self.initial_weights)  # (q, 4)
+        layers = hamilton_product(variational, encoding)  # (B, L, q, 4)
+        first = hamilton_product(layers[:, 0], initial)  # (B, q, 4)
         return torch.cat([first.unsqueeze(1), layers[:, 1:]], dim=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -473,12 +476,14 @@ class ReuploadingCircuit(nn.Module):
         if x.dim() != 2 or x.shape[1] != self.n_features:
             raise ValueError(f'expected input of shape (batch, {self.n_features}), '
                              f'got {tuple(x.shape)}')
-        return simulate(self, x)
+        if self.compile:
+            return _compiled(SIMULATORS[self.method])(self, x)
+        return SIMULATORS[self.method](self, x)
 
 
-def simulate(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
+def simulate_blocks(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
     """
-    Run the circuit on a batch: fused layer unitaries, product state, blocks, CZ ring, <Z>.
+    Run the circuit with dense qubit blocks rolled through the axes (any q).
 
     :param circuit: the circuit and its parameters
     :param x: (B, f) input features
@@ -486,21 +491,18 @@ def simulate(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
     """
     q, block = circuit.n_qubits, circuit.block_size
     quaternions = circuit.layer_quaternions(x)  # (B, L, q, 4)
-    matrices = quaternion_to_matrix(quaternions, circuit.matrix_map)  # (B, L, q, 2, 2, 2)
+    matrices = quaternion_to_matrix(quaternions)  # (B, L, q, 2, 2, 2)
     # first column U|0> of each layer-0 unitary: (B, q, 2 [part], 2 [amplitude])
-    state = product_state(matrices[:, 0, :, :, :, 0], circuit.complex_table)
+    state = product_state(matrices[:, 0, :, :, :, 0])
     schedule, final_offset = circuit._schedule
     if circuit.n_layers > 1:
         state = state * circuit.cz_signs
         blocks = matrices[:, 1:]  # (B, L-1, q, 2, 2, 2)
         if block > 1:
             # (B, L-1, q, ...) -> (B, L-1, q / k, k, ...): group neighbouring qubits
-            grouped = blocks.unflatten(2, (q // block, block))
-            kron = grouped[:, :, :, 0]
-            for member in range(1, block):
-                kron = complex_kron(kron, grouped[:, :, :, member], circuit.complex_table)
-            blocks = kron  # (B, L-1, q / k, 2, 2**k, 2**k)
-        real_blocks = real_representation(blocks, circuit.real_table)  # (B, L-1, q/k, 2d, 2d)
+            blocks = kron_matrices(blocks.unflatten(2, (q // block, block)))
+            # -> (B, L-1, q / k, 2, 2**k, 2**k)
+        real_blocks = real_representation(blocks)  # (B, L-1, q/k, 2d, 2d)
         offset = 0
         for layer, order in enumerate(schedule):
             for index in order:
@@ -509,11 +511,68 @@ def simulate(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
                 offset = (index + 1) * block % q
             if layer < len(schedule) - 1:
                 state = state * circuit.cz_signs
-        assert offset == final_offset
-    positions = tuple((qubit - final_offset) % q for qubit in circuit.measured)
-    signs = z_signs(q, positions, x.dtype).to(x.device)  # (2**q, m)
     probabilities = (state * state).sum(dim=1)  # (B, 2, 2**q) -> (B, 2**q)
-    return probabilities @ signs
+    return probabilities @ circuit.measure_signs
+
+
+def simulate_halves(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
+    """
+    Run the circuit with the state as a (row, part, column) matrix between two qubit halves.
+
+    Qubits 0..h-1 index the rows (R = 2**h), the rest the columns (C); the layer's gates
+    are ``G_rows (x) G_columns``, applied as ``G_rows S G_columns^T``: two batched real
+    matrix products on plain views of one contiguous tensor, never a transpose.
+
+    :param circuit: the circuit and its parameters
+    :param x: (B, f) input features
+    :return: (B, len(measured)) expectation values
+    """
+    batch = x.shape[0]
+    rows_q, cols_q = circuit._halves
+    rows, cols = 2 ** rows_q, 2 ** cols_q
+    quaternions = circuit.layer_quaternions(x)  # (B, L, q, 4)
+    matrices = quaternion_to_matrix(quaternions)  # (B, L, q, 2, 2, 2)
+    # first column U|0> of each layer-0 unitary: (B, q, 2 [part], 2 [amplitude])
+    columns = matrices[:, 0, :, :, :, 0]
+    left = kron_vectors(columns[:, :rows_q])  # (B, 2, R)
+    right = kron_vectors(columns[:, rows_q:])  # (B, 2, C)
+    # (B, R, 1) x (B, 1, C) per part -> (B, R, 2, C)
+    left_re, left_im = left[:, 0, :, None], left[:, 1, :, None]
+    right_re, right_im = right[:, 0, None, :], right[:, 1, None, :]
+    state = torch.stack([left_re * right_re - left_im * right_im,
+                         left_re * right_im + left_im * right_re], dim=2)
+    signs = circuit.cz_signs.view(rows, 1, cols)  # (2**q,) -> (R, 1, C)
+    later = matrices[:, 1:]  # (B, L-1, q, 2, 2, 2)
+    left_gates = left_real_matrix(kron_matrices(later[:, :, :rows_q]))  # (B, L-1, 2R, 2R)
+    right_gates = right_real_matrix(kron_matrices(later[:, :, rows_q:]))  # (B, L-1, 2C, 2C)
+    for layer in range(1, circuit.n_layers):
+        state = state * signs  # CZ ring of the previous layer
+        cone = circuit._cones[layer]
+        if any(qubit < rows_q for qubit in cone):
+            # (B, 2R, 2R) @ (B, 2R, C) -> (B, 2R, C): rows (row, part)
+            state = torch.bmm(left_gates[:, layer - 1], state.reshape(batch, 2 * rows, cols))
+        if any(qubit >= rows_q for qubit in cone):
+            # (B, R, 2C) @ (B, 2C, 2C) -> (B, R, 2C): columns (part, column)
+            state = torch.bmm(state.reshape(batch, rows, 2 * cols), right_gates[:, layer - 1])
+        state = state.reshape(batch, rows, 2, cols)
+    probabilities = (state * state).sum(dim=2).reshape(batch, rows * cols)  # (B, R C)
+    return probabilities @ circuit.measure_signs
+
+
+SIMULATORS = {'halves': simulate_halves, 'blocks': simulate_blocks}
+_COMPILED: dict = {}
+
+
+def _compiled(function):
+    """Return ``torch.compile(function)``, created once per function and process."""
+    if function not in _COMPILED:
+        import torch._dynamo  # noqa: PLC0415 (only where compilation is asked for)
+
+        # one graph per circuit shape, batch size and grad mode: raise dynamo's default of 8
+        torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, 256)
+        torch._dynamo.config.cache_size_limit = max(torch._dynamo.config.cache_size_limit, 256)
+        _COMPILED[function] = torch.compile(function, dynamic=False)
+    return _COMPILED[function]
 
 
 class QuantumActor(nn.Module):
@@ -637,5 +696,5 @@ def circuit_weight_count(n_qubits: int, n_layers: int, n_features: int,
     return 3 * n_qubits + 3 * n_layers * n_qubits + n_features * n_layers * n_qubits + n_outputs
 
 
-__all__ = ['ENCODING_AXES', 'QuantumActor', 'QuantumCritic', 'ReuploadingCircuit',
-           'circuit_weight_count', 'simulate']
+__all__ = ['ENCODING_AXES', 'GROUP_AXES', 'QuantumActor', 'QuantumCritic', 'ReuploadingCircuit',
+           'SIMULATION_METHODS', 'circuit_weight_count', 'simulate_blocks', 'simulate_halves']
