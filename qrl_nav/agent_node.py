@@ -262,6 +262,7 @@ class AgentNode(transport.Node):
         self.agent = Agent(actor, features, cmd_type, lockstep, watchdog_timeout_s,
                            exploration_noise, seed, warn=self.get_logger().warn)
 
+        self.weights_updates = 0
         msg_type = msgs.TwistStamped if cmd_type == 'twist_stamped' else msgs.Twist
         self.cmd_pub = self.create_publisher(msg_type, 'cmd_vel', transport.RELIABLE_QOS)
         self.create_subscription(msgs.LaserScan, 'scan', self.scan_callback,
@@ -290,7 +291,9 @@ class AgentNode(transport.Node):
         self.publish(self.agent.on_odom(msg, *self.now()))
 
     def weights_callback(self, msg) -> None:
-        self.agent.on_weights(msg)
+        if self.agent.on_weights(msg) and not self.weights_updates:
+            self.get_logger().info(f'policy weights received ({self.agent.n_weights} values)')
+        self.weights_updates += 1
 
     def control_callback(self) -> None:
         self.publish(self.agent.tick(*self.now()))

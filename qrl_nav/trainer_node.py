@@ -43,6 +43,7 @@ Transitions match the in-process environment for the same actions; the action se
 itself after ``learning_starts`` depends on when agent_node receives new weights.
 """
 
+import array
 import csv
 import json
 import math
@@ -275,8 +276,9 @@ class TopicTrainer:
         return messages
 
     def _weights_message(self) -> dict:
-        flat = flat_parameters(self.learner.actor).numpy()
-        return {'policy_weights': msgs.Float32MultiArray(data=flat.tolist())}
+        flat = flat_parameters(self.learner.actor).numpy().astype(np.float32)
+        # array('f'): rclpy takes it without checking every value, the DDS backend lists it.
+        return {'policy_weights': msgs.Float32MultiArray(data=array.array('f', flat.tobytes()))}
 
     # -- learning -----------------------------------------------------------------------
 

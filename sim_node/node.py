@@ -20,8 +20,10 @@ topic              type                                  QoS       meaning
                                                                    obstacle during the last
                                                                    control period (one per new
                                                                    observation, never resent)
-``/clock``         rosgraph_msgs/Clock                   reliable  sim time
-``/tf``            tf2_msgs/TFMessage                    reliable  odom -> base_link
+``/clock``         rosgraph_msgs/Clock                   reliable  sim time (only while
+                                                                   subscribed)
+``/tf``            tf2_msgs/TFMessage                    reliable  odom -> base_link (only
+                                                                   while subscribed)
 ``cmd_vel``        geometry_msgs/Twist or TwistStamped   reliable  ``cmd_type`` 'twist' /
                                                                    'twist_stamped'; converted
                                                                    with the drive kinematics
@@ -83,6 +85,7 @@ _WORLD_DEFAULTS = inspect.signature(World).parameters
 # A reset pose this close to the maze start is taken as the start itself (quaternion
 # round trips are not bit exact).
 _START_TOLERANCE = 1e-9
+_OPTIONAL_TOPICS = ('clock', 'tf')
 
 
 def yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
@@ -291,7 +294,11 @@ class SimNode(transport.Node):
 
     def publish(self, messages: dict) -> None:
         for topic, msg in messages.items():
-            self.pubs[topic].publish(msg)
+            publisher = self.pubs[topic]
+            # /clock and /tf only when someone listens: each write costs a lockstep step.
+            if topic in _OPTIONAL_TOPICS and not publisher.get_subscription_count():
+                continue
+            publisher.publish(msg)
 
     def twist_callback(self, msg) -> None:
         self.on_command(twist_command(msg.linear.x, msg.angular.z, self.sim.drive))

@@ -163,6 +163,9 @@ def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
                    default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         assert sum(1 for _ in reader.messages()) == recovered['messages']
 
+    agent_log = (procs.log_dir / 'agent.err').read_text()
+    assert 'policy weights received' in agent_log and 'ignoring' not in agent_log
+
     # Clean exit on SIGTERM.
     assert procs.stop('agent') == 0, procs.logs()
     assert procs.stop('sim') == 0, procs.logs()
