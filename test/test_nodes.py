@@ -328,3 +328,60 @@ def test_trainer_resumes_from_its_checkpoint(tmp_path):
     assert second.global_step == 60
     with pytest.raises(CheckpointError, match='finished'):
         TopicTrainer(config, tmp_path, FEATURES)
+
+
+def test_sim_free_running_holds_the_latest_command():
+    from sim_node.node import Simulator
+
+    sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=False)
+    try:
+        start = sim.reset(0.5, 0.5, 0.0, stamp_ns=123)  # any stamp resets when free-running
+        assert sim.command((4.0, 4.0), None) == {}  # taken, applied at the next tick
+        assert sim.command((4.0, 4.0), 999) == {}  # stamps do not matter either
+        moved = sim.step()
+        assert moved['odom'].pose.pose.position.x > start['odom'].pose.pose.position.x
+        assert stamp_ns(moved['odom'].header) - stamp_ns(start['odom'].header) == 500_000_000
+        assert sim.resend() == {}
+    finally:
+        sim.close()
+
+
+def test_sim_lockstep_unstamped_commands_answer_the_pending_observation():
+    from sim_node.node import Simulator
+
+    sim = Simulator('3x3', 24, 5.0, 0.5, DRIVE, lockstep=True)
+    try:
+        first = stamp_ns(sim.reset(0.5, 0.5, 0.0)['scan'].header)
+        second = sim.command((2.0, 2.0))
+        assert stamp_ns(second['scan'].header) == first + 500_000_000
+        assert len(second['scan'].ranges) == 24
+        assert sim.dropped == 0
+    finally:
+        sim.close()
+
+
+def test_trainer_resets_again_when_the_reset_gets_no_observation(tmp_path):
+    logs = []
+    config = TrainConfig(model='c_7_7', steps=10, ddpg=DDPGConfig(buffer_size=10))
+    trainer = TopicTrainer(config, tmp_path, FEATURES, answer_timeout_s=3.0, log=logs.append)
+    ranges = np.full(360, 2.0)
+    trainer.on_scan(scan_msg(ranges, stamp=10), 100.0)
+    assert trainer.tick(100.1) == {}  # settling
+    first = trainer.tick(100.5)
+    assert stamp_ns(first['initialpose'].header) == 10 and trainer.state == 'reset'
+    # The sim moved on without seeing it (say another node answered): a stray observation
+    # without its collision message never completes; after the timeout, reset that one.
+    trainer.on_scan(scan_msg(ranges, stamp=20), 101.0)
+    trainer.on_odom(odom_msg(stamp=20), 101.0)
+    assert trainer.state == 'reset' and trainer.tick(102.0) == {}
+    again = trainer.tick(104.0)
+    assert stamp_ns(again['initialpose'].header) == 20 and logs
+    # The fresh observation (with its collision) starts the episode and sends the weights.
+    out = trainer.on_collision(msgs.Bool(data=False), 104.1)
+    assert out == {}
+    trainer.on_scan(scan_msg(ranges, stamp=30), 104.2)
+    out = trainer.on_odom(odom_msg(stamp=30), 104.2)
+    assert trainer.state == 'act' and 'policy_weights' in out
+    # A repeat of an answered observation gets the same answer; an older one nothing.
+    assert trainer.on_scan(scan_msg(ranges, stamp=20), 104.3) is trainer.answer
+    assert trainer.on_scan(scan_msg(ranges, stamp=10), 104.3) == {}
