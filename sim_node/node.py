@@ -50,7 +50,8 @@ Lockstep protocol (``lockstep: true``; what makes topic training reproducible):
    ``header.stamp`` equals ``S``; Twist and wheel commands carry no stamp and answer
    whichever observation is pending. Everything else (a second answer, a stamp of an
    older observation) is dropped, so a late command can never move the next episode.
-   An ``initialpose`` stamped zero resets unconditionally (RViz-style tools).
+   An ``initialpose`` stamped zero resets unconditionally (for tools that do not know
+   the protocol; RViz stamps its poses with the current time, so use it free-running).
 3. A command advances the world one control period (50 x 10 ms physics steps; the step
    stops at the first contact) and publishes the next observation; a reset places the
    robot at rest at the pose (exactly the maze start when the pose is the maze start)
@@ -70,7 +71,7 @@ import math
 import time
 
 from qrl_nav import transport
-from qrl_nav.episode import clip_wheels, twist_command
+from qrl_nav.episode import Throttle, clip_wheels, twist_command
 from qrl_nav.features import FeatureConfig, yaw_from_quaternion
 from qrl_nav.kinematics import DiffDrive
 from qrl_nav.transport import msgs
@@ -262,6 +263,7 @@ class SimNode(transport.Node):
             raise ValueError(f'cmd_type {self.cmd_type!r} is not one of {list(CMD_TYPES)}')
         self.sim = Simulator(maze, scan_rays, max_range_m, control_period_s, drive, lockstep)
         self.last_cmd_s = time.monotonic()
+        self.throttle = Throttle(1.0)
 
         sensor_qos, reliable_qos = transport.SENSOR_QOS, transport.RELIABLE_QOS
         self.pubs = {
@@ -310,13 +312,16 @@ class SimNode(transport.Node):
 
     def wheels_callback(self, msg) -> None:
         if len(msg.data) != 2:
-            self.get_logger().warn(f'wheel_cmd needs [left, right], got {len(msg.data)} values')
+            if self.throttle('wheel_cmd'):
+                self.get_logger().warn(f'wheel_cmd needs [left, right], got {len(msg.data)} '
+                                       'values')
             return
         self.on_command(clip_wheels(msg.data[0], msg.data[1], self.sim.drive))
 
     def on_command(self, wheels, stamp_ns: int | None = None) -> None:
         if wheels is None:
-            self.get_logger().warn('ignoring a command with NaN')
+            if self.throttle('nan'):
+                self.get_logger().warn('ignoring a command with NaN')
             return
         self.last_cmd_s = time.monotonic()
         self.publish(self.sim.command(wheels, stamp_ns))
@@ -329,7 +334,8 @@ class SimNode(transport.Node):
             self.publish(self.sim.reset(pose.position.x, pose.position.y, yaw,
                                         transport.time_to_ns(msg.header.stamp)))
         except ValueError as error:
-            self.get_logger().warn(f'ignoring initialpose: {error}')
+            if self.throttle('initialpose'):
+                self.get_logger().warn(f'ignoring initialpose: {error}')
 
     def resend_callback(self) -> None:
         self.publish(self.sim.resend())
