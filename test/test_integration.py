@@ -238,7 +238,7 @@ def test_agent_survives_bad_scans_and_zeroes_stale_sensors(procs):
     assert any(c != (0.0, 0.0) for c in between(marks['good'] + 0.15, marks['stop']))
     # Stale sensors: zero within the 0.5 s watchdog (+ one 50 ms tick and delivery).
     first_zero = min(t for t, x, z in commands if t > marks['stop'] and (x, z) == (0.0, 0.0))
-    assert first_zero - marks['stop'] <= 0.5 + 0.2
+    assert first_zero - marks['stop'] <= 0.5 + 0.2, first_zero - marks['stop']
     assert all(c == (0.0, 0.0) for c in between(first_zero, math.inf))
     assert procs.stop('agent') == 0, procs.logs()
 
