@@ -18,6 +18,8 @@ trainer_node:
     publish_weights_every: 10  # DDPG updates between policy_weights messages
     answer_timeout_s: 3.0      # re-send the reset after this long without an observation
     record_bag: true
+    learn: true                # false: only run episodes with agent_node's policy (evaluation)
+    episodes: 0                # stop after this many episodes (0: after steps)
     ddpg:
       gamma: 0.99
       tau: 0.005

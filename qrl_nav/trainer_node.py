@@ -35,6 +35,11 @@ episode ends race-free: for each observation ``S`` it sends exactly one answer, 
    already applied one. At start-up (and after ``answer_timeout_s`` without progress
    while resetting) the trainer answers the latest observation it has seen with a reset.
 
+With ``learn: false`` the node only runs episodes (evaluation, the demo): it forwards
+agent_node's commands unchanged, resets at episode ends, records the bag and
+``episodes.csv``, sends no weights, and stops after ``episodes`` episodes (0: after
+``steps`` steps), writing ``summary.json`` with successes, mean return and steps.
+
 Checkpoints (``output_dir/checkpoint.pt``, written atomically at episode ends every
 ``checkpoint_every`` steps) hold the learner, buffer, RNG states and counters; a trainer
 started on a directory with a checkpoint resumes from it with a fresh episode. Every
@@ -98,8 +103,11 @@ class TopicTrainer:
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, features: FeatureConfig,
                  publish_weights_every: int = 10, answer_timeout_s: float = 3.0,
-                 log=None) -> None:
+                 log=None, learn: bool = True, max_episodes: int = 0) -> None:
         self.config = config
+        self.learn = learn
+        self.max_episodes = int(max_episodes)
+        self.results: list[dict] = []
         self.out_dir = Path(out_dir)
         self.features = features
         self.drive: DiffDrive = features.drive
@@ -138,7 +146,7 @@ class TopicTrainer:
         self.started_s = time.monotonic()
         self.warn_throttle = Throttle(10.0)
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        if (self.out_dir / 'checkpoint.pt').exists():
+        if learn and (self.out_dir / 'checkpoint.pt').exists():
             self.load_checkpoint()
         (self.out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(),
                                                                 sort_keys=False))
@@ -221,7 +229,7 @@ class TopicTrainer:
             self.tracker.start(observation)
             self.episode_return = 0.0
             self.state = 'act'
-            return self._weights_message() | self._maybe_act(now_s)
+            return (self._weights_message() if self.learn else {}) | self._maybe_act(now_s)
         if self.state != 'step':
             return {}
         out = self._learn(self.tracker.step(self.pending_action, observation), now_s)
@@ -237,7 +245,7 @@ class TopicTrainer:
         if self.state != 'act' or stamp not in self.proposals:
             return {}
         twist = self.proposals.pop(stamp).twist
-        if self.global_step < self.config.ddpg.learning_starts:
+        if self.learn and self.global_step < self.config.ddpg.learning_starts:
             low, high = self.drive.wheel_speed_min_radps, self.drive.wheel_speed_max_radps
             left, right = self.action_rng.uniform(low, high, size=2).astype(np.float32)
             linear_mps, angular_radps = wheels_to_twist(
@@ -289,7 +297,7 @@ class TopicTrainer:
         self.global_step += 1
         self.episode_return += transition.reward
         out = {}
-        if self.global_step > config.ddpg.learning_starts:
+        if self.learn and self.global_step > config.ddpg.learning_starts:
             batch = self.buffer.sample(config.ddpg.batch_size, self.sample_rng)
             self.losses.update(self.learner.update(batch))
             if self.learner.updates % self.publish_weights_every == 0:
@@ -298,6 +306,7 @@ class TopicTrainer:
         if transition.terminated or transition.truncated:
             self._end_episode(transition)
             self.state = 'reset'
+            done = done or 0 < self.max_episodes <= self.episode
         if done:
             self.finish()
         return out
@@ -321,29 +330,43 @@ class TopicTrainer:
                 writer.writeheader()
             writer.writerow(row)
         self.recent = (self.recent + [(self.episode_return, bool(transition.success))])[-20:]
+        self.results.append({'return': row['return'], 'steps': row['steps'],
+                             'success': bool(transition.success),
+                             'collision': bool(transition.collision)})
         self.log(f'episode {self.episode}: return {self.episode_return:.2f}, '
                  f'{self.tracker.steps} steps, success {transition.success}, '
                  f'step {self.global_step}/{self.config.steps}')
         every = self.config.checkpoint_every
-        if self.global_step // every > (self.global_step - self.tracker.steps) // every:
+        if self.learn and (self.global_step // every
+                           > (self.global_step - self.tracker.steps) // every):
             self.save_checkpoint()
 
     def finish(self) -> None:
-        """Write the checkpoint, policy and summary; stop answering."""
+        """Write the checkpoint, policy (learning) and summary; stop answering."""
         self.state = 'done'
         self.wall_s += time.monotonic() - self.started_s
         self.started_s = time.monotonic()
-        self.save_checkpoint()
         config = self.config
-        save_policy(self.out_dir / 'policy.pt', self.learner.actor,
-                    feature_scaling=config.feature_scaling, maze=config.maze, seed=config.seed,
-                    steps=self.global_step, action_low=self.drive.wheel_speed_min_radps,
-                    action_high=self.drive.wheel_speed_max_radps)
-        summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,
-                   'steps': self.global_step, 'episodes': self.episode,
+        if self.learn:
+            self.save_checkpoint()
+            save_policy(self.out_dir / 'policy.pt', self.learner.actor,
+                        feature_scaling=config.feature_scaling, maze=config.maze,
+                        seed=config.seed, steps=self.global_step,
+                        action_low=self.drive.wheel_speed_min_radps,
+                        action_high=self.drive.wheel_speed_max_radps)
+        successes = [r for r in self.results if r['success']]
+        summary = {'model': config.model if self.learn else None, 'maze': config.maze,
+                   'seed': config.seed, 'steps': self.global_step, 'episodes': self.episode,
+                   'successes': len(successes),
+                   'reward_mean': (round(float(np.mean([r['return'] for r in self.results])),
+                                         4) if self.results else None),
+                   'steps_mean': (round(float(np.mean([r['steps'] for r in successes])), 2)
+                                  if successes else None),
                    'wall_s': round(self.wall_s, 1),
                    'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1),
-                   'mode': 'topics (trainer_node)', 'machine': machine_description()}
+                   'mode': 'topics (trainer_node, ' + ('learning' if self.learn
+                                                      else 'episodes only') + ')',
+                   'machine': machine_description(), 'episodes_detail': self.results}
         (self.out_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
 
     # -- checkpoints --------------------------------------------------------------------
@@ -435,11 +458,14 @@ class TrainerNode(transport.Node):
         publish_weights_every = self.declare_parameter('publish_weights_every', 10).value
         answer_timeout_s = self.declare_parameter('answer_timeout_s', 3.0).value
         record_bag = self.declare_parameter('record_bag', True).value
+        learn = self.declare_parameter('learn', True).value
+        episodes = self.declare_parameter('episodes', 0).value
         drive = DiffDrive()
         self.trainer = TopicTrainer(TrainConfig.from_dict(values), out_dir,
                                     FeatureConfig(max_range_m=max_range_m, drive=drive),
                                     publish_weights_every, answer_timeout_s,
-                                    log=self.get_logger().info)
+                                    log=self.get_logger().info, learn=learn,
+                                    max_episodes=episodes)
         self.bag = self._open_bag(out_dir) if record_bag else None
 
         sensor_qos, reliable_qos = transport.SENSOR_QOS, transport.RELIABLE_QOS
@@ -460,9 +486,11 @@ class TrainerNode(transport.Node):
         self.create_subscription(msgs.TFMessage, '/tf', self.record('/tf'), reliable_qos)
 
         self.create_timer(0.1, self.tick_callback)
+        config = self.trainer.config
         self.get_logger().info(
-            f'training {self.trainer.config.model} on {self.trainer.config.maze} for '
-            f'{self.trainer.config.steps} steps -> {out_dir}')
+            f'training {config.model} on {config.maze} for {config.steps} steps -> {out_dir}'
+            if learn else f'running {episodes or "unlimited"} episodes on {config.maze} -> '
+                          f'{out_dir}')
 
     def _open_bag(self, out_dir: Path):
         from qrl_nav.bag import BagWriter

@@ -7,6 +7,7 @@ in-memory bus that delivers in a random order, with repeats and resends. No DDS
 participant is created here: only message classes are used.
 """
 
+import json
 import math
 import random
 
@@ -385,3 +386,30 @@ def test_trainer_resets_again_when_the_reset_gets_no_observation(tmp_path):
     # A repeat of an answered observation gets the same answer; an older one nothing.
     assert trainer.on_scan(scan_msg(ranges, stamp=20), 104.3) is trainer.answer
     assert trainer.on_scan(scan_msg(ranges, stamp=10), 104.3) == {}
+
+
+def test_episodes_only_mode_forwards_the_policy_and_sends_no_weights(tmp_path):
+    from sim_node.node import Simulator
+
+    config = TrainConfig(model='c_7_7', maze='3x3', max_episode_steps=12)
+    sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True)
+    weights = flat_parameters(agent.actor).clone()
+    trainer = TopicTrainer(config, tmp_path, FEATURES, learn=False, max_episodes=2)
+    bus = Bus(sim, agent, trainer, seed=5)
+    try:
+        bus.post('sim', sim.reset(0.5, 0.5, 0.0))
+        bus.run()
+    finally:
+        sim.close()
+    assert trainer.episode == 2 and not (tmp_path / 'checkpoint.pt').exists()
+    assert torch.equal(flat_parameters(agent.actor), weights)
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['episodes'] == 2 and len(summary['episodes_detail']) == 2
+    # Every forwarded command is the agent's own (its deterministic policy).
+    n = trainer.global_step
+    with torch.no_grad():
+        expected = agent.actor(torch.as_tensor(trainer.buffer.obs[:n])).numpy()
+    applied = [twist_command(*wheels_to_twist(float(a), float(b), DRIVE.wheel_radius_m,
+                                              DRIVE.wheel_separation_m)) for a, b in expected]
+    np.testing.assert_allclose(trainer.buffer.actions[:n], np.float32(applied), atol=1e-6)
