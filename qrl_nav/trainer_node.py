@@ -269,7 +269,7 @@ class TopicTrainer:
             return {}
         pose = msgs.PoseWithCovarianceStamped()
         pose.header.stamp, pose.header.frame_id = transport.ns_to_time(stamp), 'odom'
-        pose.pose.pose.position.x, pose.pose.pose.position.y = self.maze.start_xy
+        pose.pose.pose.position.x, pose.pose.pose.position.y = map(float, self.maze.start_xy)
         yaw = float(self.maze.start_yaw)
         pose.pose.pose.orientation.z = math.sin(yaw / 2.0)
         pose.pose.pose.orientation.w = math.cos(yaw / 2.0)
@@ -600,7 +600,8 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
                                       transport.RELIABLE_QOS)
     start_pose = msgs.PoseWithCovarianceStamped()
     maze_spec = load_maze(maze)
-    start_pose.pose.pose.position.x, start_pose.pose.pose.position.y = maze_spec.start_xy
+    start_pose.pose.pose.position.x, start_pose.pose.pose.position.y = map(
+        float, maze_spec.start_xy)
     start_pose.pose.pose.orientation.z = math.sin(maze_spec.start_yaw / 2.0)
     start_pose.pose.pose.orientation.w = math.cos(maze_spec.start_yaw / 2.0)
     step_times: list[float] = []

@@ -66,9 +66,12 @@ Free-running (``lockstep: false``): the world advances one control period per
 ``cmd_timeout_s`` without one), as a real robot would; resets apply at once.
 """
 
+import array
 import inspect
 import math
 import time
+
+import numpy as np
 
 from qrl_nav import transport
 from qrl_nav.episode import Throttle, clip_wheels, twist_command
@@ -198,14 +201,15 @@ class Simulator:
         stamp = transport.ns_to_time(self.sim_time_ns)
         x, y, yaw = self.world.pose()
         linear_mps, angular_radps = self.world.velocity()
-        ranges = self.world.scan()
+        # float32 ranges as array('f'): rclpy takes it as is (+inf included), DDS lists it.
+        ranges = self.world.scan().astype(np.float32)
         world = self.world
         scan = msgs.LaserScan(
             angle_min=world.scan_angle_min,
             angle_max=world.scan_angle_min + (world.scan_rays - 1) * world.scan_angle_increment,
             angle_increment=world.scan_angle_increment, time_increment=0.0,
             scan_time=self.control_period_ns / NS_PER_S, range_min=0.0,
-            range_max=world.max_range_m, ranges=ranges.tolist())
+            range_max=world.max_range_m, ranges=array.array('f', ranges.tobytes()))
         scan.header.stamp, scan.header.frame_id = stamp, 'base_scan'
         qx, qy, qz, qw = yaw_quaternion(yaw)
         odom = msgs.Odometry(child_frame_id='base_link')
