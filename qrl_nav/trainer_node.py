@@ -230,8 +230,11 @@ class TopicTrainer:
             self.episode_return = 0.0
             self.state = 'act'
             return (self._weights_message() if self.learn else {}) | self._maybe_act(now_s)
-        if self.state != 'step':
-            return {}
+        if self.state == 'act':
+            # A new observation before our answer: another node answers sim_node too.
+            self.log(f'observation at {stamp / 1e9:.3f} s was not asked for: another node '
+                     'commands sim_node (remap its cmd_vel to /trainer/cmd_vel); resetting')
+            return self._send_reset(stamp, now_s)
         out = self._learn(self.tracker.step(self.pending_action, observation), now_s)
         if self.state == 'done':
             return out

@@ -413,3 +413,18 @@ def test_episodes_only_mode_forwards_the_policy_and_sends_no_weights(tmp_path):
     applied = [twist_command(*wheels_to_twist(float(a), float(b), DRIVE.wheel_radius_m,
                                               DRIVE.wheel_separation_m)) for a, b in expected]
     np.testing.assert_allclose(trainer.buffer.actions[:n], np.float32(applied), atol=1e-6)
+
+
+def test_trainer_resets_when_another_node_answers_the_sim(tmp_path):
+    logs = []
+    config = TrainConfig(model='c_7_7', steps=10, ddpg=DDPGConfig(buffer_size=10))
+    trainer = TopicTrainer(config, tmp_path, FEATURES, log=logs.append)
+    ranges = np.full(360, 2.0)
+    trainer.on_scan(scan_msg(ranges, stamp=10), 0.0)
+    trainer.tick(1.0)  # first reset, answering 10
+    for stamp in (20, 30):  # 20: the reset's observation; 30: nobody asked the trainer
+        trainer.on_collision(msgs.Bool(data=False), 1.0)
+        trainer.on_scan(scan_msg(ranges, stamp=stamp), 1.0)
+        out = trainer.on_odom(odom_msg(stamp=stamp), 1.0)
+    assert stamp_ns(out['initialpose'].header) == 30 and 'another node' in logs[-1]
+    assert trainer.global_step == 0 and len(trainer.buffer) == 0
