@@ -284,3 +284,17 @@ def test_killing_sim_node_stops_the_agent(procs, tmp_path):
     assert any(c != (0.0, 0.0) for c in before), commands[:5]
     assert after and all(c == (0.0, 0.0) for c in after)
     assert procs.stop('agent') == 0, procs.logs()
+
+
+@pytest.mark.slow
+def test_bench_lockstep_reports_a_rate(procs):
+    """bench_lockstep runs (in a child: it creates a participant); not a timing check."""
+    procs.start('bench', code="""
+        import json
+        from qrl_nav.trainer_node import bench_lockstep
+        print(json.dumps(bench_lockstep(100, scan_rays=24, timeout_s=60)))
+    """)
+    assert procs.wait('bench', 120) == 0, procs.logs()
+    result = json.loads(procs.output('bench').strip().splitlines()[-1])
+    assert result['steps'] == 100 and result['steps_per_s'] > 0
+    assert set(result['cpu_ms_per_step']) == {'sim_node', 'agent_node'}
