@@ -409,9 +409,14 @@ class TopicTrainer:
 
 
 def _trim(by_stamp: dict) -> None:
-    """Keep only the newest few stamps (old, incomplete observations are dropped)."""
+    """
+    Keep only the last few entries received (old, unused ones are dropped).
+
+    By arrival, not by stamp: agent_node's watchdog stamps its zero commands with its own
+    clock, far ahead of sim time, and must not crowd out the commands that count.
+    """
     while len(by_stamp) > _KEEP_STAMPS:
-        del by_stamp[min(by_stamp)]
+        del by_stamp[next(iter(by_stamp))]
 
 
 def _fmt(value: float | None) -> str:

@@ -428,3 +428,19 @@ def test_trainer_resets_when_another_node_answers_the_sim(tmp_path):
         out = trainer.on_odom(odom_msg(stamp=stamp), 1.0)
     assert stamp_ns(out['initialpose'].header) == 30 and 'another node' in logs[-1]
     assert trainer.global_step == 0 and len(trainer.buffer) == 0
+
+
+def test_trainer_is_not_blocked_by_watchdog_commands(tmp_path):
+    config = TrainConfig(model='c_7_7', steps=10, ddpg=DDPGConfig(buffer_size=10))
+    trainer = TopicTrainer(config, tmp_path, FEATURES)
+    ranges = np.full(360, 2.0)
+    trainer.on_scan(scan_msg(ranges, stamp=10), 0.0)
+    trainer.tick(1.0)
+    trainer.on_collision(msgs.Bool(data=False), 1.0)
+    trainer.on_scan(scan_msg(ranges, stamp=20), 1.0)
+    trainer.on_odom(odom_msg(stamp=20), 1.0)
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True)
+    for second in range(20):  # zero commands stamped with a wall clock
+        trainer.on_proposal(agent.command(0.0, 0.0, (1_700_000_000 + second) * 10**9), 1.0)
+    out = trainer.on_proposal(agent.command(1.0, 1.0, 20), 1.0)
+    assert stamp_ns(out['command'].header) == 20 and trainer.state == 'step'
