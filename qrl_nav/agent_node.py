@@ -15,7 +15,8 @@ drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
   observation gets the same command again (the sim drops duplicates by stamp).
 - Watchdog: when the last scan or odom arrived more than ``watchdog_timeout_s`` ago (wall
   time), the command is zero (free-running: every tick; lockstep: once, stamped with the
-  node's clock so it answers no observation). The node never publishes NaN: a NaN ray, a
+  node's clock so that as a TwistStamped it answers no observation; an unstamped Twist
+  zero is a valid answer to a lockstep sim). The node never publishes NaN: a NaN ray, a
   scan that does not cover the wanted angles, a bad orientation or a NaN action give a
   zero command and a throttled warning.
 - ``exploration_noise`` > 0 (training) adds N(0, std) rad/s per wheel from a generator
