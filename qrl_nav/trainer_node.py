@@ -582,9 +582,9 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
     :param max_episode_steps: steps before a reset
     :param timeout_s: give up after this long
     :return: ``{'steps', 'resets', 'seconds', 'steps_per_s', 'cpu_ms_per_step' (per node
-        process), 'steps_per_s_one_core_each' (1 / the busiest node's CPU time per step: the
-        rate on an idle machine with a core per node), 'load_average', 'model',
-        'scan_rays', 'maze', 'machine'}``
+        process), 'steps_per_s_cpu_bound' (1 / the nodes' summed CPU time per step: in
+        lockstep they take turns, so this is the rate on an otherwise idle machine, less
+        the DDS latency), 'load_average', 'model', 'scan_rays', 'maze', 'machine'}``
     """
     env = dict(os.environ)
     env.pop('CYCLONEDDS_URI', None)
@@ -656,7 +656,7 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
               in zip(('sim_node', 'agent_node'), cpu_start, cpu_end)}
     return {'steps': steps, 'resets': counts['resets'], 'seconds': round(seconds, 3),
             'steps_per_s': round(steps / seconds, 1), 'cpu_ms_per_step': cpu_ms,
-            'steps_per_s_one_core_each': round(1e3 / max(max(cpu_ms.values()), 1e-3), 1),
+            'steps_per_s_cpu_bound': round(1e3 / max(sum(cpu_ms.values()), 1e-3), 1),
             'load_average': os.getloadavg()[0], 'model': model, 'scan_rays': scan_rays,
             'maze': maze, 'machine': machine_description()}
 
