@@ -14,7 +14,11 @@ trainer_node:
     max_episode_steps: 100
     threads: 1
     output_dir: 'runs/trainer_node'  # checkpoint.pt, policy.pt, episodes.csv, bag_<n>/
-    max_range_m: 5.0           # must match sim_node's
+    max_range_m: 5.0           # these must match sim_node's
+    wheel_radius_m: 0.035
+    wheel_separation_m: 0.23
+    wheel_speed_min_radps: 0.0
+    wheel_speed_max_radps: 10.0
     publish_weights_every: 10  # DDPG updates between policy_weights messages
     answer_timeout_s: 3.0      # re-send the reset after this long without an observation
     record_bag: true

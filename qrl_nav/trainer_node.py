@@ -91,6 +91,7 @@ from sim_node.mazes import load_maze
 
 COMMAND_TOPIC = 'trainer/cmd_vel'
 START_SETTLE_S = 0.3
+_DRIVE = DiffDrive()
 _KEEP_STAMPS = 8
 
 
@@ -468,7 +469,14 @@ class TrainerNode(transport.Node):
         record_bag = self.declare_parameter('record_bag', True).value
         learn = self.declare_parameter('learn', True).value
         episodes = self.declare_parameter('episodes', 0).value
-        drive = DiffDrive()
+        drive = DiffDrive(
+            wheel_radius_m=self.declare_parameter('wheel_radius_m', _DRIVE.wheel_radius_m).value,
+            wheel_separation_m=self.declare_parameter(
+                'wheel_separation_m', _DRIVE.wheel_separation_m).value,
+            wheel_speed_min_radps=self.declare_parameter(
+                'wheel_speed_min_radps', _DRIVE.wheel_speed_min_radps).value,
+            wheel_speed_max_radps=self.declare_parameter(
+                'wheel_speed_max_radps', _DRIVE.wheel_speed_max_radps).value)
         self.trainer = TopicTrainer(TrainConfig.from_dict(values), out_dir,
                                     FeatureConfig(max_range_m=max_range_m, drive=drive),
                                     publish_weights_every, answer_timeout_s,

@@ -44,7 +44,7 @@ def flatten(values: dict, prefix: str = '') -> dict:
 
 def test_yaml_defaults_are_the_library_defaults():
     drive, features = DiffDrive(), FeatureConfig()
-    for node in ('sim_node', 'agent_node'):
+    for node in NODES:
         values = params(node)
         for name in ('wheel_radius_m', 'wheel_separation_m', 'wheel_speed_min_radps',
                      'wheel_speed_max_radps'):
