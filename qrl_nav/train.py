@@ -306,6 +306,7 @@ def evaluate_actor(actor: torch.nn.Module, config: TrainConfig, episodes: int,
     Steps are averaged over successful episodes only (the paper's Table 1); standard
     deviations are population std (ddof = 0). No success gives steps_mean = None.
     """
+    torch.set_num_threads(config.threads)
     env = make_env(config, evaluation=True)
     returns, steps, successes, paths = [], [], 0, []
     obs, _ = env.reset(seed=config.eval_seed)

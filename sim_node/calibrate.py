@@ -296,7 +296,7 @@ def plot_trajectory(maze: Maze | str, xy_path, out_png, title: str | None = None
     Write a top view of the maze with a driven path as PNG.
 
     :param maze: maze or name
-    :param xy_path: the robot's positions [(x, y), ...]
+    :param xy_path: the robot's positions [(x, y), ...], or several such paths (episodes)
     :param out_png: output file (parent directories are created)
     :param title: plot title; default the maze name and step count
     :param base_radius_m: footprint radius drawn at the last pose
@@ -309,16 +309,20 @@ def plot_trajectory(maze: Maze | str, xy_path, out_png, title: str | None = None
     import matplotlib.pyplot as plt
 
     maze = load_maze(maze)
-    xy = np.asarray(xy_path, dtype=float).reshape(-1, 2)
+    nested = len(xy_path) > 0 and np.ndim(xy_path[0]) == 2
+    paths = [np.asarray(path, dtype=float).reshape(-1, 2)
+             for path in (xy_path if nested else [xy_path])]
     fig, ax = plt.subplots(figsize=(4.5, 4.5), dpi=120)
     try:
         draw_maze(ax, maze)
-        if len(xy):
+        for index, xy in enumerate(p for p in paths if len(p)):
             ax.plot(xy[:, 0], xy[:, 1], '-o', color='tab:orange', markersize=2.5,
-                    linewidth=1.2, label='robot')
+                    linewidth=1.2, alpha=1.0 if len(paths) == 1 else 0.5,
+                    label='robot' if index == 0 else None)
             ax.add_patch(patches.Circle(xy[-1], base_radius_m, fill=False,
                                         color='tab:orange', linewidth=1.0))
-        ax.set_title(title or f'maze {maze.name}: {max(len(xy) - 1, 0)} steps')
+        steps = max(len(paths[0]) - 1, 0) if paths else 0
+        ax.set_title(title or f'maze {maze.name}: {steps} steps')
         fig.tight_layout()
         out_png = Path(out_png)
         out_png.parent.mkdir(parents=True, exist_ok=True)
