@@ -14,6 +14,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from types import SimpleNamespace
 
 import pytest
 
@@ -322,6 +323,19 @@ def test_parse_ros_args_rejects_bad_input(tmp_path):
         dds.parse_ros_args(['--ros-args', '--params-file', str(bad)])
     with pytest.raises(ConfigError, match="parameter 'rate'"):
         dds._coerce('rate', 'fast', 1.0)
+
+
+def test_remaps_expand_both_names_as_rcl(monkeypatch):
+    node = SimpleNamespace(namespace='/robot', name='sim_node')
+    node.expand_topic = lambda topic: dds.Node.expand_topic(node, topic)
+    monkeypatch.setattr(dds._state, 'remaps', {'__node': 'sim', 'cmd_vel': 'trainer/cmd_vel',
+                                               '/scan': '/front/scan', '~/debug': 'dbg'})
+    assert dds.Node.resolve_topic(node, 'cmd_vel') == '/robot/trainer/cmd_vel'
+    assert dds.Node.resolve_topic(node, '/robot/cmd_vel') == '/robot/trainer/cmd_vel'
+    assert dds.Node.resolve_topic(node, 'scan') == '/robot/scan'  # '/scan' is another name
+    assert dds.Node.resolve_topic(node, '/scan') == '/front/scan'
+    assert dds.Node.resolve_topic(node, '~/debug') == '/robot/dbg'
+    assert dds.Node.resolve_topic(node, 'odom') == '/robot/odom'
 
 
 def test_loopback_config_is_selected(monkeypatch):

@@ -518,13 +518,21 @@ class Node:
     def _clock_callback(self, msg) -> None:
         self.clock.sim_time_ns = common.time_to_ns(msg.clock)
 
-    def resolve_topic(self, topic: str) -> str:
-        """Expand ``~/x`` and relative names, then apply ``-r`` remaps, as rcl does."""
+    def expand_topic(self, topic: str) -> str:
+        """Expand ``~/x`` and relative names against the node's namespace, as rcl does."""
         if topic.startswith('~'):
-            topic = f'{self.namespace.rstrip("/")}/{self.name}{topic[1:]}'
-        elif not topic.startswith('/'):
-            topic = f'{self.namespace.rstrip("/")}/{topic}'
-        return _state.remaps.get(topic, _state.remaps.get(topic.lstrip('/'), topic))
+            return f'{self.namespace.rstrip("/")}/{self.name}{topic[1:]}'
+        if not topic.startswith('/'):
+            return f'{self.namespace.rstrip("/")}/{topic}'
+        return topic
+
+    def resolve_topic(self, topic: str) -> str:
+        """Expand a name, then apply ``-r from:=to`` remaps; both sides expand, as in rcl."""
+        expanded = self.expand_topic(topic)
+        for source, target in _state.remaps.items():
+            if not source.startswith('__') and self.expand_topic(source) == expanded:
+                return self.expand_topic(target)
+        return expanded
 
     def get_name(self) -> str:
         return self.name
