@@ -354,6 +354,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--exploration-noise', type=float)
     train.add_argument('--out', help='run directory (default runs/<model>_<maze>_s<seed>)')
     train.add_argument('--resume', metavar='DIR', help='continue the run in DIR')
+    train.add_argument('--from-bag', nargs='+', metavar='BAG',
+                       help='learn offline from recorded lockstep bags; --steps then counts '
+                            'DDPG updates (default 10000)')
     train.add_argument('--no-eval', action='store_true', help='skip the final evaluation')
     train.add_argument('--quiet', action='store_true', help='no progress bar')
     train.set_defaults(func=run_train)
@@ -405,6 +408,8 @@ def _config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 
 def run_train(args: argparse.Namespace) -> int:
+    if args.from_bag:
+        return run_train_from_bags(args)
     if args.resume:
         expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed')}
         trainer = Trainer.resume(args.resume, steps=args.steps, expect=expect)
@@ -422,6 +427,25 @@ def run_train(args: argparse.Namespace) -> int:
     if not args.no_eval:
         actor, _ = load_policy(str(out))
         result = evaluate_actor(actor, trainer.config, trainer.config.eval_episodes)
+        (out / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
+        print(json.dumps(result))
+    return 0
+
+
+def run_train_from_bags(args: argparse.Namespace) -> int:
+    from qrl_nav.offline import train_from_bags
+
+    if args.steps is None:
+        args.steps = 10_000
+    config = _config_from_args(args)
+    out = Path(args.out or f'runs/{config.model}_from_bags_s{config.seed}')
+    summary = train_from_bags(config, args.from_bag, out, progress=not args.quiet,
+                              maze=args.maze)
+    print(f'{summary["updates"]} updates on {summary["transitions"]} transitions from '
+          f'{len(args.from_bag)} bag(s) in {summary["wall_s"]:.0f} s -> {out}')
+    if not args.no_eval:
+        actor, _ = load_policy(str(out))
+        result = evaluate_actor(actor, config, config.eval_episodes)
         (out / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
         print(json.dumps(result))
     return 0
