@@ -145,6 +145,16 @@ def test_half_matrices_act_on_rows_and_columns() -> None:
     assert torch.allclose(torch.complex(state[:, :, 0], state[:, :, 1]), want, atol=TOLERANCE)
 
 
+@pytest.mark.parametrize('n_qubits,n_features', [(2, 6), (4, 6), (8, 8), (13, 6), (3, 1)])
+def test_cyclic_windows_are_the_shifted_features(n_qubits: int, n_features: int) -> None:
+    x = torch.randn(3, n_features, dtype=F64)
+    index = torch.tensor([[(j + k) % n_features for k in range(n_features)]
+                          for j in range(n_qubits)])
+    assert torch.equal(quantum.cyclic_windows(x, n_qubits), x[:, index])
+    assert torch.equal(quantum.cyclic_windows_batch_last(x, n_qubits),
+                       x[:, index].permute(1, 2, 0))
+
+
 def random_state(batch: int, n_qubits: int, seed: int) -> torch.Tensor:
     """Random (B, 2, 2**q) real-part / imaginary-part state."""
     return torch.randn(batch, 2, 2 ** n_qubits, dtype=F64,
@@ -243,18 +253,18 @@ CIRCUIT_OPTIONS = {
 
 @pytest.mark.parametrize('implementation', sorted(CIRCUIT_OPTIONS))
 @pytest.mark.parametrize('use_light_cone', [True, False])
-@pytest.mark.parametrize('n_qubits,n_layers,measured', [(4, 1, (0, 1)), (4, 3, (0,)),
-                                                        (8, 4, (0, 1)), (5, 2, (0,))])
+@pytest.mark.parametrize('n_qubits,n_layers,measured,n_features', [
+    (4, 1, (0, 1), 6), (4, 3, (0,), 7), (8, 4, (0, 1), 6), (5, 2, (0,), 4)])
 def test_simulator_matches_dense_reference(implementation: str, use_light_cone: bool,
                                            n_qubits: int, n_layers: int,
-                                           measured: tuple[int, ...]) -> None:
+                                           measured: tuple[int, ...], n_features: int) -> None:
     options = CIRCUIT_OPTIONS[implementation]
     if n_qubits % options.get('block_size', 1):
         pytest.skip('block size does not divide the qubits')
     generator = torch.Generator().manual_seed(11)
-    circuit = ReuploadingCircuit(n_qubits, n_layers, 6, measured, dtype=F64,
+    circuit = ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=F64,
                                  generator=generator, use_light_cone=use_light_cone, **options)
-    x = torch.randn(2, 6, dtype=F64, generator=generator)
+    x = torch.randn(2, n_features, dtype=F64, generator=generator)
     got = circuit(x)
     want = torch.stack([reference_expectations(circuit, sample) for sample in x])
     assert torch.allclose(got, want, atol=TOLERANCE)
@@ -381,3 +391,20 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
         assert got.shape == want.shape, index
         assert torch.allclose(got, want, atol=TOLERANCE, rtol=0.0), (
             index, (got - want).abs().max().item())
+
+
+@pytest.mark.slow
+def test_compiled_circuit_matches_eager() -> None:
+    """torch.compile gives the eager result and gradients (a minute or more of compilation)."""
+    eager = ReuploadingCircuit(4, 3, 8, (0,), generator=torch.Generator().manual_seed(1))
+    compiled = ReuploadingCircuit(4, 3, 8, (0,), generator=torch.Generator().manual_seed(1),
+                                  compile=True)
+    x = torch.rand(16, 8, generator=torch.Generator().manual_seed(2))
+    results = []
+    for circuit in (eager, compiled):
+        inputs = x.clone().requires_grad_(True)
+        circuit(inputs).sum().backward()
+        results.append([circuit(x).detach(), inputs.grad,
+                        *[p.grad for p in circuit.parameters()]])
+    for got, want in zip(results[1], results[0]):
+        assert torch.allclose(got, want, atol=1e-5)

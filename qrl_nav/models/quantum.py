@@ -16,18 +16,26 @@ Single-qubit unitaries
 ----------------------
 Every rotation is in SU(2) and so is every product of them, so one qubit's gates of one
 layer fuse into a single unit quaternion ``a = (a0, a1, a2, a3)`` on the last axis:
-``U = a0 I - i (a1 X + a2 Y + a3 Z)``. ``RX(t)`` is ``(cos t/2, sin t/2, 0, 0)``. Products
-are bilinear in the components, so all of them run on real tensors, batched over
-(sample, layer, qubit).
+``U = a0 I - i (a1 X + a2 Y + a3 Z)``; ``RX(t)`` is ``(cos t/2, sin t/2, 0, 0)``. An X, Y, Z
+triple has a closed form (:func:`rotation_xyz`), the encoding is padded with zero angles to
+whole triples, and triples multiply as quaternions (:func:`hamilton_product`), all on real
+tensors batched over (sample, layer, qubit). Complex numbers never appear: every complex
+tensor is a real one with a part axis (0 real, 1 imaginary).
 
-State layout
-------------
-A state of q qubits for a batch of B inputs is one real tensor of shape ``(B, 2, 2**q)``:
-axis 1 is the real (0) and imaginary (1) part, axis 2 the amplitudes, whose index bits are
-the qubits in the current axis order, most significant first. Gates act on dense blocks
-of ``block_size`` neighbouring qubits: the block is brought to the most significant bits,
-multiplied with one batched real matrix product, and rolled to the least significant bits
-(so the next block is in front). The simulator tracks that cyclic rotation as an
+State layouts (two methods, the same results)
+---------------------------------------------
+``'halves'`` (default up to 10 qubits): qubits 0..h-1 (h = q // 2) index the rows
+(R = 2**h) and the rest the columns (C) of a state matrix held as ``(B, R, 2, C)``, axes
+(sample, row, part, column). A layer's gates are ``G_rows (x) G_columns``, and
+``S -> G_rows S G_columns^T`` is two batched real matrix products on plain views: the rows
+with their part, ``(B, 2R, C)``, then the columns with their part, ``(B, R, 2C)``. No
+transposes, two products per layer, at the price of building the 2**h x 2**h gates.
+
+``'blocks'`` (any q): ``(B, 2, 2**q)``, axes (sample, part, amplitude), the amplitude bits
+being the qubits in the current axis order, most significant first. Gates act on dense
+blocks of ``block_size`` neighbouring qubits: the block is brought to the most significant
+bits, multiplied with one batched real matrix product, and rolled to the least significant
+bits (so the next block is in front). The simulator tracks that cyclic rotation as an
 ``offset``: the axis order is (offset, offset + 1, ..., q - 1, 0, ..., offset - 1), and
 ``offset = 0`` is PennyLane's wire order (wire 0 most significant). The CZ ring is
 invariant under cyclic relabelling of the qubits, so its sign vector needs no offset.
@@ -56,6 +64,53 @@ GROUP_AXES = ('X', 'Y', 'Z')
 """Rotations fuse in groups of three about X, then Y, then Z (:func:`rotation_xyz`)."""
 
 
+Quaternion = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+"""A quaternion as its four components, each a tensor of the same (broadcastable) shape.
+
+The hot path keeps components apart: stacking and unbinding them between products makes
+a compiled kernel select among all four through masks and recompute every branch."""
+
+
+def rotation_parts(angle_x: torch.Tensor, angle_y: torch.Tensor | None = None,
+                   angle_z: torch.Tensor | None = None) -> Quaternion:
+    """
+    Components of ``RZ(t3) RY(t2) RX(t1)`` in closed form, shorter where angles are missing.
+
+    :param angle_x: t1 (rad), acts first
+    :param angle_y: t2, or None for a lone RX
+    :param angle_z: t3, or None for RY RX
+    :return: four tensors of the angles' shape
+    """
+    cos_x, sin_x = torch.cos(0.5 * angle_x), torch.sin(0.5 * angle_x)
+    if angle_y is None:
+        zero = torch.zeros_like(cos_x)
+        return cos_x, sin_x, zero, zero
+    cos_y, sin_y = torch.cos(0.5 * angle_y), torch.sin(0.5 * angle_y)
+    if angle_z is None:
+        return cos_y * cos_x, cos_y * sin_x, sin_y * cos_x, -(sin_y * sin_x)
+    cos_z, sin_z = torch.cos(0.5 * angle_z), torch.sin(0.5 * angle_z)
+    return (cos_z * cos_y * cos_x + sin_z * sin_y * sin_x,
+            cos_z * cos_y * sin_x - sin_z * sin_y * cos_x,
+            cos_z * sin_y * cos_x + sin_z * cos_y * sin_x,
+            sin_z * cos_y * cos_x - cos_z * sin_y * sin_x)
+
+
+def rotation_xyz_parts(angles: torch.Tensor) -> Quaternion:
+    """
+    Components of ``RZ(t3) RY(t2) RX(t1)`` in closed form (RX acts first).
+
+    :param angles: (..., 3) angles (t1, t2, t3) in rad
+    :return: four (...) tensors
+    """
+    half = 0.5 * angles
+    cos_x, cos_y, cos_z = torch.cos(half).unbind(-1)
+    sin_x, sin_y, sin_z = torch.sin(half).unbind(-1)
+    return (cos_z * cos_y * cos_x + sin_z * sin_y * sin_x,
+            cos_z * cos_y * sin_x - sin_z * sin_y * cos_x,
+            cos_z * sin_y * cos_x + sin_z * cos_y * sin_x,
+            sin_z * cos_y * cos_x - cos_z * sin_y * sin_x)
+
+
 def rotation_xyz(angles: torch.Tensor) -> torch.Tensor:
     """
     Quaternion of ``RZ(t3) RY(t2) RX(t1)`` in closed form (RX acts first).
@@ -63,31 +118,36 @@ def rotation_xyz(angles: torch.Tensor) -> torch.Tensor:
     :param angles: (..., 3) angles (t1, t2, t3) in rad
     :return: (..., 4)
     """
-    half = 0.5 * angles
-    cos_x, cos_y, cos_z = torch.cos(half).unbind(-1)
-    sin_x, sin_y, sin_z = torch.sin(half).unbind(-1)
-    return torch.stack([cos_z * cos_y * cos_x + sin_z * sin_y * sin_x,
-                        cos_z * cos_y * sin_x - sin_z * sin_y * cos_x,
-                        cos_z * sin_y * cos_x + sin_z * cos_y * sin_x,
-                        sin_z * cos_y * cos_x - cos_z * sin_y * sin_x], dim=-1)
+    return torch.stack(rotation_xyz_parts(angles), dim=-1)
+
+
+def hamilton_parts(left: Quaternion, right: Quaternion) -> Quaternion:
+    """
+    Components of the quaternion of ``U_left U_right`` (``right`` acts first).
+
+    ``U_p U_q = (p0 q0 - p.q) I - i (p0 q + q0 p + p x q).sigma`` for the convention above.
+
+    :param left: components of p
+    :param right: components of q, broadcastable against p
+    :return: components of the product
+    """
+    p0, p1, p2, p3 = left
+    q0, q1, q2, q3 = right
+    return (p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
+            p0 * q1 + q0 * p1 + p2 * q3 - p3 * q2,
+            p0 * q2 + q0 * p2 + p3 * q1 - p1 * q3,
+            p0 * q3 + q0 * p3 + p1 * q2 - p2 * q1)
 
 
 def hamilton_product(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
     """
     Quaternion of the matrix product ``U_left U_right`` (``right`` acts first).
 
-    ``U_p U_q = (p0 q0 - p.q) I - i (p0 q + q0 p + p x q).sigma`` for the convention above.
-
     :param left: (..., 4)
     :param right: (..., 4), broadcastable against ``left``
     :return: (..., 4)
     """
-    p0, p1, p2, p3 = left.unbind(-1)
-    q0, q1, q2, q3 = right.unbind(-1)
-    return torch.stack([p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
-                        p0 * q1 + q0 * p1 + p2 * q3 - p3 * q2,
-                        p0 * q2 + q0 * p2 + p3 * q1 - p1 * q3,
-                        p0 * q3 + q0 * p3 + p1 * q2 - p2 * q1], dim=-1)
+    return torch.stack(hamilton_parts(left.unbind(-1), right.unbind(-1)), dim=-1)
 
 
 def chain_product(quaternions: torch.Tensor) -> torch.Tensor:
@@ -112,18 +172,28 @@ def chain_product(quaternions: torch.Tensor) -> torch.Tensor:
     return quaternions.squeeze(-2)
 
 
-def quaternion_to_matrix(quaternions: torch.Tensor) -> torch.Tensor:
+def parts_to_matrix(parts: Quaternion) -> torch.Tensor:
     """
     2x2 unitaries of quaternions, ``[[a0 - i a3, -a2 - i a1], [a2 - i a1, a0 + i a3]]``.
 
-    :param quaternions: (..., 4)
+    :param parts: four (...) component tensors
     :return: (..., 2, 2, 2) indexed (part, row, column)
     """
-    a0, a1, a2, a3 = quaternions.unbind(-1)
+    a0, a1, a2, a3 = parts
     real = torch.stack([torch.stack([a0, -a2], dim=-1), torch.stack([a2, a0], dim=-1)], dim=-2)
     imag = torch.stack([torch.stack([-a3, -a1], dim=-1), torch.stack([-a1, a3], dim=-1)],
                        dim=-2)
     return torch.stack([real, imag], dim=-3)
+
+
+def quaternion_to_matrix(quaternions: torch.Tensor) -> torch.Tensor:
+    """
+    2x2 unitaries of stacked quaternions (see :func:`parts_to_matrix`).
+
+    :param quaternions: (..., 4)
+    :return: (..., 2, 2, 2) indexed (part, row, column)
+    """
+    return parts_to_matrix(quaternions.unbind(-1))
 
 
 def complex_kron(first: torch.Tensor, second: torch.Tensor) -> torch.Tensor:
@@ -194,6 +264,37 @@ def real_representation(matrix: torch.Tensor) -> torch.Tensor:
     real, imag = matrix[..., 0, :, :], matrix[..., 1, :, :]
     return torch.cat([torch.cat([real, -imag], dim=-1), torch.cat([imag, real], dim=-1)],
                      dim=-2)
+
+
+def cyclic_windows(x: torch.Tensor, n_qubits: int) -> torch.Tensor:
+    """
+    Horizontally shifted features: row j is ``x[(j + k) mod f]`` for k = 0..f-1.
+
+    Built as a strided view of x repeated, so that compiled kernels index it affinely
+    (a gather with an index tensor defeats vectorisation).
+
+    :param x: (B, f)
+    :param n_qubits: number of rows q
+    :return: (B, q, f)
+    """
+    features = x.shape[1]
+    copies = -(-(n_qubits + features - 1) // features)  # ceil((q + f - 1) / f)
+    # (B, f) -> (B, copies f) -> (B, copies f - f + 1, f) windows -> (B, q, f)
+    return x.repeat(1, copies).unfold(1, features, 1)[:, :n_qubits]
+
+
+def cyclic_windows_batch_last(x: torch.Tensor, n_qubits: int) -> torch.Tensor:
+    """
+    :func:`cyclic_windows` with the batch axis last, ``windows[j, k, b] = x[b, (j + k) % f]``.
+
+    :param x: (B, f)
+    :param n_qubits: number of rows q
+    :return: (q, f, B), a strided view whose index is affine in the batch (vectorisable)
+    """
+    features = x.shape[1]
+    copies = -(-(n_qubits + features - 1) // features)  # ceil((q + f - 1) / f)
+    # (B, f) -> (f, B) -> (copies f, B) -> (copies f - f + 1, B, f) -> (q, f, B)
+    return x.t().repeat(copies, 1).unfold(0, features, 1)[:n_qubits].transpose(1, 2)
 
 
 def roll_qubits(state: torch.Tensor, shift: int, n_qubits: int) -> torch.Tensor:
@@ -400,12 +501,10 @@ class ReuploadingCircuit(nn.Module):
         self.weights = normal(n_layers, n_qubits, len(VARIATIONAL_AXES))
         self.lambdas = normal(n_layers, n_qubits, n_features)
 
-        group = len(GROUP_AXES)
-        self.encoding_padding = -n_features % group
         shifts = [[(qubit + k) % n_features for k in range(n_features)]
                   for qubit in range(n_qubits)]
         constants = {
-            'feature_index': torch.tensor(shifts, dtype=torch.long),  # (q, f)
+            'feature_index': torch.tensor(shifts, dtype=torch.long),  # (q, f), for reference
             'cz_signs': cz_ring_signs(n_qubits, dtype),  # (2**q,)
         }
         for name, value in constants.items():
@@ -443,28 +542,44 @@ class ReuploadingCircuit(nn.Module):
                 offset = (order[-1] + 1) * block % self.n_qubits
         return schedule, offset
 
-    def layer_quaternions(self, x: torch.Tensor) -> torch.Tensor:
+    def layer_quaternions(self, x: torch.Tensor) -> tuple[Quaternion, Quaternion]:
         """
-        One fused unitary per sample, layer and qubit (initial block folded into layer 0).
+        One fused unitary per sample, layer and qubit, with the batch axis last.
 
-        The f encoding rotations, padded with zero angles (identities) to a multiple of 3,
-        fuse in X, Y, Z triples; the variational and initial blocks are one triple each and
-        do not depend on the sample.
+        The f encoding rotations fuse in X, Y, Z triples (the last one shorter where 3 does
+        not divide f); the variational and initial blocks are one triple each and do not
+        depend on the sample. The batch is the innermost axis here so that compiled kernels
+        vectorise the trigonometry over samples.
 
         :param x: (B, f) input features
-        :return: (B, L, q, 4)
+        :return: layer 0 with the initial block folded in, components (q, B); layers
+            1..L-1, components (L-1, q, B)
         """
-        # (B, f)[:, (q, f)] -> (B, q, f) -> (B, 1, q, f) * (L, q, f) -> (B, L, q, f)
-        angles = x[:, self.feature_index].unsqueeze(1) * self.lambdas
-        if self.encoding_padding:
-            angles = nn.functional.pad(angles, (0, self.encoding_padding))
-        # (B, L, q, 3 n) -> (B, L, q, n, 3) -> (B, L, q, n, 4) -> (B, L, q, 4)
-        encoding = chain_product(rotation_xyz(angles.unflatten(-1, (-1, len(GROUP_AXES)))))
-        variational = rotation_xyz(self.weights)  # (L, q, 4)
-        initial = rotation_xyz(self.initial_weights)  # (q, 4)
-        layers = hamilton_product(variational, encoding)  # (B, L, q, 4)
-        first = hamilton_product(layers[:, 0], initial)  # (B, q, 4)
-        return torch.cat([first.unsqueeze(1), layers[:, 1:]], dim=1)
+        windows = cyclic_windows_batch_last(x, self.n_qubits)  # (q, f, B)
+        # (L, q, f, 1) * (q, f, B) -> (L, q, f, B)
+        angles = self.lambdas.unsqueeze(-1) * windows
+        group = len(GROUP_AXES)
+        layer = None
+        for start in range(0, self.n_features, group):
+            triple = rotation_parts(*angles[:, :, start:start + group].unbind(2))
+            layer = triple if layer is None else hamilton_parts(triple, layer)
+        # variational block: (L, q, 3) -> three (L, q, 1) angles, broadcast over the batch
+        layer = hamilton_parts(rotation_parts(*self.weights.unsqueeze(-1).unbind(-2)), layer)
+        initial = rotation_parts(*self.initial_weights.unsqueeze(-1).unbind(-2))  # (q, 1)
+        first = hamilton_parts(tuple(part[0] for part in layer), initial)  # (q, B)
+        return first, tuple(part[1:] for part in layer)
+
+    def layer_matrices(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """
+        Return the fused unitaries as 2x2 complex matrices, batch first.
+
+        :param x: (B, f) input features
+        :return: layer 0 (B, q, 2, 2, 2) and layers 1..L-1 (B, L-1, q, 2, 2, 2)
+        """
+        first, later = self.layer_quaternions(x)
+        # (q, B, 2, 2, 2) -> (B, q, 2, 2, 2); (L-1, q, B, ...) -> (B, L-1, q, ...)
+        return (parts_to_matrix(first).movedim(1, 0),
+                parts_to_matrix(later).movedim(2, 0))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """
@@ -490,14 +605,13 @@ def simulate_blocks(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tenso
     :return: (B, len(measured)) expectation values
     """
     q, block = circuit.n_qubits, circuit.block_size
-    quaternions = circuit.layer_quaternions(x)  # (B, L, q, 4)
-    matrices = quaternion_to_matrix(quaternions)  # (B, L, q, 2, 2, 2)
+    first, later = circuit.layer_matrices(x)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
     # first column U|0> of each layer-0 unitary: (B, q, 2 [part], 2 [amplitude])
-    state = product_state(matrices[:, 0, :, :, :, 0])
+    state = product_state(first[..., 0])
     schedule, final_offset = circuit._schedule
     if circuit.n_layers > 1:
         state = state * circuit.cz_signs
-        blocks = matrices[:, 1:]  # (B, L-1, q, 2, 2, 2)
+        blocks = later  # (B, L-1, q, 2, 2, 2)
         if block > 1:
             # (B, L-1, q, ...) -> (B, L-1, q / k, k, ...): group neighbouring qubits
             blocks = kron_matrices(blocks.unflatten(2, (q // block, block)))
@@ -530,10 +644,8 @@ def simulate_halves(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tenso
     batch = x.shape[0]
     rows_q, cols_q = circuit._halves
     rows, cols = 2 ** rows_q, 2 ** cols_q
-    quaternions = circuit.layer_quaternions(x)  # (B, L, q, 4)
-    matrices = quaternion_to_matrix(quaternions)  # (B, L, q, 2, 2, 2)
-    # first column U|0> of each layer-0 unitary: (B, q, 2 [part], 2 [amplitude])
-    columns = matrices[:, 0, :, :, :, 0]
+    first, later = circuit.layer_matrices(x)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
+    columns = first[..., 0]  # first column U|0>: (B, q, 2 [part], 2 [amplitude])
     left = kron_vectors(columns[:, :rows_q])  # (B, 2, R)
     right = kron_vectors(columns[:, rows_q:])  # (B, 2, C)
     # (B, R, 1) x (B, 1, C) per part -> (B, R, 2, C)
@@ -542,7 +654,6 @@ def simulate_halves(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tenso
     state = torch.stack([left_re * right_re - left_im * right_im,
                          left_re * right_im + left_im * right_re], dim=2)
     signs = circuit.cz_signs.view(rows, 1, cols)  # (2**q,) -> (R, 1, C)
-    later = matrices[:, 1:]  # (B, L-1, q, 2, 2, 2)
     left_gates = left_real_matrix(kron_matrices(later[:, :, :rows_q]))  # (B, L-1, 2R, 2R)
     right_gates = right_real_matrix(kron_matrices(later[:, :, rows_q:]))  # (B, L-1, 2C, 2C)
     for layer in range(1, circuit.n_layers):
@@ -560,6 +671,8 @@ def simulate_halves(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tenso
 
 
 SIMULATORS = {'halves': simulate_halves, 'blocks': simulate_blocks}
+COMPILE_OPTIONS = {'cpp_wrapper': True}
+"""Inductor options: a C++ wrapper calls the ~50 kernels of a graph without Python."""
 _COMPILED: dict = {}
 
 
@@ -571,7 +684,7 @@ def _compiled(function):
         # one graph per circuit shape, batch size and grad mode: raise dynamo's default of 8
         torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, 256)
         torch._dynamo.config.cache_size_limit = max(torch._dynamo.config.cache_size_limit, 256)
-        _COMPILED[function] = torch.compile(function, dynamic=False)
+        _COMPILED[function] = torch.compile(function, dynamic=False, options=COMPILE_OPTIONS)
     return _COMPILED[function]
 
 
