@@ -27,7 +27,7 @@ from qrl_nav.models.zoo import build_actor_critic, parse_model_name
 
 DEFAULT_MODELS = ('q_4_3', 'q_4_5', 'q_8_3', 'q_8_5', 'q_12_5', 'h_4_3', 'h_8_5', 'c_16_16',
                   'c_256_256')
-QUICK_MODELS = ('q_4_3', 'q_8_5')
+QUICK_MODELS = ('q_8_5',)
 BACKENDS = ('qrl_nav', 'default.qubit', 'lightning.qubit')
 PENNYLANE_DIFF_METHODS = {'default.qubit': 'backprop', 'lightning.qubit': 'adjoint'}
 BATCH = 64
@@ -162,7 +162,7 @@ class Subject:
     """One backend of one model: its learner and the timed operations."""
 
     def __init__(self, name: str, backend: str, batch: dict[str, torch.Tensor], *,
-                 compile: bool) -> None:
+                 compile: bool, warm_up: bool = True) -> None:
         """
         Build the networks and learner, then warm up (compilation happens here).
 
@@ -170,6 +170,7 @@ class Subject:
         :param backend: one of :data:`BACKENDS`
         :param batch: the batch every measurement uses
         :param compile: torch.compile the ``qrl_nav`` circuits
+        :param warm_up: run every operation once before timing (else only action selection)
         """
         from qrl_nav.ddpg import DDPG, DDPGConfig
 
@@ -179,7 +180,8 @@ class Subject:
         self.times: dict[str, list[float]] = {key: [] for key in MEASUREMENTS}
         rss_before = _peak_rss_mb()
         start = time.perf_counter()
-        for operation in self.operations().values():
+        operations = self.operations()
+        for operation in operations.values() if warm_up else [operations['act_ms']]:
             operation()
         self.warmup_s = time.perf_counter() - start
         self.rss_growth_mb = _peak_rss_mb() - rss_before
@@ -223,7 +225,7 @@ def _peak_rss_mb() -> float:
 
 
 def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *,
-                compile: bool, log=None) -> dict:
+                compile: bool, warm_up_pennylane: bool = True, log=None) -> dict:
     """
     Benchmark one model on several backends, interleaved.
 
@@ -231,6 +233,7 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
     :param backends: backends to run (PennyLane ones are skipped for classical models)
     :param repeats: measurements per backend
     :param compile: torch.compile the ``qrl_nav`` circuits
+    :param warm_up_pennylane: run every PennyLane operation once before timing
     :param log: callable for progress lines, or None
     :return: the model's result record
     """
@@ -241,7 +244,8 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
     for backend in backends:
         if log:
             log(f'{name}: warming up {backend}')
-        subjects.append(Subject(name, backend, batch, compile=compile))
+        subjects.append(Subject(name, backend, batch, compile=compile,
+                                warm_up=backend == 'qrl_nav' or warm_up_pennylane))
     for round_index in range(max(repeats[backend] for backend in backends)):
         for subject in subjects:
             if round_index < repeats[subject.backend]:
@@ -372,12 +376,8 @@ def _bench_command(args: argparse.Namespace) -> int:
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    records = []
-    for name in models:
-        chosen = backends
-        if args.quick and name != models[-1]:
-            chosen = tuple(b for b in backends if b != 'lightning.qubit')
-        records.append(bench_model(name, chosen, repeats, compile=use_compile, log=log))
+    records = [bench_model(name, backends, repeats, compile=use_compile,
+                           warm_up_pennylane=not args.quick, log=log) for name in models]
     extra = []
     environment = None if args.quick else env_steps(1000)
     if environment:
@@ -411,8 +411,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--models', nargs='+', metavar='NAME',
                         help=f'models (default: {" ".join(DEFAULT_MODELS)})')
     parser.add_argument('--quick', action='store_true',
-                        help=f'{" ".join(QUICK_MODELS)}, few repeats, uncompiled: under a '
-                             'minute')
+                        help=f'{" ".join(QUICK_MODELS)}, few repeats, uncompiled, no '
+                             'PennyLane warm-up: under a minute on an idle machine')
     parser.add_argument('--json', action='store_true', help='print JSON records')
     parser.add_argument('--plot', metavar='FILE.png', help='write the scaling plot')
     parser.add_argument('--no-pennylane', action='store_true',

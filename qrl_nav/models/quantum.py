@@ -24,21 +24,22 @@ tensor is a real one with a part axis (0 real, 1 imaginary).
 
 State layouts (two methods, the same results)
 ---------------------------------------------
-``'halves'`` (default up to 10 qubits): qubits 0..h-1 (h = q // 2) index the rows
+``'halves'`` (up to 10 qubits): qubits 0..h-1 (h = q // 2) index the rows
 (R = 2**h) and the rest the columns (C) of a state matrix held as ``(B, R, 2, C)``, axes
 (sample, row, part, column). A layer's gates are ``G_rows (x) G_columns``, and
 ``S -> G_rows S G_columns^T`` is two batched real matrix products on plain views: the rows
 with their part, ``(B, 2R, C)``, then the columns with their part, ``(B, R, 2C)``. No
 transposes, two products per layer, at the price of building the 2**h x 2**h gates.
 
-``'blocks'`` (any q): ``(B, 2, 2**q)``, axes (sample, part, amplitude), the amplitude bits
-being the qubits in the current axis order, most significant first. Gates act on dense
-blocks of ``block_size`` neighbouring qubits: the block is brought to the most significant
-bits, multiplied with one batched real matrix product, and rolled to the least significant
-bits (so the next block is in front). The simulator tracks that cyclic rotation as an
-``offset``: the axis order is (offset, offset + 1, ..., q - 1, 0, ..., offset - 1), and
-``offset = 0`` is PennyLane's wire order (wire 0 most significant). The CZ ring is
-invariant under cyclic relabelling of the qubits, so its sign vector needs no offset.
+``'blocks'`` (any q, the default): ``(B, 2, 2**q)``, axes (sample, part, amplitude), the
+amplitude bits being the qubits in the current axis order, most significant first. Gates
+act on dense blocks of ``block_size`` neighbouring qubits: the block is brought to the
+most significant bits, multiplied with one batched real matrix product, and rolled to the
+least significant bits (so the next block is in front). The simulator tracks that cyclic
+rotation as an ``offset``: the axis order is (offset, offset + 1, ..., q - 1, 0, ...,
+offset - 1), and ``offset = 0`` is PennyLane's wire order (wire 0 most significant). The
+CZ ring is invariant under cyclic relabelling of the qubits, so its sign vector needs no
+offset.
 
 Light cone
 ----------
@@ -402,6 +403,10 @@ SIMULATION_METHODS = ('halves', 'blocks')
 product per half and layer, no transposes (q <= MAX_HALF_QUBITS * 2); 'blocks': dense
 blocks of ``block_size`` qubits rolled through the axes (any q)."""
 
+DEFAULT_METHOD = 'blocks'
+"""Measured faster than 'halves' for q_4_3 and q_8_5, eager and compiled (building the
+2**(q/2) x 2**(q/2) half gates costs more than the transposes it saves)."""
+
 MAX_HALF_QUBITS = 5
 """Largest half for 'halves' (a 2**5 x 2**5 complex gate per sample and layer)."""
 
@@ -459,7 +464,7 @@ class ReuploadingCircuit(nn.Module):
         :param measured: qubits whose <Z> are returned, in this order
         :param dtype: parameter dtype (float64 for tests against PennyLane)
         :param generator: random source of the N(0, 1) initialisation
-        :param method: one of :data:`SIMULATION_METHODS` (default: 'halves' where q allows)
+        :param method: one of :data:`SIMULATION_METHODS` (default :data:`DEFAULT_METHOD`)
         :param block_size: qubits per dense block of 'blocks' (default
             :func:`default_block_size`)
         :param use_light_cone: skip gates that cannot reach the measured qubits
@@ -479,7 +484,7 @@ class ReuploadingCircuit(nn.Module):
         self.n_qubits, self.n_layers, self.n_features = n_qubits, n_layers, n_features
         self.measured = tuple(measured)
         if method is None:
-            method = 'halves' if n_qubits <= 2 * MAX_HALF_QUBITS else 'blocks'
+            method = DEFAULT_METHOD
         if method not in SIMULATION_METHODS:
             raise ValueError(f'method must be one of {SIMULATION_METHODS}, got {method!r}')
         if method == 'halves' and n_qubits > 2 * MAX_HALF_QUBITS:
