@@ -217,3 +217,22 @@ def test_modules_deepcopy_for_target_networks() -> None:
     obs = observations(2)
     assert torch.equal(copy.deepcopy(actor)(obs), actor(obs))
     assert torch.equal(copy.deepcopy(critic)(obs, actor(obs)), critic(obs, actor(obs)))
+
+
+def test_bench_record_for_a_classical_model() -> None:
+    from qrl_nav.bench import bench_model, markdown
+
+    record = bench_model('c_7_7', ('qrl_nav',), {'qrl_nav': 2}, compile=False)
+    assert record['model'] == 'c_7_7'
+    assert set(record['update_ms']) == {'qrl_nav'} and record['update_ms']['qrl_nav'] > 0
+    assert record['ratio_vs_default_qubit'] is None
+    assert '| c_7_7 | qrl_nav |' in markdown([record])
+
+
+def test_compile_flag_reaches_circuits_and_is_ignored_for_mlps() -> None:
+    actor, critic = build_actor_critic('q_4_3', compile=True)
+    assert actor.circuit.compile and critic.circuit.compile
+    classical_actor, _ = build_actor_critic('c_7_7', compile=True)
+    assert isinstance(classical_actor, torch.nn.Module)
+    with pytest.raises(ConfigError, match='circuit options'):
+        build_actor_critic('c_7_7', method='blocks')

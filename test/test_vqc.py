@@ -393,6 +393,17 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
             index, (got - want).abs().max().item())
 
 
+
+@pytest.mark.parametrize('device_name', ['default.qubit', 'lightning.qubit'])
+def test_bench_pennylane_circuit_matches_ours(device_name: str) -> None:
+    from qrl_nav.bench import build_backend
+
+    ours, _ = build_backend('q_4_3', 'qrl_nav', compile=False)
+    theirs, _ = build_backend('q_4_3', device_name, compile=False)
+    obs, _ = random_batch(3, 4)
+    obs = obs.float()
+    assert torch.allclose(ours(obs), theirs(obs), atol=1e-4)
+
 @pytest.mark.slow
 def test_compiled_circuit_matches_eager() -> None:
     """torch.compile gives the eager result and gradients (a minute or more of compilation)."""

@@ -72,28 +72,40 @@ The hot path keeps components apart: stacking and unbinding them between product
 a compiled kernel select among all four through masks and recompute every branch."""
 
 
-def rotation_parts(angle_x: torch.Tensor, angle_y: torch.Tensor | None = None,
-                   angle_z: torch.Tensor | None = None) -> Quaternion:
+def rotation_parts_trig(cos_half: tuple[torch.Tensor, ...],
+                        sin_half: tuple[torch.Tensor, ...]) -> Quaternion:
     """
-    Components of ``RZ(t3) RY(t2) RX(t1)`` in closed form, shorter where angles are missing.
+    Components of ``RZ(t3) RY(t2) RX(t1)`` from the half-angle cosines and sines.
 
-    :param angle_x: t1 (rad), acts first
-    :param angle_y: t2, or None for a lone RX
-    :param angle_z: t3, or None for RY RX
+    One, two or three rotations: a missing RY or RZ is the identity.
+
+    :param cos_half: cos(t/2) of RX (first), RY, RZ
+    :param sin_half: sin(t/2), the same order
     :return: four tensors of the angles' shape
     """
-    cos_x, sin_x = torch.cos(0.5 * angle_x), torch.sin(0.5 * angle_x)
-    if angle_y is None:
+    cos_x, sin_x = cos_half[0], sin_half[0]
+    if len(cos_half) == 1:
         zero = torch.zeros_like(cos_x)
         return cos_x, sin_x, zero, zero
-    cos_y, sin_y = torch.cos(0.5 * angle_y), torch.sin(0.5 * angle_y)
-    if angle_z is None:
+    cos_y, sin_y = cos_half[1], sin_half[1]
+    if len(cos_half) == 2:
         return cos_y * cos_x, cos_y * sin_x, sin_y * cos_x, -(sin_y * sin_x)
-    cos_z, sin_z = torch.cos(0.5 * angle_z), torch.sin(0.5 * angle_z)
+    cos_z, sin_z = cos_half[2], sin_half[2]
     return (cos_z * cos_y * cos_x + sin_z * sin_y * sin_x,
             cos_z * cos_y * sin_x - sin_z * sin_y * cos_x,
             cos_z * sin_y * cos_x + sin_z * cos_y * sin_x,
             sin_z * cos_y * cos_x - cos_z * sin_y * sin_x)
+
+
+def rotation_parts(*angles: torch.Tensor) -> Quaternion:
+    """
+    Components of ``RZ(t3) RY(t2) RX(t1)`` in closed form, shorter where angles are missing.
+
+    :param angles: t1 (rad, acts first), optionally t2 and t3
+    :return: four tensors of the angles' shape
+    """
+    return rotation_parts_trig(tuple(torch.cos(0.5 * angle) for angle in angles),
+                               tuple(torch.sin(0.5 * angle) for angle in angles))
 
 
 def rotation_xyz_parts(angles: torch.Tensor) -> Quaternion:
@@ -547,26 +559,40 @@ class ReuploadingCircuit(nn.Module):
                 offset = (order[-1] + 1) * block % self.n_qubits
         return schedule, offset
 
-    def layer_quaternions(self, x: torch.Tensor) -> tuple[Quaternion, Quaternion]:
+    def encoding_trig(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """
+        Half-angle cosines and sines of every encoding rotation, batch axis last.
+
+        Computed outside any compiled region: ATen's vectorised cos and sin are faster than
+        what the compiler generates for this layout.
+
+        :param x: (B, f) input features
+        :return: cos and sin of ``lambda * x / 2``, each (L, q, f, B)
+        """
+        windows = cyclic_windows_batch_last(x, self.n_qubits)  # (q, f, B)
+        # (L, q, f, 1) * (q, f, B) -> (L, q, f, B)
+        half = (0.5 * self.lambdas).unsqueeze(-1) * windows
+        return torch.cos(half), torch.sin(half)
+
+    def layer_quaternions(self, encoding: tuple[torch.Tensor, torch.Tensor]
+                          ) -> tuple[Quaternion, Quaternion]:
         """
         One fused unitary per sample, layer and qubit, with the batch axis last.
 
         The f encoding rotations fuse in X, Y, Z triples (the last one shorter where 3 does
         not divide f); the variational and initial blocks are one triple each and do not
-        depend on the sample. The batch is the innermost axis here so that compiled kernels
-        vectorise the trigonometry over samples.
+        depend on the sample.
 
-        :param x: (B, f) input features
+        :param encoding: from :meth:`encoding_trig`
         :return: layer 0 with the initial block folded in, components (q, B); layers
             1..L-1, components (L-1, q, B)
         """
-        windows = cyclic_windows_batch_last(x, self.n_qubits)  # (q, f, B)
-        # (L, q, f, 1) * (q, f, B) -> (L, q, f, B)
-        angles = self.lambdas.unsqueeze(-1) * windows
+        cos_half, sin_half = encoding  # (L, q, f, B)
         group = len(GROUP_AXES)
         layer = None
         for start in range(0, self.n_features, group):
-            triple = rotation_parts(*angles[:, :, start:start + group].unbind(2))
+            triple = rotation_parts_trig(cos_half[:, :, start:start + group].unbind(2),
+                                         sin_half[:, :, start:start + group].unbind(2))
             layer = triple if layer is None else hamilton_parts(triple, layer)
         # variational block: (L, q, 3) -> three (L, q, 1) angles, broadcast over the batch
         layer = hamilton_parts(rotation_parts(*self.weights.unsqueeze(-1).unbind(-2)), layer)
@@ -574,14 +600,15 @@ class ReuploadingCircuit(nn.Module):
         first = hamilton_parts(tuple(part[0] for part in layer), initial)  # (q, B)
         return first, tuple(part[1:] for part in layer)
 
-    def layer_matrices(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def layer_matrices(self, encoding: tuple[torch.Tensor, torch.Tensor]
+                       ) -> tuple[torch.Tensor, torch.Tensor]:
         """
         Return the fused unitaries as 2x2 complex matrices, batch first.
 
-        :param x: (B, f) input features
+        :param encoding: from :meth:`encoding_trig`
         :return: layer 0 (B, q, 2, 2, 2) and layers 1..L-1 (B, L-1, q, 2, 2, 2)
         """
-        first, later = self.layer_quaternions(x)
+        first, later = self.layer_quaternions(encoding)
         # (q, B, 2, 2, 2) -> (B, q, 2, 2, 2); (L-1, q, B, ...) -> (B, L-1, q, ...)
         return (parts_to_matrix(first).movedim(1, 0),
                 parts_to_matrix(later).movedim(2, 0))
@@ -596,21 +623,24 @@ class ReuploadingCircuit(nn.Module):
         if x.dim() != 2 or x.shape[1] != self.n_features:
             raise ValueError(f'expected input of shape (batch, {self.n_features}), '
                              f'got {tuple(x.shape)}')
+        encoding = self.encoding_trig(x)
         if self.compile:
-            return _compiled(SIMULATORS[self.method])(self, x)
-        return SIMULATORS[self.method](self, x)
+            return _compiled(SIMULATORS[self.method])(self, encoding)
+        return SIMULATORS[self.method](self, encoding)
 
 
-def simulate_blocks(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
+def simulate_blocks(circuit: ReuploadingCircuit,
+                    encoding: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
     """
     Run the circuit with dense qubit blocks rolled through the axes (any q).
 
     :param circuit: the circuit and its parameters
-    :param x: (B, f) input features
+    :param encoding: half-angle cos and sin of the encoding, from
+        :meth:`ReuploadingCircuit.encoding_trig`
     :return: (B, len(measured)) expectation values
     """
     q, block = circuit.n_qubits, circuit.block_size
-    first, later = circuit.layer_matrices(x)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
+    first, later = circuit.layer_matrices(encoding)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
     # first column U|0> of each layer-0 unitary: (B, q, 2 [part], 2 [amplitude])
     state = product_state(first[..., 0])
     schedule, final_offset = circuit._schedule
@@ -634,7 +664,8 @@ def simulate_blocks(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tenso
     return probabilities @ circuit.measure_signs
 
 
-def simulate_halves(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
+def simulate_halves(circuit: ReuploadingCircuit,
+                    encoding: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
     """
     Run the circuit with the state as a (row, part, column) matrix between two qubit halves.
 
@@ -643,13 +674,14 @@ def simulate_halves(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tenso
     matrix products on plain views of one contiguous tensor, never a transpose.
 
     :param circuit: the circuit and its parameters
-    :param x: (B, f) input features
+    :param encoding: half-angle cos and sin of the encoding, from
+        :meth:`ReuploadingCircuit.encoding_trig`
     :return: (B, len(measured)) expectation values
     """
-    batch = x.shape[0]
+    batch = encoding[0].shape[-1]
     rows_q, cols_q = circuit._halves
     rows, cols = 2 ** rows_q, 2 ** cols_q
-    first, later = circuit.layer_matrices(x)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
+    first, later = circuit.layer_matrices(encoding)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
     columns = first[..., 0]  # first column U|0>: (B, q, 2 [part], 2 [amplitude])
     left = kron_vectors(columns[:, :rows_q])  # (B, 2, R)
     right = kron_vectors(columns[:, rows_q:])  # (B, 2, C)

@@ -147,7 +147,7 @@ def _scalings(feature_scaling: str, obs_dim: int, action_dim: int,
 def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
                        action_low: float = 0.0, action_high: float = 10.0,
                        dtype: torch.dtype = torch.float32, feature_scaling: str = 'raw',
-                       generator: torch.Generator | None = None,
+                       generator: torch.Generator | None = None, compile: bool = False,
                        **circuit_options: object) -> tuple[nn.Module, nn.Module]:
     """
     Build the actor and critic of a named architecture.
@@ -160,8 +160,11 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
     :param dtype: parameter dtype
     :param feature_scaling: 'raw' or 'pi' (module docstring)
     :param generator: random source of the initialisation (actor first, then critic)
+    :param compile: run the circuits through ``torch.compile`` (minutes of warm-up on a busy
+        2-core machine, cached on disk for later processes, then several times faster);
+        MLPs always run eagerly, so it is ignored for classical models
     :param circuit_options: for circuits, passed to :class:`ReuploadingCircuit`
-        (``block_size``, ``use_light_cone``, ``compile``)
+        (``method``, ``block_size``, ``use_light_cone``)
     :return: (actor, critic); ``actor(obs)`` -> (B, action_dim) actions,
         ``critic(obs, action)`` -> (B, 1)
     :raises ConfigError: for a bad name, bounds or option
@@ -183,6 +186,7 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
         critic = ClassicalCritic(obs_dim, action_dim, spec.hidden,
                                  input_scaling=critic_scaling, **common)
         return actor, critic
+    circuit_options['compile'] = compile
     if spec.qubits < action_dim:
         raise ConfigError(f'model {name!r}: the actor measures {action_dim} qubits, '
                           f'it has {spec.qubits}')
