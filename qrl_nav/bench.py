@@ -365,7 +365,7 @@ def _bench_command(args: argparse.Namespace) -> int:
     backends = ('qrl_nav',)
     if not args.no_pennylane:
         if pennylane_available():
-            backends = BACKENDS
+            backends = ('qrl_nav', *[b for b in args.backends if b != 'qrl_nav'])
         else:
             print('qrl-nav bench: PennyLane is not installed; timing qrl_nav only',
                   file=sys.stderr)
@@ -417,6 +417,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--plot', metavar='FILE.png', help='write the scaling plot')
     parser.add_argument('--no-pennylane', action='store_true',
                         help='time this project only')
+    parser.add_argument('--backends', nargs='+', choices=BACKENDS, default=list(BACKENDS),
+                        help='PennyLane devices to compare with (default: both)')
     parser.add_argument('--compile', dest='compile', action='store_true', default=None,
                         help='torch.compile the circuits (default unless --quick)')
     parser.add_argument('--no-compile', dest='compile', action='store_false')
