@@ -65,6 +65,7 @@ class TrainConfig:
     eval_start_noise_yaw_rad: float = 0.05  # start yaw noise of test episodes (std, rad)
     eval_seed: int = 1000  # seed of the test episodes' start noise
     threads: int = 1  # torch threads (1 on shared machines: 2 threads can be 300x slower)
+    compile: bool = False  # torch.compile the circuit simulator (~30 s warm-up, ~3x faster)
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
 
     def __post_init__(self) -> None:
@@ -115,7 +116,7 @@ def build_learner(config: TrainConfig) -> DDPG:
 
     generator = torch.Generator().manual_seed(config.seed)
     actor, critic = build_actor_critic(config.model, feature_scaling=config.feature_scaling,
-                                       generator=generator)
+                                       generator=generator, compile=config.compile)
     return DDPG(actor, critic, config.ddpg)
 
 
@@ -352,6 +353,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--reward-variant')
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)
+    train.add_argument('--compile', action='store_true', default=None,
+                       help='torch.compile the networks (worth it for 120k-step circuit runs)')
     train.add_argument('--out', help='run directory (default runs/<model>_<maze>_s<seed>)')
     train.add_argument('--resume', metavar='DIR', help='continue the run in DIR')
     train.add_argument('--from-bag', nargs='+', metavar='BAG',
@@ -391,7 +394,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 def _config_from_args(args: argparse.Namespace) -> TrainConfig:
     values = TrainConfig.from_yaml(args.config).to_dict() if args.config else {}
     for key in ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
-                'reward_variant'):
+                'reward_variant', 'compile'):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)
     ddpg = dict(values.get('ddpg', {}))
