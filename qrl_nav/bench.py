@@ -319,7 +319,7 @@ def plot_scaling(points: list[dict], path: str) -> None:
     axes.set_yscale('log')
     axes.set_xlabel('qubits')
     axes.set_ylabel('critic forward+backward, batch 64 (ms)')
-    axes.set_title(f'Circuit simulation cost, {torch.get_num_threads()} thread(s)')
+    axes.set_title(f'Circuit simulation cost, {torch.get_num_threads()} thread(s), uncompiled')
     axes.grid(True, which='both', alpha=0.3)
     axes.legend()
     figure.tight_layout()
