@@ -266,8 +266,19 @@ def test_simulator_matches_dense_reference(implementation: str, use_light_cone: 
                                  generator=generator, use_light_cone=use_light_cone, **options)
     x = torch.randn(2, n_features, dtype=F64, generator=generator)
     got = circuit(x)
-    want = torch.stack([reference_expectations(circuit, sample) for sample in x])
+    want = cached_reference(n_qubits, n_layers, measured, n_features)
     assert torch.allclose(got, want, atol=TOLERANCE)
+
+
+@functools.cache
+def cached_reference(n_qubits: int, n_layers: int, measured: tuple[int, ...],
+                     n_features: int) -> torch.Tensor:
+    """Dense reference of the seeded circuit above (its weights do not depend on options)."""
+    generator = torch.Generator().manual_seed(11)
+    circuit = ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=F64,
+                                 generator=generator)
+    x = torch.randn(2, n_features, dtype=F64, generator=generator)
+    return torch.stack([reference_expectations(circuit, sample) for sample in x])
 
 
 def test_light_cone_and_blocks_agree_in_gradient() -> None:

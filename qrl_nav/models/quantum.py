@@ -50,6 +50,8 @@ simulator applies only the blocks that contain one. Before the first CZ ring the
 a product state, built directly from the per-qubit columns ``U |0>``.
 """
 
+import warnings
+
 import torch
 from torch import nn
 
@@ -624,8 +626,15 @@ class ReuploadingCircuit(nn.Module):
             raise ValueError(f'expected input of shape (batch, {self.n_features}), '
                              f'got {tuple(x.shape)}')
         encoding = self.encoding_trig(x)
-        if self.compile:
-            return _compiled(SIMULATORS[self.method])(self, encoding)
+        if self.compile and not _COMPILE_FAILED:
+            try:
+                return _compiled(SIMULATORS[self.method])(self, encoding)
+            except Exception as error:  # noqa: BLE001 (any compiler failure: run eagerly)
+                if not _is_compiler_failure(error):
+                    raise
+                _COMPILE_FAILED.append(repr(error))
+                warnings.warn(f'torch.compile failed, simulating eagerly: {error!r}',
+                              RuntimeWarning, stacklevel=2)
         return SIMULATORS[self.method](self, encoding)
 
 
@@ -711,6 +720,14 @@ SIMULATORS = {'halves': simulate_halves, 'blocks': simulate_blocks}
 COMPILE_OPTIONS = {'cpp_wrapper': True}
 """Inductor options: a C++ wrapper calls the ~50 kernels of a graph without Python."""
 _COMPILED: dict = {}
+_COMPILE_FAILED: list[str] = []
+"""Set once torch.compile failed in this process (no C++ compiler, ...): then run eagerly."""
+
+
+def _is_compiler_failure(error: Exception) -> bool:
+    """Return whether an exception comes from torch.compile rather than from the maths."""
+    module = type(error).__module__ or ''
+    return module.startswith(('torch._dynamo', 'torch._inductor'))
 
 
 def _compiled(function):
