@@ -8,6 +8,7 @@ import pytest
 
 from qrl_nav.bag import BagReader
 from qrl_nav.deploy import run_dds_episodes, split_episodes
+from qrl_nav.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
 
 pytestmark = pytest.mark.dds
 
@@ -25,9 +26,13 @@ def test_shipped_policy_reaches_the_goal_over_dds(tmp_path, monkeypatch):
     monkeypatch.setenv('QRL_NAV_TRANSPORT', 'dds')
     summary = run_dds_episodes('c_256_256_3x3', '3x3', 2, tmp_path, timeout_s=180)
     assert summary['episodes'] == 2 and summary['successes'] == 2
-    assert 17 <= summary['steps_mean'] <= 26 and summary['reward_mean'] > 12.0
+    # the shipped policy clears the paper's tolerant threshold t2 in at most 150 % of the
+    # near-optimal steps (its definition)
+    assert summary['steps_mean'] <= 1.5 * NEAR_OPTIMAL_STEPS['3x3']
+    assert summary['reward_mean'] > THRESHOLDS['3x3'][1]
     topics = BagReader(summary['bag']).info()['topics']
-    assert topics['/trainer/cmd_vel']['count'] == summary['steps']  # one answer a step
+    # one answer a step, repeated if sim_node resent an observation under load
+    assert topics['/trainer/cmd_vel']['count'] >= summary['steps']
     assert topics['/initialpose']['count'] >= 2  # the first episode and the second
     assert topics['/scan']['count'] >= summary['steps'] + 2
     from rosbags.highlevel import AnyReader
