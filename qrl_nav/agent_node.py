@@ -40,15 +40,14 @@ import torch
 from qrl_nav import transport
 from qrl_nav.checkpoint import CHECKPOINT_FORMAT, load_file, load_policy, load_weights
 from qrl_nav.ddpg import load_flat_parameters
-from qrl_nav.episode import Throttle, observation_from_messages, stamp_ns
+from qrl_nav.episode import Throttle, declare_drive_parameters, observation_from_messages, stamp_ns
 from qrl_nav.errors import CheckpointError, ConfigError
 from qrl_nav.features import LIDAR_ANGLES_RAD, FeatureConfig
-from qrl_nav.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.kinematics import wheels_to_twist
 from qrl_nav.transport import msgs
 
 CMD_TYPES = ('twist', 'twist_stamped')
 WATCHDOG_TICK_S = 0.05
-_DRIVE = DiffDrive()
 
 
 def load_actor(policy: str, seed: int = 0) -> tuple[torch.nn.Module, str]:
@@ -241,14 +240,7 @@ class AgentNode(transport.Node):
         policy = self.declare_parameter('policy', '').value
         lidar_angles = self.declare_parameter('lidar_angles_rad', list(LIDAR_ANGLES_RAD)).value
         max_range_m = self.declare_parameter('max_range_m', FeatureConfig.max_range_m).value
-        drive = DiffDrive(
-            wheel_radius_m=self.declare_parameter('wheel_radius_m', _DRIVE.wheel_radius_m).value,
-            wheel_separation_m=self.declare_parameter(
-                'wheel_separation_m', _DRIVE.wheel_separation_m).value,
-            wheel_speed_min_radps=self.declare_parameter(
-                'wheel_speed_min_radps', _DRIVE.wheel_speed_min_radps).value,
-            wheel_speed_max_radps=self.declare_parameter(
-                'wheel_speed_max_radps', _DRIVE.wheel_speed_max_radps).value)
+        drive = declare_drive_parameters(self)
         cmd_type = self.declare_parameter('cmd_type', 'twist').value
         rate_hz = self.declare_parameter('rate_hz', 2.0).value
         lockstep = self.declare_parameter('lockstep', False).value

@@ -15,7 +15,7 @@ import torch
 from torch import nn
 import torch.nn.functional as F  # noqa: N812
 
-from qrl_nav.errors import ConfigError
+from qrl_nav.errors import ConfigError, check_keys
 
 NOISE_UNITS = ('wheel', 'action_scale')
 
@@ -52,10 +52,7 @@ class DDPGConfig:
     @classmethod
     def from_dict(cls, values: dict) -> 'DDPGConfig':
         """Build from a mapping, naming any unknown key and the allowed ones."""
-        allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(values) - set(allowed))
-        if unknown:
-            raise ConfigError(f'ddpg: unknown key(s) {unknown}; allowed: {allowed}')
+        check_keys(values, [f.name for f in fields(cls)], 'ddpg: ')
         return cls(**values)
 
     def to_dict(self) -> dict:

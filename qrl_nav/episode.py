@@ -65,6 +65,22 @@ def observation_from_messages(scan, odom, config: FeatureConfig) -> np.ndarray:
                        float(twist.linear.x), float(twist.angular.z), config)
 
 
+WHEEL_PARAMETERS = ('wheel_radius_m', 'wheel_separation_m', 'wheel_speed_min_radps',
+                    'wheel_speed_max_radps')
+
+
+def declare_drive_parameters(node, names: tuple[str, ...] = WHEEL_PARAMETERS) -> DiffDrive:
+    """
+    Declare a node's drive parameters with :class:`DiffDrive`'s defaults.
+
+    :param node: the node (either backend) that declares them
+    :param names: the DiffDrive fields to expose as parameters
+    :return: the DiffDrive the parameters describe
+    """
+    return DiffDrive(**{name: node.declare_parameter(name, getattr(_DRIVE, name)).value
+                        for name in names})
+
+
 def clip_wheels(left_radps: float, right_radps: float,
                 drive: DiffDrive = _DRIVE) -> tuple[float, float] | None:
     """

@@ -16,3 +16,10 @@ class CheckpointError(QrlNavError):
 
 class BagError(QrlNavError):
     """A bag directory or MCAP file is missing, truncated or not a rosbag2 bag."""
+
+
+def check_keys(values: dict, allowed: list[str], where: str) -> None:
+    """Raise a ConfigError naming unknown keys of a config mapping and the allowed ones."""
+    unknown = sorted(set(values) - set(allowed))
+    if unknown:
+        raise ConfigError(f'{where}unknown key(s) {unknown}; allowed: {allowed}')

@@ -40,7 +40,7 @@ from qrl_nav.checkpoint import (
     shipped_policies,
 )
 from qrl_nav.ddpg import DDPG, DDPGConfig
-from qrl_nav.errors import CheckpointError, ConfigError
+from qrl_nav.errors import CheckpointError, ConfigError, check_keys
 from qrl_nav.replay import ReplayBuffer
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
@@ -79,10 +79,7 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, values: dict) -> 'TrainConfig':
-        allowed = [f.name for f in fields(cls)]
-        unknown = sorted(set(values) - set(allowed))
-        if unknown:
-            raise ConfigError(f'unknown config key(s) {unknown}; allowed: {allowed}')
+        check_keys(values, [f.name for f in fields(cls)], 'config: ')
         return cls(**values)
 
     @classmethod

@@ -75,6 +75,7 @@ from qrl_nav.episode import (
     EpisodeTracker,
     Observation,
     Throttle,
+    declare_drive_parameters,
     observation_from_messages,
     odom_pose,
     stamp_ns,
@@ -91,7 +92,6 @@ from sim_node.mazes import load_maze
 
 COMMAND_TOPIC = 'trainer/cmd_vel'
 START_SETTLE_S = 0.3
-_DRIVE = DiffDrive()
 _KEEP_STAMPS = 8
 
 
@@ -469,14 +469,7 @@ class TrainerNode(transport.Node):
         record_bag = self.declare_parameter('record_bag', True).value
         learn = self.declare_parameter('learn', True).value
         episodes = self.declare_parameter('episodes', 0).value
-        drive = DiffDrive(
-            wheel_radius_m=self.declare_parameter('wheel_radius_m', _DRIVE.wheel_radius_m).value,
-            wheel_separation_m=self.declare_parameter(
-                'wheel_separation_m', _DRIVE.wheel_separation_m).value,
-            wheel_speed_min_radps=self.declare_parameter(
-                'wheel_speed_min_radps', _DRIVE.wheel_speed_min_radps).value,
-            wheel_speed_max_radps=self.declare_parameter(
-                'wheel_speed_max_radps', _DRIVE.wheel_speed_max_radps).value)
+        drive = declare_drive_parameters(self)
         self.trainer = TopicTrainer(TrainConfig.from_dict(values), out_dir,
                                     FeatureConfig(max_range_m=max_range_m, drive=drive),
                                     publish_weights_every, answer_timeout_s,

@@ -74,7 +74,7 @@ import time
 import numpy as np
 
 from qrl_nav import transport
-from qrl_nav.episode import Throttle, clip_wheels, twist_command
+from qrl_nav.episode import Throttle, clip_wheels, declare_drive_parameters, twist_command
 from qrl_nav.features import FeatureConfig, yaw_from_quaternion
 from qrl_nav.kinematics import DiffDrive
 from qrl_nav.transport import msgs
@@ -84,7 +84,6 @@ from sim_node.world import PHYSICS_DT_S, World
 CMD_TYPES = ('twist', 'twist_stamped', 'wheels')
 NS_PER_S = 1_000_000_000
 RESET_TICK_NS = round(PHYSICS_DT_S * NS_PER_S)
-_DRIVE = DiffDrive()
 _WORLD_DEFAULTS = inspect.signature(World).parameters
 # A reset pose this close to the maze start is taken as the start itself (quaternion
 # round trips are not bit exact).
@@ -252,15 +251,9 @@ class SimNode(transport.Node):
                                            _WORLD_DEFAULTS['scan_rays'].default).value
         max_range_m = self.declare_parameter('max_range_m', FeatureConfig.max_range_m).value
         self.cmd_type = self.declare_parameter('cmd_type', 'twist').value
-        drive = DiffDrive(
-            wheel_radius_m=self.declare_parameter('wheel_radius_m', _DRIVE.wheel_radius_m).value,
-            wheel_separation_m=self.declare_parameter(
-                'wheel_separation_m', _DRIVE.wheel_separation_m).value,
-            base_radius_m=self.declare_parameter('base_radius_m', _DRIVE.base_radius_m).value,
-            wheel_speed_min_radps=self.declare_parameter(
-                'wheel_speed_min_radps', _DRIVE.wheel_speed_min_radps).value,
-            wheel_speed_max_radps=self.declare_parameter(
-                'wheel_speed_max_radps', _DRIVE.wheel_speed_max_radps).value)
+        drive = declare_drive_parameters(
+            self, ('wheel_radius_m', 'wheel_separation_m', 'base_radius_m',
+                   'wheel_speed_min_radps', 'wheel_speed_max_radps'))
         resend_period_s = self.declare_parameter('resend_period_s', 1.0).value
         self.cmd_timeout_s = self.declare_parameter('cmd_timeout_s', 1.0).value
         if self.cmd_type not in CMD_TYPES:

@@ -87,7 +87,7 @@ def test_bad_names_and_files_give_one_line_errors(tmp_path, capsys):
     bad_config = tmp_path / 'bad.yaml'
     bad_config.write_text('model: q_4_3\nlearning_rate: 0.1\n')
     assert main(['train', '--config', str(bad_config), '--out', str(tmp_path / 'r')]) == 2
-    assert "unknown config key(s) ['learning_rate']" in capsys.readouterr().err
+    assert "config: unknown key(s) ['learning_rate']" in capsys.readouterr().err
 
 
 def test_policy_of_another_architecture_is_refused(tmp_path):
