@@ -22,6 +22,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- Not in rosdep's base keys: installed with pip (see README). -->
   <!-- torch, pybullet, gymnasium, mcap -->
 

@@ -28,6 +28,7 @@ setup(
         'matplotlib',
         'mcap',
         'cyclonedds>=11,<12',
+        'tqdm',
     ],
     extras_require={
         'test': ['pytest', 'rosbags', 'mcap-ros2-support', 'pennylane', 'pennylane-lightning',
