@@ -8,6 +8,7 @@ A run directory holds:
 | `config.yaml` | the TrainConfig of the run (with its DDPGConfig) |
 | `episodes.csv` | one row per training episode: step, return, steps, success, losses |
 | `checkpoint.pt` | everything to resume exactly; written at episode ends every N steps |
+| `policies/policy_<step>.pt` | the actor at each checkpoint, to evaluate learning afterwards |
 | `policy.pt` | the final actor, loadable by `evaluate --run` and `agent_node` |
 | `eval.json` | the final deterministic evaluation |
 | `summary.json` | wall time, steps per second, machine |
@@ -202,16 +203,18 @@ class Trainer:
             log_file.close()
         self.wall_s = time.perf_counter() - started
         self.save_checkpoint()
-        save_policy(self.out_dir / 'policy.pt', self.learner.actor,
-                    feature_scaling=config.feature_scaling, maze=config.maze,
-                    seed=config.seed, steps=self.global_step, action_low=0.0,
-                    action_high=10.0)
+        self._save_policy(self.out_dir / 'policy.pt')
         summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,
                    'steps': self.global_step, 'episodes': self.episode,
                    'wall_s': round(self.wall_s, 1),
                    'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1),
                    'machine': machine_description()}
         (self.out_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+
+    def _save_policy(self, path: Path) -> None:
+        save_policy(path, self.learner.actor, feature_scaling=self.config.feature_scaling,
+                    maze=self.config.maze, seed=self.config.seed, steps=self.global_step,
+                    action_low=0.0, action_high=10.0)
 
     def _action(self, obs: np.ndarray) -> np.ndarray:
         if self.global_step < self.config.ddpg.learning_starts:
@@ -221,7 +224,13 @@ class Trainer:
 
     # --- checkpoints ----------------------------------------------------------------
     def save_checkpoint(self) -> None:
-        """Everything to resume exactly; taken right after an episode's reset."""
+        """Everything to resume exactly; taken right after an episode's reset.
+
+        The actor of every checkpoint is also kept as `policies/policy_<step>.pt` (a few KB
+        to a few hundred), so a run's learning can be evaluated after the fact.
+        """
+        (self.out_dir / 'policies').mkdir(exist_ok=True)
+        self._save_policy(self.out_dir / 'policies' / f'policy_{self.global_step:06d}.pt')
         atomic_save({
             'format': CHECKPOINT_FORMAT, 'version': FORMAT_VERSION,
             'config': self.config.to_dict(), 'model_name': self.config.model,

@@ -38,6 +38,10 @@ def test_smoke_train_writes_a_complete_run(tmp_path, capsys):
     assert len(lines) > 4
     actor, metadata = load_policy(str(out))
     assert actor.model_name == 'c_7_7' and metadata['maze'] == '3x3'
+    snapshots = sorted(p.name for p in (out / 'policies').glob('policy_*.pt'))
+    assert snapshots[-1] == 'policy_000400.pt' and len(snapshots) >= 2
+    _, early = load_policy(str(out / 'policies' / snapshots[0]))
+    assert 200 <= early['steps'] < 400
     assert main(['plot', str(out), '--out', str(tmp_path / 'curve.png')]) == 0
     assert (tmp_path / 'curve.png').stat().st_size > 1000
 
