@@ -14,6 +14,7 @@ shared machine slows them alike. PennyLane is optional: without it only ``qrl_na
 import argparse
 import json
 import math
+import os
 import resource
 import statistics
 import sys
@@ -399,9 +400,31 @@ def _bench_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_bench_topics(args: argparse.Namespace) -> int:
+    """Time nodes over topics: lockstep steps/s and the DDS round trip, on loopback."""
+    from qrl_nav.trainer_node import bench_lockstep
+    from qrl_nav.transport.dds import bench_round_trip
+
+    load_before = os.getloadavg()[0]
+    records = {'round_trip': bench_round_trip(args.round_trips),
+               'lockstep': [bench_lockstep(args.steps, scan_rays=rays) for rays in args.scan_rays],
+               'load_average_before': round(load_before, 2)}
+    if args.json:
+        print(json.dumps(records))
+        return 0
+    trip = records['round_trip']
+    print(f'DDS round trip (loopback, {trip["payload_bytes"]} B): median '
+          f'{trip["median_us"]:.0f} us, p99 {trip["p99_us"]:.0f} us')
+    for rays, lockstep in zip(args.scan_rays, records['lockstep']):
+        print(f'lockstep sim_node + agent_node, {rays} rays: {lockstep["steps_per_s"]:.0f} '
+              f'steps/s ({lockstep["steps_per_s_cpu_bound"]:.0f} if CPU-bound alone)')
+    print(f'load average before: {load_before:.2f} on {os.cpu_count()} cores')
+    return 0
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """
-    Register ``qrl-nav bench``.
+    Register ``qrl-nav bench`` and ``qrl-nav bench-topics``.
 
     :param subparsers: the ``qrl-nav`` subparsers
     """
@@ -426,6 +449,14 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--repeats', type=int, default=0,
                         help='measurements of this project per operation')
     parser.set_defaults(func=_bench_command)
+
+    topics = subparsers.add_parser(
+        'bench-topics', help='lockstep steps/s over topics and the DDS round trip (loopback)')
+    topics.add_argument('--steps', type=int, default=500, help='lockstep steps to time')
+    topics.add_argument('--scan-rays', type=int, nargs='+', default=[360, 24])
+    topics.add_argument('--round-trips', type=int, default=1000)
+    topics.add_argument('--json', action='store_true')
+    topics.set_defaults(func=run_bench_topics)
 
 
 __all__ = ['PennyLaneCircuit', 'add_commands', 'bench_model', 'build_backend']
