@@ -343,7 +343,7 @@ def test_loopback_config_is_selected(monkeypatch):
     uri = dds.select_loopback_config()
     text = dds.LOOPBACK_CONFIG.read_text()
     assert uri == dds.LOOPBACK_CONFIG.as_uri()
-    assert '<NetworkInterface name="lo"/>' in text
+    assert '<NetworkInterface address="127.0.0.1"/>' in text  # loopback on every OS
     assert '<AllowMulticast>false</AllowMulticast>' in text
     assert '<Peer address="127.0.0.1"/>' in text
     monkeypatch.setenv('CYCLONEDDS_URI', 'file:///elsewhere.xml')

@@ -11,7 +11,8 @@
   <Domain Id="any">
     <General>
       <Interfaces>
-        <NetworkInterface name="lo"/>
+        <!-- by address, not name: loopback is "lo" on Linux and "lo0" on macOS -->
+        <NetworkInterface address="127.0.0.1"/>
       </Interfaces>
       <AllowMulticast>false</AllowMulticast>
     </General>
