@@ -14,6 +14,7 @@ COMMAND_MODULES = (
     'qrl_nav.train',
     'qrl_nav.bench',
     'qrl_nav.bag',
+    'qrl_nav.deploy',
     'qrl_nav.demo',
 )
 
@@ -24,13 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog='qrl-nav', description='Quantum, hybrid and classical DDPG maze navigation.')
     subparsers = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     for module_name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as error:
-            if error.name != module_name:
-                raise
-            continue  # a command whose module is not written yet
-        module.add_commands(subparsers)
+        importlib.import_module(module_name).add_commands(subparsers)
     return parser
 
 

@@ -106,3 +106,22 @@ def run_dds_episodes(policy: str, maze: str, episodes: int, out_dir: str | Path,
         maze, split_episodes(odom_path(bag)), out_dir / 'dds_trajectory.png',
         title=f'{policy} over DDS: {summary["successes"]}/{summary["episodes"]}'))
     return summary
+
+
+def run_deploy(args) -> int:
+    summary = run_dds_episodes(args.policy, args.maze, args.episodes, args.out,
+                               timeout_s=args.timeout)
+    summary.pop('episodes_detail', None)
+    print(json.dumps(summary))
+    return 0 if summary['episodes'] == args.episodes else 1
+
+
+def add_commands(subparsers) -> None:
+    deploy = subparsers.add_parser(
+        'deploy', help='run a policy over topics: sim_node + agent_node processes, lockstep')
+    deploy.add_argument('--policy', required=True, help='shipped name, policy file or run dir')
+    deploy.add_argument('--maze', default='3x3')
+    deploy.add_argument('--episodes', type=int, default=3)
+    deploy.add_argument('--out', default='runs/deploy', help='bag, logs, summary, plot')
+    deploy.add_argument('--timeout', type=float, default=300.0, help='seconds')
+    deploy.set_defaults(func=run_deploy)
