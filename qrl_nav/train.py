@@ -137,7 +137,6 @@ class Trainer:
         self.wall_s = 0.0
         self.recent = []  # (return, success) of the last episodes, for the progress bar
         self.obs = None
-        self.at_episode_start = True
 
     # --- the loop -------------------------------------------------------------------
     def run(self, progress: bool = True) -> None:
@@ -161,7 +160,6 @@ class Trainer:
         if self.obs is None:
             self.obs, _ = self.env.reset(seed=config.seed if self.episode == 0 else None)
         episode_return, episode_steps, losses = 0.0, 0, {}
-        self.at_episode_start = True
         try:
             while self.global_step < config.steps:
                 action = self._action(self.obs)
@@ -171,7 +169,6 @@ class Trainer:
                 self.global_step += 1
                 episode_return += reward
                 episode_steps += 1
-                self.at_episode_start = False
                 if self.global_step > config.ddpg.learning_starts:
                     batch = self.buffer.sample(config.ddpg.batch_size, self.sample_rng)
                     losses.update(self.learner.update(batch))
@@ -193,7 +190,6 @@ class Trainer:
                                 success=f'{sum(s for _, s in self.recent)}/{len(self.recent)}')
                 episode_return, episode_steps = 0.0, 0
                 self.obs, _ = self.env.reset()
-                self.at_episode_start = True
                 if self.global_step >= next_checkpoint:
                     log_file.flush()
                     self.save_checkpoint()
@@ -202,7 +198,7 @@ class Trainer:
             bar.close()
             log_file.close()
         self.wall_s = time.perf_counter() - started
-        self.save_checkpoint()
+        self.save_checkpoint(at_episode_start=episode_steps == 0)
         self._save_policy(self.out_dir / 'policy.pt')
         summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,
                    'steps': self.global_step, 'episodes': self.episode,
@@ -223,7 +219,7 @@ class Trainer:
         return action.squeeze(0).numpy().astype(np.float32)
 
     # --- checkpoints ----------------------------------------------------------------
-    def save_checkpoint(self) -> None:
+    def save_checkpoint(self, at_episode_start: bool = True) -> None:
         """Everything to resume exactly; taken right after an episode's reset.
 
         The actor of every checkpoint is also kept as `policies/policy_<step>.pt` (a few KB
@@ -243,7 +239,7 @@ class Trainer:
             'obs': self.obs, 'pose': tuple(self.env.unwrapped.world.pose()),
             'global_step': self.global_step, 'episode': self.episode,
             'wall_s': self.wall_s, 'recent': self.recent,
-            'at_episode_start': self.at_episode_start,
+            'at_episode_start': at_episode_start,
         }, self.out_dir / 'checkpoint.pt')
 
     @classmethod
