@@ -127,13 +127,7 @@ class World:
         self.scan_angle_min = -math.pi
         self.scan_angle_increment = 2.0 * math.pi / self.scan_rays
         self.sim_time_s = 0.0
-        self._client = _Client()
-        self._client.setTimeStep(PHYSICS_DT_S)
-        self._client.setGravity(0.0, 0.0, -9.81)
-        self._client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
-        self._ground_id = self._build_ground()
-        self._obstacles_id = self._build_obstacles()
-        self._robot_id = self._build_robot()
+        self._client = _Client()  # reset() builds the world in it
         self._wheel_joints = [0, 1]
         angles = self.scan_angle_min + self.scan_angle_increment * np.arange(self.scan_rays)
         self._ray_directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -142,6 +136,19 @@ class World:
         self.reset(*self.maze.start_xy, self.maze.start_yaw)
 
     # -- building ---------------------------------------------------------------------
+
+    def _build(self) -> None:
+        # Built anew for every episode: Bullet keeps contact caches, warm-start impulses and
+        # pair orders that restoreState does not undo, and they change an episode's first
+        # steps by up to millimetres. A fresh world makes a seeded reset replay exactly.
+        client = self._client
+        client.resetSimulation()
+        client.setTimeStep(PHYSICS_DT_S)
+        client.setGravity(0.0, 0.0, -9.81)
+        client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
+        self._ground_id = self._build_ground()
+        self._obstacles_id = self._build_obstacles()
+        self._robot_id = self._build_robot()
 
     def _build_ground(self) -> int:
         client = self._client
@@ -238,6 +245,7 @@ class World:
         :param y: position y (m)
         :param yaw: heading (rad, counter-clockwise from +x)
         """
+        self._build()
         client = self._client
         client.resetBasePositionAndOrientation(
             self._robot_id, [x, y, self.drive.wheel_radius_m],

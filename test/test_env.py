@@ -113,6 +113,27 @@ def test_same_seed_same_rollout_and_history_independence():
         second.close()
 
 
+def test_no_contact_state_survives_a_reset():
+    # Bullet's contact caches outlived resetBasePosition: this one-step history moved the
+    # next seeded episode by 0.4 mm (found by gymnasium's check_env on the CI machine).
+    action = np.array([7.0, 3.0], dtype=np.float32)
+    histories = [[(0.2316124, 5.7313046)]]
+    histories += [list(np.random.default_rng(seed).uniform(0, 10, (1 + seed % 5, 2)))
+                  for seed in range(12)]
+    env = MazeEnv('4x4')
+    try:
+        env.reset(seed=123)
+        reference = env.step(action)[0].copy()
+        for seed, history in enumerate(histories):
+            env.reset(seed=seed + 200)
+            for wheels in history:
+                env.step(np.asarray(wheels, dtype=np.float32))
+            env.reset(seed=123)
+            np.testing.assert_array_equal(env.step(action)[0], reference)
+    finally:
+        env.close()
+
+
 def test_reset_pose_option_and_bad_pose(env3):
     _, info = env3.reset(options={'pose': (1.5, 2.5, math.pi / 2)})
     assert info['pose'] == pytest.approx((1.5, 2.5, math.pi / 2), abs=1e-9)
