@@ -5,7 +5,9 @@
 # On another robot: remap scan, odom and cmd_vel, and set the LiDAR range the policy was
 # trained with; the wheel values convert the policy's wheel speeds into a body twist.
 # policy has no entry here: rcl lets a node's entry in a parameter file beat -p, so it
-# would shadow -p policy:=... on the command line.
+# would shadow -p policy:=... on the command line. The same holds for feature_scaling
+# ('raw') and circuit_actor_output ('linear'), which apply to a bare model name only and
+# must match trainer_node's.
 agent_node:
   ros__parameters:
     lidar_angles_rad: [-0.7853981633974483, 0.0, 0.7853981633974483]  # f1..f3 directions

@@ -10,6 +10,7 @@ trainer_node:
     steps: 120000              # total environment steps
     checkpoint_every: 10000    # steps between checkpoints (at episode ends)
     feature_scaling: 'raw'     # 'raw' or 'pi'
+    circuit_actor_output: 'linear'  # 'linear' w<Z> (paper) or 'tanh' tanh(w<Z>)
     reward_variant: 'progress'
     max_episode_steps: 100
     threads: 1
@@ -35,3 +36,4 @@ trainer_node:
       exploration_noise: 1.0   # unused here: agent_node adds the noise (its parameter)
       noise_units: 'wheel'
       policy_frequency: 2
+      clip_actions: false      # clip actor actions to the bounds in the TD target and actor loss

@@ -25,6 +25,8 @@ ARGUMENTS = {
     'seed': ('1', 'seed of the learner, its random actions and the exploration noise'),
     'steps': ('120000', 'environment steps to train'),
     'exploration_noise': ('1.0', 'agent_node Gaussian noise std, rad/s per wheel'),
+    'feature_scaling': ('raw', "circuit input: 'raw' or 'pi'"),
+    'circuit_actor_output': ('linear', "circuit actor: 'linear' (paper) or 'tanh'"),
     'output_dir': ('runs/trainer_node', 'run directory: checkpoint, policy, log, bags'),
 }
 
@@ -41,12 +43,16 @@ def generate_launch_description() -> LaunchDescription:
         package='qrl_nav', executable='agent_node', name='agent_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'agent_node.yaml']),
                     {'policy': arg['model'], 'lockstep': True, 'cmd_type': 'twist_stamped',
-                     'exploration_noise': arg['exploration_noise'], 'seed': arg['seed']}])
+                     'exploration_noise': arg['exploration_noise'], 'seed': arg['seed'],
+                     'feature_scaling': arg['feature_scaling'],
+                     'circuit_actor_output': arg['circuit_actor_output']}])
     trainer = Node(
         package='qrl_nav', executable='trainer_node', name='trainer_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'trainer_node.yaml']),
                     {'model': arg['model'], 'maze': arg['maze'], 'seed': arg['seed'],
-                     'steps': arg['steps'], 'output_dir': arg['output_dir']}])
+                     'steps': arg['steps'], 'output_dir': arg['output_dir'],
+                     'feature_scaling': arg['feature_scaling'],
+                     'circuit_actor_output': arg['circuit_actor_output']}])
     return LaunchDescription([
         *(DeclareLaunchArgument(name, default_value=default, description=description)
           for name, (default, description) in ARGUMENTS.items()),

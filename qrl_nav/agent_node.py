@@ -38,7 +38,14 @@ import numpy as np
 import torch
 
 from qrl_nav import transport
-from qrl_nav.checkpoint import CHECKPOINT_FORMAT, load_file, load_policy, load_weights
+from qrl_nav.checkpoint import (
+    CHECKPOINT_FORMAT,
+    MODEL_OPTIONS,
+    load_file,
+    load_policy,
+    load_weights,
+    model_options,
+)
 from qrl_nav.ddpg import load_flat_parameters
 from qrl_nav.episode import Throttle, declare_drive_parameters, observation_from_messages, stamp_ns
 from qrl_nav.errors import CheckpointError, ConfigError
@@ -50,12 +57,15 @@ CMD_TYPES = ('twist', 'twist_stamped')
 WATCHDOG_TICK_S = 0.05
 
 
-def load_actor(policy: str, seed: int = 0) -> tuple[torch.nn.Module, str]:
+def load_actor(policy: str, seed: int = 0,
+               options: dict | None = None) -> tuple[torch.nn.Module, str]:
     """
     Build the actor named by the ``policy`` parameter (see the module docstring).
 
     :param policy: shipped name, policy file, run directory, checkpoint file or model name
     :param seed: seed of the initial weights for a bare model name
+    :param options: model options (``checkpoint.MODEL_OPTIONS``) of a bare model name; files
+        carry their own
     :return: (actor in eval mode, a description for the log)
     :raises CheckpointError: when nothing matches
     """
@@ -73,8 +83,7 @@ def load_actor(policy: str, seed: int = 0) -> tuple[torch.nn.Module, str]:
         if checkpoint.is_file() and not (path / 'policy.pt').is_file():
             state = load_file(checkpoint, CHECKPOINT_FORMAT)
             config = state['config']
-            actor, _ = build_actor_critic(config['model'],
-                                          feature_scaling=config.get('feature_scaling', 'raw'))
+            actor, _ = build_actor_critic(config['model'], **model_options(config))
             load_weights(actor, state['learner']['actor'], str(checkpoint))
             actor.eval()
             return actor, f'checkpoint {checkpoint} ({config["model"]})'
@@ -82,7 +91,8 @@ def load_actor(policy: str, seed: int = 0) -> tuple[torch.nn.Module, str]:
             parse_model_name(policy)
         except ConfigError:
             raise error from None
-    actor, _ = build_actor_critic(policy, generator=torch.Generator().manual_seed(seed))
+    actor, _ = build_actor_critic(policy, **model_options(options or {}),
+                                  generator=torch.Generator().manual_seed(seed))
     actor.eval()
     return actor, f'model {policy} with fresh weights (seed {seed})'
 
@@ -248,7 +258,10 @@ class AgentNode(transport.Node):
         exploration_noise = self.declare_parameter('exploration_noise', 0.0).value
         seed = self.declare_parameter('seed', 0).value
         torch.set_num_threads(self.declare_parameter('threads', 1).value)
-        actor, description = load_actor(policy, seed)
+        # Only for a bare model name (trainer_node's learner): they must match the trainer's.
+        options = {name: self.declare_parameter(name, default).value
+                   for name, default in MODEL_OPTIONS.items()}
+        actor, description = load_actor(policy, seed, options)
         features = FeatureConfig(max_range_m=max_range_m,
                                  lidar_angles_rad=tuple(float(a) for a in lidar_angles),
                                  drive=drive)

@@ -59,6 +59,15 @@ def load_weights(module: nn.Module, state_dict: dict, source: str) -> None:
             from None
 
 
+MODEL_OPTIONS = {'feature_scaling': 'raw', 'circuit_actor_output': 'linear'}
+"""Choices that change what an architecture computes, with the value files without them had."""
+
+
+def model_options(values: dict) -> dict:
+    """Pick the model options out of a config or policy metadata, defaults filled in."""
+    return {key: values.get(key, default) for key, default in MODEL_OPTIONS.items()}
+
+
 def save_policy(path: str | Path, actor: nn.Module, **metadata: object) -> None:
     """Write a deployable policy: the actor's weights and how to rebuild it."""
     atomic_save({'format': POLICY_FORMAT, 'version': FORMAT_VERSION,
@@ -95,7 +104,7 @@ def load_policy(name_or_path: str, expected_model: str | None = None) -> tuple[n
         raise CheckpointError(f'{path}: holds a {model_name} policy, expected {expected_model}')
     metadata = payload.get('metadata', {})
     actor, _ = build_actor_critic(
-        model_name, feature_scaling=metadata.get('feature_scaling', 'raw'),
+        model_name, **model_options(metadata),
         action_low=metadata.get('action_low', 0.0), action_high=metadata.get('action_high', 10.0))
     load_weights(actor, payload['actor'], str(path))
     actor.eval()

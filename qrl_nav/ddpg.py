@@ -34,6 +34,11 @@ class DDPGConfig:
     exploration_noise: float = 1.0  # std of the Gaussian added to the actor's action
     noise_units: str = 'wheel'  # 'wheel': std in rad/s; 'action_scale': std x action_scale
     policy_frequency: int = 2  # actor and target updates every n-th critic update
+    # Clip the actor's actions to the wheel bounds where the critic judges them (TD target
+    # and actor loss), as the robot executes them. A no-op for tanh actors (c_*); a circuit
+    # actor's w * <Z> leaves [-1, 1] once |w| > 1, and a critic queried out there
+    # extrapolates.
+    clip_actions: bool = False
 
     def __post_init__(self) -> None:
         if self.noise_units not in NOISE_UNITS:
@@ -109,16 +114,24 @@ class DDPG:
             if explore:
                 noise = torch.randn(action.shape, generator=generator, dtype=action.dtype)
                 action = action + noise * self.noise_std
-            low = self.actor.action_bias - self.actor.action_scale
-            high = self.actor.action_bias + self.actor.action_scale
-            return torch.clamp(action, low, high)
+            return self.clip(action)
+
+    def clip(self, action: torch.Tensor) -> torch.Tensor:
+        """Clamp actions to the actor's bounds, action_bias +- action_scale."""
+        low = self.actor.action_bias - self.actor.action_scale
+        high = self.actor.action_bias + self.actor.action_scale
+        return torch.clamp(action, low, high)
+
+    def _judged(self, action: torch.Tensor) -> torch.Tensor:
+        """Return the action the critic is asked about: clipped if ``clip_actions`` is set."""
+        return self.clip(action) if self.config.clip_actions else action
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         """One DDPG step on a batch (obs, actions, rewards, next_obs, dones); returns metrics."""
         obs, actions = batch['obs'], batch['actions']
         rewards, next_obs, dones = batch['rewards'], batch['next_obs'], batch['dones']
         with torch.no_grad():
-            next_state_actions = self.actor_target(next_obs)
+            next_state_actions = self._judged(self.actor_target(next_obs))
             qf1_next_target = self.qf1_target(next_obs, next_state_actions)
             # (batch,) -> (batch, 1) so the sum broadcasts against the critic's output
             next_q_value = (rewards.view(-1, 1)
@@ -132,7 +145,7 @@ class DDPG:
         metrics = {'losses/qf1_loss': qf1_loss.item(),
                    'losses/qf1_values': qf1_a_values.mean().item()}
         if self.updates % self.config.policy_frequency == 0:
-            actor_loss = -self.qf1(obs, self.actor(obs)).mean()
+            actor_loss = -self.qf1(obs, self._judged(self.actor(obs))).mean()
             self.actor_optimizer.zero_grad()
             actor_loss.backward()
             self.actor_optimizer.step()

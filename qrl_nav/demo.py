@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 import time
 
-from qrl_nav.checkpoint import load_policy
+from qrl_nav.checkpoint import load_policy, model_options
 
 DEMO_POLICY = 'c_256_256_3x3'
 
@@ -24,8 +24,7 @@ def step_evaluate(out: Path, policy: str, maze: str) -> dict:
     from sim_node.mazes import load_maze
 
     actor, metadata = load_policy(policy)
-    config = TrainConfig(model=actor.model_name, maze=maze,
-                         feature_scaling=metadata.get('feature_scaling', 'raw'))
+    config = TrainConfig(model=actor.model_name, maze=maze, **model_options(metadata))
     result = evaluate_actor(actor, config, episodes=10, record_paths=True)
     paths = result.pop('paths')
     plot_trajectory(load_maze(maze), paths, out / 'eval_trajectories.png',

@@ -147,7 +147,7 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
     from tqdm import tqdm
     import yaml
 
-    from qrl_nav.checkpoint import save_policy
+    from qrl_nav.checkpoint import model_options, save_policy
     from qrl_nav.train import build_learner, machine_description
 
     transitions = []
@@ -176,7 +176,7 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
                 log.write(f'{update},{metrics["losses/qf1_loss"]:.6g},'
                           f'{metrics.get("losses/actor_loss", float("nan")):.6g}\n')
     wall_s = time.perf_counter() - started
-    save_policy(out_dir / 'policy.pt', learner.actor, feature_scaling=config.feature_scaling,
+    save_policy(out_dir / 'policy.pt', learner.actor, **model_options(config.to_dict()),
                 maze=config.maze, seed=config.seed, steps=0, updates=config.steps,
                 from_bags=[str(b) for b in bags], action_low=0.0, action_high=10.0)
     summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,

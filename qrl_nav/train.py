@@ -37,11 +37,13 @@ from qrl_nav.checkpoint import (
     load_file,
     load_policy,
     load_weights,
+    model_options,
     save_policy,
     shipped_policies,
 )
 from qrl_nav.ddpg import DDPG, DDPGConfig
 from qrl_nav.errors import CheckpointError, ConfigError, check_keys
+from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.replay import ReplayBuffer
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
@@ -59,6 +61,7 @@ class TrainConfig:
     steps: int = 120_000  # total environment steps (the paper's budget)
     checkpoint_every: int = 10_000  # steps between checkpoints (taken at episode ends)
     feature_scaling: str = 'raw'  # circuit input: 'raw' features or rescaled to [-pi, pi]
+    circuit_actor_output: str = 'linear'  # circuit actor: 'linear' w<Z> or 'tanh' tanh(w<Z>)
     reward_variant: str = 'progress'  # see qrl_nav.reward.RewardConfig
     max_episode_steps: int = 100  # truncation
     eval_episodes: int = 10  # deterministic test episodes at the end
@@ -72,6 +75,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if isinstance(self.ddpg, dict):
             self.ddpg = DDPGConfig.from_dict(self.ddpg)
+        if self.circuit_actor_output not in CIRCUIT_ACTOR_OUTPUTS:
+            raise ConfigError(f'circuit_actor_output: {self.circuit_actor_output!r} is not one '
+                              f'of {list(CIRCUIT_ACTOR_OUTPUTS)}')
         if self.feature_scaling not in FEATURE_SCALINGS:
             raise ConfigError(f'feature_scaling: {self.feature_scaling!r} is not one of '
                               f'{list(FEATURE_SCALINGS)}')
@@ -113,7 +119,7 @@ def build_learner(config: TrainConfig) -> DDPG:
     from qrl_nav.models.zoo import build_actor_critic
 
     generator = torch.Generator().manual_seed(config.seed)
-    actor, critic = build_actor_critic(config.model, feature_scaling=config.feature_scaling,
+    actor, critic = build_actor_critic(config.model, **model_options(config.to_dict()),
                                        generator=generator, compile=config.compile)
     return DDPG(actor, critic, config.ddpg)
 
@@ -208,7 +214,7 @@ class Trainer:
         (self.out_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
 
     def _save_policy(self, path: Path) -> None:
-        save_policy(path, self.learner.actor, feature_scaling=self.config.feature_scaling,
+        save_policy(path, self.learner.actor, **model_options(self.config.to_dict()),
                     maze=self.config.maze, seed=self.config.seed, steps=self.global_step,
                     action_low=0.0, action_high=10.0)
 
@@ -352,6 +358,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--steps', type=int, help='total environment steps (default 120000)')
     train.add_argument('--checkpoint-every', type=int)
     train.add_argument('--feature-scaling', choices=FEATURE_SCALINGS)
+    train.add_argument('--circuit-actor-output', choices=CIRCUIT_ACTOR_OUTPUTS,
+                       help="circuit actor: 'linear' w<Z> (paper) or 'tanh' tanh(w<Z>)")
     train.add_argument('--reward-variant')
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)
@@ -396,7 +404,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 def _config_from_args(args: argparse.Namespace) -> TrainConfig:
     values = TrainConfig.from_yaml(args.config).to_dict() if args.config else {}
     for key in ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
-                'reward_variant', 'compile'):
+                'circuit_actor_output', 'reward_variant', 'compile'):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)
     ddpg = dict(values.get('ddpg', {}))
@@ -416,7 +424,8 @@ def run_train(args: argparse.Namespace) -> int:
     if args.from_bag:
         return run_train_from_bags(args)
     if args.resume:
-        expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed')}
+        expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed', 'feature_scaling',
+                                                      'circuit_actor_output')}
         trainer = Trainer.resume(args.resume, steps=args.steps, expect=expect)
         print(f'resuming {args.resume} at step {trainer.global_step}')
     else:
@@ -460,7 +469,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     actor, metadata = load_policy(args.run or args.policy)
     maze = args.maze or metadata.get('maze', '3x3')
     config = TrainConfig(model=actor.model_name, maze=maze, eval_seed=args.seed,
-                         feature_scaling=metadata.get('feature_scaling', 'raw'))
+                         **model_options(metadata))
     result = evaluate_actor(actor, config, args.episodes, record_paths=bool(args.plot))
     paths = result.pop('paths', None)
     if args.plot:

@@ -68,6 +68,7 @@ from qrl_nav.checkpoint import (
     FORMAT_VERSION,
     atomic_save,
     load_file,
+    model_options,
     save_policy,
 )
 from qrl_nav.ddpg import DDPGConfig, flat_parameters
@@ -354,7 +355,7 @@ class TopicTrainer:
         if self.learn:
             self.save_checkpoint()
             save_policy(self.out_dir / 'policy.pt', self.learner.actor,
-                        feature_scaling=config.feature_scaling, maze=config.maze,
+                        **model_options(config.to_dict()), maze=config.maze,
                         seed=config.seed, steps=self.global_step,
                         action_low=self.drive.wheel_speed_min_radps,
                         action_high=self.drive.wheel_speed_max_radps)
@@ -391,7 +392,7 @@ class TopicTrainer:
         path = self.out_dir / 'checkpoint.pt'
         state = load_file(path, CHECKPOINT_FORMAT)
         saved = TrainConfig.from_dict(state['config'])
-        for key in ('model', 'maze', 'seed', 'feature_scaling'):
+        for key in ('model', 'maze', 'seed', 'feature_scaling', 'circuit_actor_output'):
             if getattr(saved, key) != getattr(self.config, key):
                 raise CheckpointError(f'{path}: run has {key}={getattr(saved, key)!r}, the '
                                       f'node was started with {getattr(self.config, key)!r}')
@@ -458,7 +459,8 @@ class TrainerNode(transport.Node):
         defaults, ddpg_defaults = TrainConfig(), DDPGConfig()
         values = {name: self.declare_parameter(name, getattr(defaults, name)).value
                   for name in ('model', 'maze', 'seed', 'steps', 'checkpoint_every',
-                               'feature_scaling', 'reward_variant', 'max_episode_steps',
+                               'feature_scaling', 'circuit_actor_output', 'reward_variant',
+                               'max_episode_steps',
                                'threads')}
         values['ddpg'] = {name: self.declare_parameter(f'ddpg.{name}', value).value
                           for name, value in ddpg_defaults.to_dict().items()}

@@ -91,6 +91,39 @@ def test_exploration_noise_std_and_clipping():
     assert torch.allclose(scaled.noise_std, torch.full((2,), 1.0))
 
 
+class RecordingCritic(torch.nn.Module):
+    """Wraps a critic and keeps every action it is asked about."""
+
+    def __init__(self, critic: torch.nn.Module) -> None:
+        super().__init__()
+        self.critic = critic
+        self.seen = []
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        self.seen.append(action.detach().clone())
+        return self.critic(obs, action)
+
+    def parameter_groups(self) -> dict:
+        return self.critic.parameter_groups()
+
+
+@pytest.mark.parametrize('clip_actions', [False, True])
+def test_clip_actions_bounds_what_the_critic_judges(clip_actions):
+    actor, critic = build_actor_critic('q_4_3', generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        actor.output_weights.fill_(4.0)  # w <Z> now leaves [-1, 1] for most observations
+    ddpg = DDPG(actor, RecordingCritic(critic), DDPGConfig(policy_frequency=1,
+                                                           clip_actions=clip_actions))
+    ddpg.qf1_target.seen, ddpg.qf1.seen = [], []
+    ddpg.update(fixed_batch())
+    target_actions = ddpg.qf1_target.seen[0]
+    replayed, actor_loss_actions = ddpg.qf1.seen
+    in_bounds = bool(((target_actions >= 0) & (target_actions <= 10)).all()
+                     and ((actor_loss_actions >= 0) & (actor_loss_actions <= 10)).all())
+    assert in_bounds == clip_actions
+    torch.testing.assert_close(replayed, fixed_batch()['actions'])  # data is never clipped
+
+
 def test_config_errors_name_the_key():
     with pytest.raises(ConfigError, match='noise_units'):
         DDPGConfig(noise_units='furlongs')

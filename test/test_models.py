@@ -126,6 +126,28 @@ def test_quantum_actor_is_bias_plus_scale_times_weighted_expectations() -> None:
     assert torch.allclose(actor(obs), want)
 
 
+@pytest.mark.parametrize('name', ['q_4_3', 'h_4_3'])
+def test_tanh_circuit_actor_squashes_the_weighted_expectations(name: str) -> None:
+    actor, _ = build_actor_critic(name, dtype=torch.float64, generator=seeded(),
+                                  circuit_actor_output='tanh')
+    linear, _ = build_actor_critic(name, dtype=torch.float64, generator=seeded())
+    weights = torch.tensor([30.0, -0.4], dtype=torch.float64)
+    with torch.no_grad():
+        actor.output_weights.copy_(weights)
+        linear.output_weights.copy_(weights)
+    obs = observations(16).double()
+    # Same weights, same circuit: tanh(w <Z>) where the paper's map has w <Z>.
+    want = 5.0 + 5.0 * torch.tanh((linear(obs) - 5.0) / 5.0)
+    assert torch.allclose(actor(obs), want)
+    assert bool(((actor(obs) >= 0.0) & (actor(obs) <= 10.0)).all())
+    assert not bool(((linear(obs) >= 0.0) & (linear(obs) <= 10.0)).all())
+
+
+def test_unknown_circuit_actor_output_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"circuit_actor_output: 'relu'.*'linear', 'tanh'"):
+        build_actor_critic('q_4_3', circuit_actor_output='relu')
+
+
 @pytest.mark.parametrize('name', ['q_4_3', 'h_4_3', 'c_7_7'])
 def test_critic_normalises_action_to_unit_range(name: str) -> None:
     _, critic = build_actor_critic(name, dtype=torch.float64, generator=seeded())

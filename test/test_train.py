@@ -132,3 +132,19 @@ def test_table_pools_seeds_like_table_1(tmp_path, capsys):
     assert main(['table', *dirs]) == 0
     row = '| q_4_3 | 3x3 | 1,2 | 10/20 | 6.00 +- 6.00 | 20.00 +- 0.00 |'
     assert row in capsys.readouterr().out
+
+
+def test_circuit_actor_output_travels_with_the_run_and_the_policy(tmp_path):
+    out = tmp_path / 'run'
+    assert main(['train', '--model', 'q_4_3', '--maze', '3x3', '--seed', '2', '--steps', '120',
+                 '--learning-starts', '60', '--checkpoint-every', '60', '--quiet', '--no-eval',
+                 '--circuit-actor-output', 'tanh', '--out', str(out)]) == 0
+    actor, metadata = load_policy(str(out))
+    assert actor.output == 'tanh' and metadata['circuit_actor_output'] == 'tanh'
+    # A file without the key was written before the option existed: the paper's map.
+    from qrl_nav.checkpoint import model_options
+    assert model_options({}) == {'feature_scaling': 'raw', 'circuit_actor_output': 'linear'}
+    # Resuming with another output map is another architecture.
+    resume = main(['train', '--resume', str(out), '--steps', '240', '--quiet', '--no-eval',
+                   '--circuit-actor-output', 'linear'])
+    assert resume != 0

@@ -30,7 +30,7 @@ def pre_layer(n_features: int, *, dtype: torch.dtype,
 def hybrid_actor(n_qubits: int, n_layers: int, *, obs_dim: int, action_dim: int,
                  action_low: float, action_high: float, dtype: torch.dtype,
                  generator: torch.Generator | None, input_scaling: nn.Module | None = None,
-                 output_init: float = 1.0, model_name: str = '',
+                 output_init: float = 1.0, output: str = 'linear', model_name: str = '',
                  **circuit_options: object) -> QuantumActor:
     """
     Build a hybrid actor: ``Linear(obs_dim, obs_dim)`` then the circuit.
@@ -45,6 +45,7 @@ def hybrid_actor(n_qubits: int, n_layers: int, *, obs_dim: int, action_dim: int,
     :param generator: random source (pre-layer first, then the circuit)
     :param input_scaling: fixed feature scaling before the pre-layer, or None
     :param output_init: initial output weights
+    :param output: 'linear' or 'tanh' (:class:`QuantumActor`)
     :param model_name: architecture name
     :param circuit_options: passed to :class:`ReuploadingCircuit`
     :return: the actor
@@ -54,7 +55,7 @@ def hybrid_actor(n_qubits: int, n_layers: int, *, obs_dim: int, action_dim: int,
                                  dtype=dtype, generator=generator, **circuit_options)
     return QuantumActor(circuit, action_low=action_low, action_high=action_high,
                         pre_layer=linear, input_scaling=input_scaling,
-                        output_init=output_init, model_name=model_name)
+                        output_init=output_init, output=output, model_name=model_name)
 
 
 def hybrid_critic(n_qubits: int, n_layers: int, *, obs_dim: int, action_dim: int,

@@ -742,16 +742,23 @@ def _compiled(function):
     return _COMPILED[function]
 
 
+ACTOR_OUTPUTS = ('linear', 'tanh')
+"""How a circuit actor maps ``y = w * <Z>`` to [-1, 1] before CleanRL's scale and bias."""
+
+
 class QuantumActor(nn.Module):
     """
-    Actor ``obs -> action_bias + action_scale * w * <Z_0, Z_1>`` (wheel units).
+    Actor ``obs -> action_bias + action_scale * y``, ``y = w * <Z_0, Z_1>`` (wheel units).
+
+    With ``output='tanh'`` y is ``tanh(w * <Z>)``: CleanRL's bounded actor, the same weights.
 
     :ivar output_weights: (action_dim,) trainable scaling of the expectation values
     """
 
     def __init__(self, circuit: ReuploadingCircuit, *, action_low: float, action_high: float,
                  pre_layer: nn.Module | None = None, input_scaling: nn.Module | None = None,
-                 output_init: float = 1.0, model_name: str = '') -> None:
+                 output_init: float = 1.0, output: str = 'linear',
+                 model_name: str = '') -> None:
         """
         Wrap a circuit as an actor.
 
@@ -761,10 +768,15 @@ class QuantumActor(nn.Module):
         :param pre_layer: trainable classical layer before the circuit (hybrid), or None
         :param input_scaling: fixed feature scaling before everything, or None
         :param output_init: initial value of the output weights
+        :param output: 'linear' (the paper's ``w * <Z>``, leaves [-1, 1] once |w| > 1) or
+            'tanh' (``tanh(w * <Z>)``, always within the action bounds)
         :param model_name: architecture name, checked when loading checkpoints
         """
         super().__init__()
+        if output not in ACTOR_OUTPUTS:
+            raise ValueError(f'output {output!r} is not one of {ACTOR_OUTPUTS}')
         self.model_name = model_name
+        self.output = output
         self.input_scaling = input_scaling or nn.Identity()
         self.pre_layer = pre_layer or nn.Identity()
         self.circuit = circuit
@@ -786,8 +798,10 @@ class QuantumActor(nn.Module):
         :return: (B, action_dim) in wheel units
         """
         features = self.pre_layer(self.input_scaling(obs))
-        return self.action_bias + self.action_scale * (self.circuit(features)
-                                                       * self.output_weights)
+        y = self.circuit(features) * self.output_weights
+        if self.output == 'tanh':
+            y = torch.tanh(y)
+        return self.action_bias + self.action_scale * y
 
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
         """Output scaling weights (higher learning rate) and the rest."""

@@ -10,6 +10,9 @@ Choices the paper leaves open, made here and named:
 - Actions: CleanRL's ``action_bias + action_scale * y`` with scale (high - low) / 2 and
   bias (high + low) / 2; y = tanh(...) for MLPs, y = w_i <Z_i> for circuits (the actor is
   not clipped: exploration clips, see ``qrl_nav.ddpg``).
+- ``circuit_actor_output``: 'linear' is the paper's ``y = w_i <Z_i>``, which leaves [-1, 1]
+  once an output weight grows past 1; 'tanh' squashes it, ``y = tanh(w_i <Z_i>)``, as
+  CleanRL's actor does. Classical actors always end in tanh.
 - Critics of every family see the action rescaled to [-1, 1], ``(a - bias) / scale``.
 - Circuit weights and encoding lambdas ~ N(0, 1) (paper sec. 4: "the same N(0, 1)
   distribution is also used for the weight initialization"); output scaling weights
@@ -32,7 +35,12 @@ from torch import nn
 from qrl_nav.errors import ConfigError
 from qrl_nav.models.classical import ClassicalActor, ClassicalCritic
 from qrl_nav.models.hybrid import hybrid_actor, hybrid_critic
-from qrl_nav.models.quantum import QuantumActor, QuantumCritic, ReuploadingCircuit
+from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
+from qrl_nav.models.quantum import (
+    QuantumActor,
+    QuantumCritic,
+    ReuploadingCircuit,
+)
 
 PAPER_MODELS = ('q_4_3', 'q_4_5', 'q_8_3', 'q_8_5', 'h_4_3', 'h_4_5', 'h_8_3', 'h_8_5',
                 'c_7_7', 'c_10_10', 'c_12_12', 'c_16_16', 'c_256_256')
@@ -148,6 +156,7 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
                        action_low: float = 0.0, action_high: float = 10.0,
                        dtype: torch.dtype = torch.float32, feature_scaling: str = 'raw',
                        generator: torch.Generator | None = None, compile: bool = False,
+                       circuit_actor_output: str = 'linear',
                        **circuit_options: object) -> tuple[nn.Module, nn.Module]:
     """
     Build the actor and critic of a named architecture.
@@ -163,6 +172,7 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
     :param compile: run the circuits through ``torch.compile`` (minutes of warm-up on a busy
         2-core machine, cached on disk for later processes, then several times faster);
         MLPs always run eagerly, so it is ignored for classical models
+    :param circuit_actor_output: 'linear' or 'tanh' (module docstring); circuits only
     :param circuit_options: for circuits, passed to :class:`ReuploadingCircuit`
         (``method``, ``block_size``, ``use_light_cone``)
     :return: (actor, critic); ``actor(obs)`` -> (B, action_dim) actions,
@@ -175,6 +185,9 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
     if obs_dim < 1 or action_dim < 1:
         raise ConfigError(f'obs_dim and action_dim must be >= 1, got {obs_dim}, {action_dim}')
     actor_scaling, critic_scaling = _scalings(feature_scaling, obs_dim, action_dim, dtype)
+    if circuit_actor_output not in CIRCUIT_ACTOR_OUTPUTS:
+        raise ConfigError(f'circuit_actor_output: {circuit_actor_output!r} is not one of '
+                          f'{list(CIRCUIT_ACTOR_OUTPUTS)}')
     bounds = {'action_low': action_low, 'action_high': action_high}
     common = {'dtype': dtype, 'generator': generator, 'model_name': name, **bounds}
     if spec.family == 'classical':
@@ -193,7 +206,7 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
     if spec.family == 'hybrid':
         sizes = {'obs_dim': obs_dim, 'action_dim': action_dim, 'output_init': OUTPUT_INIT}
         actor = hybrid_actor(spec.qubits, spec.layers, input_scaling=actor_scaling, **sizes,
-                             **common, **circuit_options)
+                             output=circuit_actor_output, **common, **circuit_options)
         critic = hybrid_critic(spec.qubits, spec.layers, input_scaling=critic_scaling,
                                **sizes, **common, **circuit_options)
         return actor, critic
@@ -203,7 +216,7 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
     critic_circuit = ReuploadingCircuit(spec.qubits, spec.layers, obs_dim + action_dim, (0,),
                                         dtype=dtype, generator=generator, **circuit_options)
     actor = QuantumActor(actor_circuit, input_scaling=actor_scaling, output_init=OUTPUT_INIT,
-                         model_name=name, **bounds)
+                         output=circuit_actor_output, model_name=name, **bounds)
     critic = QuantumCritic(critic_circuit, action_dim=action_dim, input_scaling=critic_scaling,
                            output_init=OUTPUT_INIT, model_name=name, **bounds)
     return actor, critic
