@@ -127,7 +127,8 @@ class World:
         self.scan_angle_min = -math.pi
         self.scan_angle_increment = 2.0 * math.pi / self.scan_rays
         self.sim_time_s = 0.0
-        self._client = _Client()  # reset() builds the world in it
+        self._client = _Client()
+        self._build()
         self._wheel_joints = [0, 1]
         angles = self.scan_angle_min + self.scan_angle_increment * np.arange(self.scan_rays)
         self._ray_directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -138,16 +139,13 @@ class World:
     # -- building ---------------------------------------------------------------------
 
     def _build(self) -> None:
-        # Built anew for every episode: Bullet keeps contact caches, warm-start impulses and
-        # pair orders that restoreState does not undo, and they change an episode's first
-        # steps by up to millimetres. A fresh world makes a seeded reset replay exactly.
         client = self._client
-        client.resetSimulation()
         client.setTimeStep(PHYSICS_DT_S)
         client.setGravity(0.0, 0.0, -9.81)
         client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
         self._ground_id = self._build_ground()
         self._obstacles_id = self._build_obstacles()
+        self._robot_shapes = self._build_robot_shapes()
         self._robot_id = self._build_robot()
 
     def _build_ground(self) -> int:
@@ -191,7 +189,8 @@ class World:
             collisionFramePositions=positions)
         return client.createMultiBody(0.0, shape, -1, [0.0, 0.0, 0.0])
 
-    def _build_robot(self) -> int:
+    def _build_robot_shapes(self) -> tuple[int, int]:
+        """Collision shapes of the robot's base and wheels, shared by every robot body."""
         client = self._client
         drive = self.drive
         radius_m = drive.wheel_radius_m
@@ -211,6 +210,13 @@ class World:
         # flat floor, with one contact point instead of a cylinder's manifold (cheaper, and
         # no edge contacts when the robot tilts).
         wheel_shape = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=radius_m)
+        return base_shape, wheel_shape
+
+    def _build_robot(self) -> int:
+        client = self._client
+        drive = self.drive
+        radius_m = drive.wheel_radius_m
+        base_shape, wheel_shape = self._robot_shapes
         half_track_m = drive.wheel_separation_m / 2.0
         identity = [0.0, 0.0, 0.0, 1.0]
         robot = client.createMultiBody(
@@ -245,8 +251,13 @@ class World:
         :param y: position y (m)
         :param yaw: heading (rad, counter-clockwise from +x)
         """
-        self._build()
         client = self._client
+        # A new robot body every episode: Bullet keeps the old body's contact manifolds,
+        # warm-start impulses and pair order (restoreState does not undo them), and they
+        # moved an episode's first steps by up to millimetres. With a fresh body a seeded
+        # reset replays exactly, whatever ran before.
+        client.removeBody(self._robot_id)
+        self._robot_id = self._build_robot()
         client.resetBasePositionAndOrientation(
             self._robot_id, [x, y, self.drive.wheel_radius_m],
             client.getQuaternionFromEuler([0.0, 0.0, yaw]))
