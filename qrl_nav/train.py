@@ -383,6 +383,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument('--seed', type=int, default=1000, help='seed of the start noise')
     evaluate.add_argument('--json', action='store_true')
     evaluate.add_argument('--plot', metavar='FILE.png', help='draw the test trajectories')
+    evaluate.add_argument('--checkpoints', action='store_true',
+                          help="with --run: every checkpoint's actor (policies/), written to "
+                               'checkpoint_evals.csv in the run')
     evaluate.set_defaults(func=run_evaluate)
 
     plot = subparsers.add_parser('plot', help='training curves of runs, with t1 and t2')
@@ -465,7 +468,49 @@ def run_train_from_bags(args: argparse.Namespace) -> int:
     return 0
 
 
+CHECKPOINT_EVAL_FIELDS = ('global_step', 'successes', 'episodes', 'reward_mean', 'reward_std',
+                          'steps_mean', 'steps_std')
+
+
+def evaluate_checkpoints(run_dir: str | Path, episodes: int, seed: int,
+                         maze: str | None = None) -> list[dict]:
+    """
+    Evaluate the actor of every checkpoint of a run, as the final evaluation does.
+
+    :param run_dir: training run directory with ``policies/policy_<step>.pt``
+    :param episodes: test episodes per checkpoint
+    :param seed: seed of the test episodes' start noise
+    :param maze: test maze (default: the training maze)
+    :return: one row per checkpoint (:data:`CHECKPOINT_EVAL_FIELDS`), also written to
+        ``checkpoint_evals.csv`` in the run
+    """
+    paths = sorted((Path(run_dir) / 'policies').glob('policy_*.pt'))
+    if not paths:
+        raise ConfigError(f'{run_dir}: no policies/policy_<step>.pt (runs keep them from '
+                          f'their first checkpoint on)')
+    rows = []
+    for path in paths:
+        actor, metadata = load_policy(str(path))
+        config = TrainConfig(model=actor.model_name, maze=maze or metadata.get('maze', '3x3'),
+                             eval_seed=seed, **model_options(metadata))
+        result = evaluate_actor(actor, config, episodes)
+        rows.append({'global_step': metadata.get('steps'), **result})
+    with open(Path(run_dir) / 'checkpoint_evals.csv', 'w', newline='') as handle:
+        writer = csv.DictWriter(handle, CHECKPOINT_EVAL_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return rows
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
+    if args.checkpoints:
+        if not args.run:
+            raise ConfigError('--checkpoints needs --run DIR')
+        for row in evaluate_checkpoints(args.run, args.episodes, args.seed, args.maze):
+            print(json.dumps(row) if args.json else
+                  f'step {row["global_step"]:>7}: {row["successes"]}/{row["episodes"]} '
+                  f'successes, reward {row["reward_mean"]:.2f}')
+        return 0
     actor, metadata = load_policy(args.run or args.policy)
     maze = args.maze or metadata.get('maze', '3x3')
     config = TrainConfig(model=actor.model_name, maze=maze, eval_seed=args.seed,

@@ -148,3 +148,22 @@ def test_circuit_actor_output_travels_with_the_run_and_the_policy(tmp_path):
     resume = main(['train', '--resume', str(out), '--steps', '240', '--quiet', '--no-eval',
                    '--circuit-actor-output', 'linear'])
     assert resume != 0
+
+
+def test_evaluate_checkpoints_scores_every_kept_actor(tmp_path, capsys):
+    out = tmp_path / 'run'
+    assert main(['train', *TINY, '--steps', '400', '--no-eval', '--out', str(out)]) == 0
+    capsys.readouterr()
+    kept = sorted((out / 'policies').glob('policy_*.pt'))
+    assert len(kept) >= 2
+    assert main(['evaluate', '--run', str(out), '--checkpoints', '--episodes', '2',
+                 '--json']) == 0
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [row['global_step'] for row in rows] == [int(p.stem.split('_')[1]) for p in kept]
+    assert (out / 'checkpoint_evals.csv').read_text().count('\n') == len(kept) + 1
+    # The last kept actor is the final policy: the same score as evaluating the run.
+    assert main(['evaluate', '--run', str(out), '--episodes', '2', '--json']) == 0
+    final = json.loads(capsys.readouterr().out)
+    assert {k: final[k] for k in ('successes', 'reward_mean')} == \
+        {k: rows[-1][k] for k in ('successes', 'reward_mean')}
+    assert main(['evaluate', '--policy', 'c_256_256_3x3', '--checkpoints']) == 2
