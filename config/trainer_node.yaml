@@ -36,4 +36,4 @@ trainer_node:
       exploration_noise: 1.0   # unused here: agent_node adds the noise (its parameter)
       noise_units: 'wheel'
       policy_frequency: 2
-      clip_actions: false      # clip actor actions to the bounds in the TD target and actor loss
+      clip_actions: true       # clip actor actions to the bounds in the TD target and actor loss

@@ -35,10 +35,11 @@ class DDPGConfig:
     noise_units: str = 'wheel'  # 'wheel': std in rad/s; 'action_scale': std x action_scale
     policy_frequency: int = 2  # actor and target updates every n-th critic update
     # Clip the actor's actions to the wheel bounds where the critic judges them (TD target
-    # and actor loss), as the robot executes them. A no-op for tanh actors (c_*); a circuit
-    # actor's w * <Z> leaves [-1, 1] once |w| > 1, and a critic queried out there
-    # extrapolates.
-    clip_actions: bool = False
+    # and actor loss), as the robot executes them; the paper is silent, and CleanRL's tanh
+    # actor never leaves them. A no-op for tanh actors (c_*). A circuit actor's w * <Z>
+    # leaves [-1, 1] once |w| > 1; unclipped, the critic extrapolates there and q_8_5 and
+    # h_4_5 on 3x3 collapsed after learning (docs/results/).
+    clip_actions: bool = True
 
     def __post_init__(self) -> None:
         if self.noise_units not in NOISE_UNITS:

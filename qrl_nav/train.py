@@ -254,6 +254,8 @@ class Trainer:
         """Rebuild a run from `out_dir/checkpoint.pt`; `steps` may extend a finished run."""
         out_dir = Path(out_dir)
         state = load_file(out_dir / 'checkpoint.pt', CHECKPOINT_FORMAT)
+        # Runs from before ddpg.clip_actions existed trained without it: keep them so.
+        state['config'].setdefault('ddpg', {}).setdefault('clip_actions', False)
         config = TrainConfig.from_dict(state['config'])
         for key, wanted in (expect or {}).items():
             if wanted is not None and getattr(config, key) != wanted:
