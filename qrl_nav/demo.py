@@ -15,7 +15,7 @@ import time
 
 from qrl_nav.checkpoint import load_policy, model_options
 
-DEMO_POLICY = 'c_256_256_3x3'
+DEMO_POLICY = 'q_8_5_3x3'  # the paper's 8-qubit, 5-layer circuit, 851 weights
 
 
 def step_evaluate(out: Path, policy: str, maze: str) -> dict:

@@ -167,3 +167,14 @@ def test_evaluate_checkpoints_scores_every_kept_actor(tmp_path, capsys):
     assert {k: final[k] for k in ('successes', 'reward_mean')} == \
         {k: rows[-1][k] for k in ('successes', 'reward_mean')}
     assert main(['evaluate', '--policy', 'c_256_256_3x3', '--checkpoints']) == 2
+
+
+@pytest.mark.parametrize('name', ['c_256_256_3x3', 'q_8_5_3x3'])
+def test_shipped_policies_reach_the_goal_above_t2(name, capsys):
+    from qrl_nav.checkpoint import shipped_policies
+    from qrl_nav.reward import THRESHOLDS
+    assert name in shipped_policies()
+    assert main(['evaluate', '--policy', name, '--episodes', '3', '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['successes'] == 3
+    assert result['reward_mean'] > THRESHOLDS[result['maze']][1]

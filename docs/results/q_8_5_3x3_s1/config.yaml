@@ -23,3 +23,4 @@ ddpg:
   exploration_noise: 1.0
   noise_units: wheel
   policy_frequency: 2
+  clip_actions: true
