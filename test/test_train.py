@@ -169,7 +169,7 @@ def test_evaluate_checkpoints_scores_every_kept_actor(tmp_path, capsys):
     assert main(['evaluate', '--policy', 'c_256_256_3x3', '--checkpoints']) == 2
 
 
-@pytest.mark.parametrize('name', ['c_256_256_3x3', 'q_8_5_3x3', 'q_8_5_4x4'])
+@pytest.mark.parametrize('name', ['c_256_256_3x3', 'q_8_5_3x3', 'q_8_5_4x4', 'q_8_5_5x5'])
 def test_shipped_policies_reach_the_goal_above_t2(name, capsys):
     from qrl_nav.checkpoint import shipped_policies
     from qrl_nav.reward import THRESHOLDS
