@@ -128,7 +128,13 @@ class World:
         self.scan_angle_increment = 2.0 * math.pi / self.scan_rays
         self.sim_time_s = 0.0
         self._client = _Client()
-        self._build()
+        self._client.setTimeStep(PHYSICS_DT_S)
+        self._client.setGravity(0.0, 0.0, -9.81)
+        self._client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
+        self._ground_id = self._build_ground()
+        self._obstacles_id = self._build_obstacles()
+        self._robot_shapes = self._build_robot_shapes()
+        self._robot_id = self._build_robot()
         self._wheel_joints = [0, 1]
         angles = self.scan_angle_min + self.scan_angle_increment * np.arange(self.scan_rays)
         self._ray_directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -137,16 +143,6 @@ class World:
         self.reset(*self.maze.start_xy, self.maze.start_yaw)
 
     # -- building ---------------------------------------------------------------------
-
-    def _build(self) -> None:
-        client = self._client
-        client.setTimeStep(PHYSICS_DT_S)
-        client.setGravity(0.0, 0.0, -9.81)
-        client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
-        self._ground_id = self._build_ground()
-        self._obstacles_id = self._build_obstacles()
-        self._robot_shapes = self._build_robot_shapes()
-        self._robot_id = self._build_robot()
 
     def _build_ground(self) -> int:
         client = self._client
