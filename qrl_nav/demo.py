@@ -13,18 +13,18 @@ import json
 from pathlib import Path
 import time
 
-from qrl_nav.checkpoint import load_policy, model_options
+from qrl_nav.checkpoint import load_policy
 
 DEMO_POLICY = 'q_8_5_3x3'  # the paper's 8-qubit, 5-layer circuit, 851 weights
 
 
 def step_evaluate(out: Path, policy: str, maze: str) -> dict:
-    from qrl_nav.train import TrainConfig, evaluate_actor
+    from qrl_nav.train import evaluate_actor, evaluation_config
     from sim_node.calibrate import plot_trajectory
     from sim_node.mazes import load_maze
 
     actor, metadata = load_policy(policy)
-    config = TrainConfig(model=actor.model_name, maze=maze, **model_options(metadata))
+    config = evaluation_config(actor, metadata, maze)
     result = evaluate_actor(actor, config, episodes=10, record_paths=True)
     paths = result.pop('paths')
     plot_trajectory(load_maze(maze), paths, out / 'eval_trajectories.png',

@@ -470,6 +470,22 @@ def run_train_from_bags(args: argparse.Namespace) -> int:
     return 0
 
 
+def evaluation_config(actor: torch.nn.Module, metadata: dict, maze: str | None = None,
+                      eval_seed: int | None = None) -> TrainConfig:
+    """
+    Build the TrainConfig that evaluates a loaded policy as its run's final evaluation did.
+
+    :param actor: from :func:`qrl_nav.checkpoint.load_policy`
+    :param metadata: the policy's metadata (model options, training maze)
+    :param maze: test maze (default: the training maze, else 3x3)
+    :param eval_seed: seed of the test episodes' start noise (default: TrainConfig's)
+    :return: the config for :func:`evaluate_actor`
+    """
+    seed = {} if eval_seed is None else {'eval_seed': eval_seed}
+    return TrainConfig(model=actor.model_name, maze=maze or metadata.get('maze', '3x3'),
+                       **seed, **model_options(metadata))
+
+
 CHECKPOINT_EVAL_FIELDS = ('global_step', 'successes', 'episodes', 'reward_mean', 'reward_std',
                           'steps_mean', 'steps_std')
 
@@ -493,8 +509,7 @@ def evaluate_checkpoints(run_dir: str | Path, episodes: int, seed: int,
     rows = []
     for path in paths:
         actor, metadata = load_policy(str(path))
-        config = TrainConfig(model=actor.model_name, maze=maze or metadata.get('maze', '3x3'),
-                             eval_seed=seed, **model_options(metadata))
+        config = evaluation_config(actor, metadata, maze, seed)
         result = evaluate_actor(actor, config, episodes)
         rows.append({'global_step': metadata.get('steps'), **result})
     with open(Path(run_dir) / 'checkpoint_evals.csv', 'w', newline='') as handle:
@@ -514,9 +529,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
                   f'successes, reward {row["reward_mean"]:.2f}')
         return 0
     actor, metadata = load_policy(args.run or args.policy)
-    maze = args.maze or metadata.get('maze', '3x3')
-    config = TrainConfig(model=actor.model_name, maze=maze, eval_seed=args.seed,
-                         **model_options(metadata))
+    config = evaluation_config(actor, metadata, args.maze, args.seed)
+    maze = config.maze
     result = evaluate_actor(actor, config, args.episodes, record_paths=bool(args.plot))
     paths = result.pop('paths', None)
     if args.plot:
