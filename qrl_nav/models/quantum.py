@@ -55,6 +55,8 @@ import warnings
 import torch
 from torch import nn
 
+from qrl_nav.models.kernel import KernelUnavailable, simulate_kernel
+
 ENCODING_AXES = ('X', 'Y', 'Z')
 """Rotation axis of encoding position k is ``ENCODING_AXES[k % 3]``."""
 
@@ -412,14 +414,20 @@ def default_block_size(n_qubits: int) -> int:
     return 1
 
 
-SIMULATION_METHODS = ('halves', 'blocks')
-"""'halves': the state as a matrix between two qubit halves, gates as one batched matrix
+SIMULATION_METHODS = ('kernel', 'halves', 'blocks')
+"""'kernel': the fused C kernel of :mod:`qrl_nav.models.kernel` (forward and adjoint
+backward in one call each, samples in SIMD lanes; float32 and float64 on the CPU);
+'halves': the state as a matrix between two qubit halves, gates as one batched matrix
 product per half and layer, no transposes (q <= MAX_HALF_QUBITS * 2); 'blocks': dense
-blocks of ``block_size`` qubits rolled through the axes (any q)."""
+blocks of ``block_size`` qubits rolled through the axes (any q), torch operations only."""
 
-DEFAULT_METHOD = 'blocks'
-"""Measured faster than 'halves' for q_4_3 and q_8_5, eager and compiled (building the
-2**(q/2) x 2**(q/2) half gates costs more than the transposes it saves)."""
+DEFAULT_METHOD = 'kernel'
+"""The fastest by far (``qrl-nav bench``); where it cannot be built (no C compiler), the
+circuit warns once and runs 'blocks', which was measured faster than 'halves' for q_4_3
+and q_8_5, eager and compiled (building the 2**(q/2) x 2**(q/2) half gates costs more than
+the transposes it saves)."""
+
+FALLBACK_METHOD = 'blocks'
 
 MAX_HALF_QUBITS = 5
 """Largest half for 'halves' (a 2**5 x 2**5 complex gate per sample and layer)."""
@@ -534,6 +542,11 @@ class ReuploadingCircuit(nn.Module):
         rows = n_qubits // 2
         self._halves = (rows, n_qubits - rows)
         self._final_offset = self._schedule[1] if method == 'blocks' else 0
+        cone_masks = [sum(1 << qubit for qubit in cone) for cone in self._cones]
+        self.register_buffer('kernel_cones', torch.tensor(cone_masks, dtype=torch.int32),
+                             persistent=False)  # (L,) bit j: qubit j's gate is applied
+        self.register_buffer('kernel_measured', torch.tensor(self.measured, dtype=torch.int32),
+                             persistent=False)
         positions = tuple((qubit - self._final_offset) % n_qubits for qubit in self.measured)
         self.register_buffer('measure_signs', z_signs(n_qubits, positions, dtype),
                              persistent=False)  # (2**q, m)
@@ -625,6 +638,12 @@ class ReuploadingCircuit(nn.Module):
         if x.dim() != 2 or x.shape[1] != self.n_features:
             raise ValueError(f'expected input of shape (batch, {self.n_features}), '
                              f'got {tuple(x.shape)}')
+        if self.method == 'kernel':
+            try:
+                return simulate_kernel(self, x)
+            except KernelUnavailable as error:
+                _warn_kernel_unavailable(error)
+                return SIMULATORS[FALLBACK_METHOD](self, self.encoding_trig(x))
         encoding = self.encoding_trig(x)
         if self.compile and not _COMPILE_FAILED:
             try:
@@ -721,7 +740,16 @@ COMPILE_OPTIONS = {'cpp_wrapper': True}
 """Inductor options: a C++ wrapper calls the ~50 kernels of a graph without Python."""
 _COMPILED: dict = {}
 _COMPILE_FAILED: list[str] = []
+_KERNEL_WARNED: list[str] = []
 """Set once torch.compile failed in this process (no C++ compiler, ...): then run eagerly."""
+
+
+def _warn_kernel_unavailable(error: Exception) -> None:
+    """Warn once per process that circuits run the torch simulator instead of the kernel."""
+    if not _KERNEL_WARNED:
+        _KERNEL_WARNED.append(str(error))
+        warnings.warn(f'circuit kernel unavailable, simulating with {FALLBACK_METHOD!r} '
+                      f'(several times slower): {error}', RuntimeWarning, stacklevel=3)
 
 
 def _is_compiler_failure(error: Exception) -> bool:

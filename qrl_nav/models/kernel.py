@@ -1,0 +1,235 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+The circuit as one fused C kernel: forward and adjoint backward, loaded through ctypes.
+
+``circuit_kernel.c`` simulates a whole batch per call with the samples in SIMD lanes and
+differentiates it by the adjoint method (see its header). It has no Python or torch
+dependency, so it builds in about two seconds with the system's C compiler; the library is
+built on first use for this machine (``-O3 -march=native``) and cached under
+``$QRL_NAV_CACHE`` (default ``~/.cache/qrl_nav``), keyed by the source, the flags, the
+compiler and the CPU, so a shared home directory never hands one CPU another's build.
+
+:class:`KernelCircuitFunction` makes it an autograd node: ``x, lambdas, weights,
+initial_weights -> <Z>``. The encoding's half-angle cos and sin come from ATen (vectorised
+trigonometry) and go in with the weights; everything else is in C.
+"""
+
+import ctypes
+import hashlib
+import os
+from pathlib import Path
+import platform
+import shutil
+import subprocess
+import tempfile
+import threading
+
+import torch
+
+SOURCE = Path(__file__).with_name('circuit_kernel.c')
+FLAGS = ('-O3', '-march=native', '-std=c11', '-shared', '-fPIC')
+VARIANTS = {torch.float32: (), torch.float64: ('-DREAL_IS_DOUBLE',)}
+_LIBRARIES: dict = {}
+_FAILURES: dict = {}
+_LOCK = threading.Lock()
+
+
+class KernelUnavailable(RuntimeError):
+    """The C kernel could not be built or loaded (no compiler, unsupported dtype, ...)."""
+
+
+def cache_dir() -> Path:
+    """Return where built libraries are kept (``$QRL_NAV_CACHE`` or ``~/.cache/qrl_nav``)."""
+    root = os.environ.get('QRL_NAV_CACHE')
+    if root:
+        return Path(root)
+    base = os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache'
+    return Path(base) / 'qrl_nav'
+
+
+def compiler() -> str | None:
+    """Return the C compiler to use: ``$CC``, else the first of cc, gcc, clang found."""
+    if os.environ.get('CC'):
+        return os.environ['CC']
+    for name in ('cc', 'gcc', 'clang'):
+        if shutil.which(name):
+            return name
+    return None
+
+
+def _cpu_signature() -> str:
+    """Return the CPU's model and feature flags (what -march=native compiles for)."""
+    try:
+        lines = Path('/proc/cpuinfo').read_text().splitlines()
+    except OSError:
+        return platform.processor()
+    wanted = [line for line in lines if line.startswith(('model name', 'flags', 'Features'))]
+    return '\n'.join(sorted(set(wanted)))
+
+
+def _library_path(cc: str, flags: tuple[str, ...]) -> Path:
+    version = subprocess.run([cc, '--version'], capture_output=True, text=True, check=False)
+    key = hashlib.sha256('\0'.join([SOURCE.read_text(), cc, version.stdout, *flags,
+                                    platform.machine(), _cpu_signature()]).encode())
+    return cache_dir() / f'circuit_kernel_{key.hexdigest()[:16]}.so'
+
+
+def _build(dtype: torch.dtype) -> ctypes.CDLL:
+    if dtype not in VARIANTS:
+        raise KernelUnavailable(f'the C kernel handles float32 and float64, not {dtype}')
+    cc = compiler()
+    if cc is None:
+        raise KernelUnavailable('no C compiler (cc, gcc or clang, or $CC) was found')
+    flags = FLAGS + VARIANTS[dtype]
+    path = _library_path(cc, flags)
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # build beside the target, then rename: concurrent processes never load a half file
+        with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
+            built = Path(scratch) / path.name
+            result = subprocess.run([cc, *flags, '-o', str(built), str(SOURCE), '-lm'],
+                                    capture_output=True, text=True, check=False)
+            if result.returncode != 0:
+                raise KernelUnavailable(f'{cc} failed to build {SOURCE.name}:\n'
+                                        f'{result.stderr.strip()}')
+            os.replace(built, path)
+    library = ctypes.CDLL(str(path))
+    # five sizes, then data pointers: measured, cones, cos, sin, weights, initial, signs, ...
+    header = [ctypes.c_int] * 5 + [ctypes.c_void_p] * 7
+    library.qrl_forward.argtypes = header + [ctypes.c_void_p] * 2
+    library.qrl_backward.argtypes = header + [ctypes.c_void_p] * 8
+    library.qrl_forward.restype = library.qrl_backward.restype = ctypes.c_int
+    library.qrl_lanes.restype = ctypes.c_int
+    return library
+
+
+def library(dtype: torch.dtype) -> ctypes.CDLL:
+    """
+    Return the kernel library for a dtype, building it on first use.
+
+    :param dtype: torch.float32 or torch.float64
+    :return: the loaded library
+    :raises KernelUnavailable: when it cannot be built or loaded (the reason is kept, so a
+        failed build is not retried in this process)
+    """
+    with _LOCK:
+        if dtype in _FAILURES:
+            raise KernelUnavailable(_FAILURES[dtype])
+        if dtype not in _LIBRARIES:
+            try:
+                _LIBRARIES[dtype] = _build(dtype)
+            except (KernelUnavailable, OSError) as error:
+                _FAILURES[dtype] = str(error)
+                raise KernelUnavailable(str(error)) from error
+        return _LIBRARIES[dtype]
+
+
+def available(dtype: torch.dtype = torch.float32) -> bool:
+    """Return whether the kernel builds and loads here for ``dtype``."""
+    try:
+        library(dtype)
+    except KernelUnavailable:
+        return False
+    return True
+
+
+def _pointer(tensor: torch.Tensor | None):
+    return None if tensor is None else ctypes.c_void_p(tensor.data_ptr())
+
+
+def _encoding_trig(circuit, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Half-angle cos and sin of the encoding, (L, q, f, B) contiguous, batch last."""
+    cos_half, sin_half = circuit.encoding_trig(x)
+    return cos_half.contiguous(), sin_half.contiguous()
+
+
+def _header(circuit, batch: int, tensors: list[torch.Tensor]) -> list:
+    """
+    Return the leading arguments of both entry points.
+
+    :param circuit: the circuit
+    :param batch: number of samples
+    :param tensors: cos, sin, weights, initial: contiguous, referenced until the call returns
+    :return: ctypes arguments
+    """
+    for tensor in tensors:
+        if not tensor.is_contiguous():
+            raise ValueError('the circuit kernel needs contiguous tensors')
+    return [batch, circuit.n_qubits, circuit.n_layers, circuit.n_features,
+            len(circuit.measured), _pointer(circuit.kernel_measured),
+            _pointer(circuit.kernel_cones), *[_pointer(t) for t in tensors],
+            _pointer(circuit.cz_signs)]
+
+
+def _check(status: int, what: str) -> None:
+    if status != 0:
+        raise MemoryError(f'the circuit kernel ran out of memory in its {what} pass')
+
+
+class KernelCircuitFunction(torch.autograd.Function):
+    """
+    ``<Z>`` of a :class:`~qrl_nav.models.quantum.ReuploadingCircuit` as one autograd node.
+
+    Forward in C, backward by the adjoint method in C; first-order gradients only.
+    """
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, lambdas: torch.Tensor, weights: torch.Tensor,
+                initial_weights: torch.Tensor, circuit) -> torch.Tensor:
+        lib = library(x.dtype)
+        x = x.detach().contiguous()
+        batch = x.shape[0]
+        cos_half, sin_half = _encoding_trig(circuit, x)
+        out = torch.empty(batch, len(circuit.measured), dtype=x.dtype)
+        needs_grad = any(ctx.needs_input_grad[:4])
+        saved = None
+        if needs_grad:
+            lanes = lib.qrl_lanes()
+            chunks = -(-batch // lanes)
+            saved = torch.empty(chunks, 2 ** circuit.n_qubits, 2, lanes, dtype=x.dtype)
+        weights = weights.detach().contiguous()
+        initial_weights = initial_weights.detach().contiguous()
+        header = _header(circuit, batch, [cos_half, sin_half, weights, initial_weights])
+        _check(lib.qrl_forward(*header, _pointer(out), _pointer(saved)), 'forward')
+        if needs_grad:
+            ctx.circuit = circuit
+            ctx.save_for_backward(x, lambdas, weights, initial_weights, cos_half, sin_half,
+                                  saved)
+        return out
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad_out: torch.Tensor):
+        x, lambdas, weights, initial_weights, cos_half, sin_half, saved = ctx.saved_tensors
+        circuit = ctx.circuit
+        lib = library(x.dtype)
+        grad_out = grad_out.detach().to(x.dtype).contiguous()
+        grad_x = torch.zeros_like(x) if ctx.needs_input_grad[0] else None
+        grad_lambdas = torch.zeros_like(lambdas)
+        grad_weights = torch.zeros_like(weights)
+        grad_initial = torch.zeros_like(initial_weights)
+        lambdas = lambdas.contiguous()
+        header = _header(circuit, x.shape[0], [cos_half, sin_half, weights, initial_weights])
+        status = lib.qrl_backward(*header, _pointer(x), _pointer(lambdas),
+                                  _pointer(saved), _pointer(grad_out), _pointer(grad_x),
+                                  _pointer(grad_lambdas), _pointer(grad_weights),
+                                  _pointer(grad_initial))
+        _check(status, 'backward')
+        return grad_x, grad_lambdas, grad_weights, grad_initial, None
+
+
+def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
+    """
+    Run the circuit through the C kernel.
+
+    :param circuit: a ReuploadingCircuit
+    :param x: (B, f) input features, float32 or float64, on the CPU
+    :return: (B, len(measured)) expectation values, differentiable once
+    """
+    if x.device.type != 'cpu':
+        raise KernelUnavailable(f'the circuit kernel runs on the CPU, got {x.device}')
+    if x.dtype != circuit.lambdas.dtype:
+        raise ValueError(f"input dtype {x.dtype} differs from the circuit's "
+                         f'{circuit.lambdas.dtype}')
+    return KernelCircuitFunction.apply(x, circuit.lambdas, circuit.weights,
+                                       circuit.initial_weights, circuit)
