@@ -3,15 +3,17 @@
  * Fused forward pass and adjoint backward pass of the re-uploading circuit of
  * qrl_nav/models/quantum.py, for one whole batch in one call.
  *
- * Samples are vectorised, not amplitudes: LANES samples go through every loop together,
- * one SIMD lane each, so every gate is one plain loop over amplitude pairs whose body is a
- * handful of vector FMAs, whatever the qubit. A state is held as (amplitude, part, lane):
- * amplitude a's real parts of the LANES samples, then their imaginary parts.
+ * Samples are vectorised, not amplitudes: LANES samples go through every operation
+ * together, one SIMD lane each (GCC/Clang vector extensions, so no loop has to be
+ * auto-vectorised), and every gate is one pass over amplitude pairs whose body is 16
+ * vector FMAs, whatever the qubit. A state is an array of vectors: amplitude a's real parts
+ * of the LANES samples at [2 a], their imaginary parts at [2 a + 1].
  *
  * Conventions (the same as quantum.py): wire 0 is the most significant amplitude bit; a
  * single-qubit unitary is a quaternion a = (a0, a1, a2, a3) with
  * U = a0 I - i (a1 X + a2 Y + a3 Z); a rotation R_axis(t) is (cos t/2, sin t/2 e_axis);
- * the quaternion of U_p U_q is the Hamilton product p q.
+ * the quaternion of U_p U_q is the Hamilton product p q. The encoding angle of layer l,
+ * qubit j, position k is lambda[l, j, k] x[b, (j + k) mod f] about axis k mod 3.
  *
  * Backward is the adjoint method: with the cotangents g of the outputs, O = sum_m g_m Z_m
  * and E = <psi|O|psi>, dE = 2 Re <phi|d psi> for phi = O psi. Walking the gates in reverse,
@@ -20,7 +22,9 @@
  * (layer, qubit) is the product of its rotations; its gradient reaches each rotation angle
  * through prefix products (dR/dt = R (0, e/2)).
  *
- * Compiled twice, for float (REAL_IS_DOUBLE undefined) and double.
+ * Only gates in the light cone of the measured qubits are applied (the caller passes one
+ * bit mask per layer); the CZ ring of a layer is folded into the first gate pass of the
+ * next. Compiled twice, for float (REAL_IS_DOUBLE undefined) and for double.
  */
 
 #include <math.h>
@@ -28,258 +32,241 @@
 #include <stdlib.h>
 #include <string.h>
 
-#ifdef REAL_IS_DOUBLE
-typedef double real;
-#define LANES 8
+#ifdef __AVX512F__
+#define VECTOR_BYTES 64
 #else
-typedef float real;
-#define LANES 16
+#define VECTOR_BYTES 32
 #endif
 
-#define AXIS_X 0
-#define AXIS_Y 1
-#define AXIS_Z 2
+#ifdef REAL_IS_DOUBLE
+typedef double real;
+typedef int64_t integer;
+#else
+typedef float real;
+typedef int32_t integer;
+#endif
 
-/* One rotation acting on a (layer, qubit): half-angle cosine and sine per lane. */
-typedef struct {
-  const real *cos_half;  /* LANES values */
-  const real *sin_half;
-  int axis;
-} rotation;
+#define LANES ((int)(VECTOR_BYTES / sizeof(real)))
+typedef real vec __attribute__((vector_size(VECTOR_BYTES)));
+typedef integer ivec __attribute__((vector_size(VECTOR_BYTES)));
+
+typedef struct { vec w, x, y, z; } quat;  /* (a0, a1, a2, a3), one lane per sample */
+
+enum { AXIS_X, AXIS_Y, AXIS_Z };
 
 int qrl_lanes(void) { return LANES; }
 
-/* p <- R p for R = (c, s e_axis): the Hamilton product with a rotation on the left. */
-static inline void rotate_left(real *restrict p, const real *restrict c, const real *restrict s,
-                               int axis, real sign) {
-  real *p0 = p, *p1 = p + LANES, *p2 = p + 2 * LANES, *p3 = p + 3 * LANES;
+static inline vec load(const real *p) { vec v; memcpy(&v, p, sizeof v); return v; }
+static inline void store(real *p, vec v) { memcpy(p, &v, sizeof v); }
+static inline vec splat(real value) { return (vec){0} + value; }
+
+static inline real lane_sum(vec v) {
+  real sum = 0;
+  for (int b = 0; b < LANES; ++b) sum += v[b];
+  return sum;
+}
+
+/* ------------------------------------------------------------------ trigonometry */
+
+/*
+ * sin and cos of every lane, Cephes' reduction by multiples of pi/4 (three-part
+ * Cody-Waite) and minimax polynomials: about one ulp for |t| below the limit, past which a
+ * lane is recomputed with libm.
+ */
+#ifdef REAL_IS_DOUBLE
+#define TRIG_LIMIT 1.0e9
+static const real DP1 = 7.85398125648498535156E-1, DP2 = 3.77489470793079817668E-8,
+                  DP3 = 2.69515142907905952645E-15;
+static inline vec sin_poly(vec z, vec zz) {
+  vec p = splat(1.58962301576546568060E-10);
+  p = p * zz - 2.50507477628578072866E-8;
+  p = p * zz + 2.75573136213857245213E-6;
+  p = p * zz - 1.98412698295895385996E-4;
+  p = p * zz + 8.33333333332211858878E-3;
+  p = p * zz - 1.66666666666666307295E-1;
+  return z + z * zz * p;
+}
+static inline vec cos_poly(vec zz) {
+  vec p = splat(-1.13585365213876817300E-11);
+  p = p * zz + 2.08757008419747316778E-9;
+  p = p * zz - 2.75573141792967388112E-7;
+  p = p * zz + 2.48015872888517045348E-5;
+  p = p * zz - 1.38888888888730564116E-3;
+  p = p * zz + 4.16666666666665929218E-2;
+  return 1.0 - 0.5 * zz + zz * zz * p;
+}
+#else
+#define TRIG_LIMIT 8192.0f
+static const real DP1 = 0.78515625f, DP2 = 2.4187564849853515625e-4f,
+                  DP3 = 3.77489497744594108e-8f;
+static inline vec sin_poly(vec z, vec zz) {
+  return ((-1.9515295891E-4f * zz + 8.3321608736E-3f) * zz - 1.6666654611E-1f) * zz * z + z;
+}
+static inline vec cos_poly(vec zz) {
+  return ((2.443315711809948E-5f * zz - 1.388731625493765E-3f) * zz + 4.166664568298827E-2f)
+         * zz * zz - 0.5f * zz + 1.0f;
+}
+#endif
+
+#define FOUR_OVER_PI ((real)1.27323954473516268615)
+
+static inline void sincos_vec(vec t, vec *sin_out, vec *cos_out) {
+  const ivec sign_bit = (ivec){0} + ((integer)1 << (8 * sizeof(real) - 1));
+  const ivec t_bits = (ivec)t;
+  const vec magnitude = (vec)(t_bits & ~sign_bit);
+  /* octant j rounded up to even: z = |t| - j pi/4 in [-pi/4, pi/4], quadrant j / 2 */
+  ivec j = __builtin_convertvector(magnitude * FOUR_OVER_PI, ivec);
+  j = (j + 1) & ~(integer)1;
+  const vec y = __builtin_convertvector(j, vec);
+  const vec z = ((magnitude - y * DP1) - y * DP2) - y * DP3;
+  const vec zz = z * z;
+  const ivec s = (ivec)sin_poly(z, zz), c = (ivec)cos_poly(zz);
+  const ivec swap = (j & 2) != 0;  /* odd quadrant: sin and cos trade places */
+  ivec sin_bits = (s & ~swap) | (c & swap);
+  ivec cos_bits = (c & ~swap) | (s & swap);
+  /* sin < 0 in quadrants 2, 3 (and for t < 0); cos < 0 in quadrants 1, 2 */
+  sin_bits ^= (((j & 4) != 0) & sign_bit) ^ (t_bits & sign_bit);
+  cos_bits ^= ((((j >> 1) ^ (j >> 2)) & 1) != 0) & sign_bit;
+  *sin_out = (vec)sin_bits;
+  *cos_out = (vec)cos_bits;
   for (int b = 0; b < LANES; ++b) {
-    const real cb = c[b], sb = sign * s[b];
-    const real q0 = p0[b], q1 = p1[b], q2 = p2[b], q3 = p3[b];
-    if (axis == AXIS_X) {
-      p0[b] = cb * q0 - sb * q1; p1[b] = cb * q1 + sb * q0;
-      p2[b] = cb * q2 - sb * q3; p3[b] = cb * q3 + sb * q2;
-    } else if (axis == AXIS_Y) {
-      p0[b] = cb * q0 - sb * q2; p1[b] = cb * q1 + sb * q3;
-      p2[b] = cb * q2 + sb * q0; p3[b] = cb * q3 - sb * q1;
-    } else {
-      p0[b] = cb * q0 - sb * q3; p1[b] = cb * q1 - sb * q2;
-      p2[b] = cb * q2 + sb * q1; p3[b] = cb * q3 + sb * q0;
+    if (!(magnitude[b] < TRIG_LIMIT)) {  /* also NaN: libm's answer */
+      (*sin_out)[b] = (real)sin((double)t[b]);
+      (*cos_out)[b] = (real)cos((double)t[b]);
     }
   }
 }
 
-/* dE/dt per lane: <h, (0, e_axis / 2) p>, the derivative of R(t) p's coefficient. */
-static inline void angle_gradient(const real *restrict h, const real *restrict p, int axis,
-                                  real *restrict out) {
-  const real *h0 = h, *h1 = h + LANES, *h2 = h + 2 * LANES, *h3 = h + 3 * LANES;
-  const real *p0 = p, *p1 = p + LANES, *p2 = p + 2 * LANES, *p3 = p + 3 * LANES;
-  for (int b = 0; b < LANES; ++b) {
-    real dot;
-    if (axis == AXIS_X) {
-      dot = -h0[b] * p1[b] + h1[b] * p0[b] - h2[b] * p3[b] + h3[b] * p2[b];
-    } else if (axis == AXIS_Y) {
-      dot = -h0[b] * p2[b] + h1[b] * p3[b] + h2[b] * p0[b] - h3[b] * p1[b];
-    } else {
-      dot = -h0[b] * p3[b] - h1[b] * p2[b] + h2[b] * p1[b] + h3[b] * p0[b];
-    }
-    out[b] = (real)0.5 * dot;
-  }
+/* ------------------------------------------------------------------ quaternions */
+
+static const quat IDENTITY = {{0}, {0}, {0}, {0}};
+
+static inline quat identity(void) {
+  quat p = IDENTITY;
+  p.w = splat(1);
+  return p;
 }
 
-/* One amplitude pair (bit 0, bit 1 of the gate's qubit) through U = quaternion a. */
-static inline void gate_pair(real *restrict r0, real *restrict i0, real *restrict r1,
-                             real *restrict i1, const real *restrict a, real sign) {
-  const real *a0 = a, *a1 = a + LANES, *a2 = a + 2 * LANES, *a3 = a + 3 * LANES;
-  for (int b = 0; b < LANES; ++b) {
-    /* sign -1 gives U^dagger = (a0, -a1, -a2, -a3) */
-    const real c0 = a0[b], c1 = sign * a1[b], c2 = sign * a2[b], c3 = sign * a3[b];
-    const real x0 = r0[b], y0 = i0[b], x1 = r1[b], y1 = i1[b];
-    /* [[a0 - i a3, -a2 - i a1], [a2 - i a1, a0 + i a3]] (x0 + i y0, x1 + i y1) */
-    r0[b] = c0 * x0 + c3 * y0 - c2 * x1 + c1 * y1;
-    i0[b] = c0 * y0 - c3 * x0 - c2 * y1 - c1 * x1;
-    r1[b] = c2 * x0 + c1 * y0 + c0 * x1 - c3 * y1;
-    i1[b] = c2 * y0 - c1 * x0 + c0 * y1 + c3 * x1;
+/* R p for R = (c, s e_axis): the Hamilton product with a rotation on the left. */
+static inline quat rotate_left(quat p, vec c, vec s, int axis) {
+  quat r;
+  if (axis == AXIS_X) {
+    r.w = c * p.w - s * p.x; r.x = c * p.x + s * p.w;
+    r.y = c * p.y - s * p.z; r.z = c * p.z + s * p.y;
+  } else if (axis == AXIS_Y) {
+    r.w = c * p.w - s * p.y; r.x = c * p.x + s * p.z;
+    r.y = c * p.y + s * p.w; r.z = c * p.z - s * p.x;
+  } else {
+    r.w = c * p.w - s * p.z; r.x = c * p.x - s * p.y;
+    r.y = c * p.y + s * p.x; r.z = c * p.z + s * p.w;
   }
+  return r;
 }
 
-/* Amplitude a's real parts start at state + 2 a LANES, its imaginary parts LANES later. */
-#define RE(state, a) ((state) + (size_t)(2 * (a)) * LANES)
-#define IM(state, a) ((state) + (size_t)(2 * (a) + 1) * LANES)
+/* dE/dt: <h, (0, e_axis / 2) p>, the derivative of R(t) p pulled back through R. */
+static inline vec angle_gradient(quat h, quat p, int axis) {
+  vec dot;
+  if (axis == AXIS_X) {
+    dot = -h.w * p.x + h.x * p.w - h.y * p.z + h.z * p.y;
+  } else if (axis == AXIS_Y) {
+    dot = -h.w * p.y + h.x * p.z + h.y * p.w - h.z * p.x;
+  } else {
+    dot = -h.w * p.z - h.x * p.y + h.y * p.x + h.z * p.w;
+  }
+  return (real)0.5 * dot;
+}
 
-static void apply_gate(real *state, int n_qubits, int qubit, const real *a) {
+/* ------------------------------------------------------------------ state vectors */
+
+/* U (x0 + i y0, x1 + i y1) for U = [[a0 - i a3, -a2 - i a1], [a2 - i a1, a0 + i a3]] */
+#define GATE(a, x0, y0, x1, y1, r0, i0, r1, i1)                 \
+  do {                                                          \
+    r0 = (a).w * x0 + (a).z * y0 - (a).y * x1 + (a).x * y1;     \
+    i0 = (a).w * y0 - (a).z * x0 - (a).y * y1 - (a).x * x1;     \
+    r1 = (a).y * x0 + (a).x * y0 + (a).w * x1 - (a).z * y1;     \
+    i1 = (a).y * y0 - (a).x * x0 + (a).w * y1 + (a).z * x1;     \
+  } while (0)
+
+static inline quat dagger(quat a) { return (quat){a.w, -a.x, -a.y, -a.z}; }
+
+/* Apply U to one qubit; signs (or NULL): a diagonal applied first (the previous CZ ring). */
+static void apply_gate(vec *restrict state, int n_qubits, int qubit, quat a,
+                       const real *restrict signs) {
   const int64_t size = (int64_t)1 << n_qubits;
   const int64_t stride = (int64_t)1 << (n_qubits - 1 - qubit);
-  for (int64_t high = 0; high < size; high += 2 * stride) {
-    for (int64_t a0 = high; a0 < high + stride; ++a0) {
-      gate_pair(RE(state, a0), IM(state, a0), RE(state, a0 + stride), IM(state, a0 + stride),
-                a, 1);
-    }
-  }
-}
-
-/* One gate of the adjoint sweep: psi and phi are after the gate on entry, before on exit;
- * grad (4 x LANES) accumulates 2 Re <phi_after| dU/da_i |psi_before>. */
-static void adjoint_gate(real *psi, real *phi, int n_qubits, int qubit, const real *a,
-                         real *restrict grad) {
-  const int64_t size = (int64_t)1 << n_qubits;
-  const int64_t stride = (int64_t)1 << (n_qubits - 1 - qubit);
-  real acc[4][LANES];
-  memset(acc, 0, sizeof acc);
   for (int64_t high = 0; high < size; high += 2 * stride) {
     for (int64_t a0 = high; a0 < high + stride; ++a0) {
       const int64_t a1 = a0 + stride;
-      real *restrict sr0 = RE(psi, a0), *restrict si0 = IM(psi, a0);
-      real *restrict sr1 = RE(psi, a1), *restrict si1 = IM(psi, a1);
-      gate_pair(sr0, si0, sr1, si1, a, -1);
-      const real *restrict fr0 = RE(phi, a0), *restrict fi0 = IM(phi, a0);
-      const real *restrict fr1 = RE(phi, a1), *restrict fi1 = IM(phi, a1);
-      for (int b = 0; b < LANES; ++b) {
-        /* M_rs = sum conj(phi_r) psi_s: dU/da0 = I, -iX, -iY = [[0, -1], [1, 0]], -iZ */
-        acc[0][b] += fr0[b] * sr0[b] + fi0[b] * si0[b] + fr1[b] * sr1[b] + fi1[b] * si1[b];
-        acc[1][b] += fr0[b] * si1[b] - fi0[b] * sr1[b] + fr1[b] * si0[b] - fi1[b] * sr0[b];
-        acc[2][b] += fr1[b] * sr0[b] + fi1[b] * si0[b] - fr0[b] * sr1[b] - fi0[b] * si1[b];
-        acc[3][b] += fr0[b] * si0[b] - fi0[b] * sr0[b] - fr1[b] * si1[b] + fi1[b] * sr1[b];
+      vec x0 = state[2 * a0], y0 = state[2 * a0 + 1], x1 = state[2 * a1], y1 = state[2 * a1 + 1];
+      if (signs) {
+        x0 *= signs[a0]; y0 *= signs[a0]; x1 *= signs[a1]; y1 *= signs[a1];
       }
-      gate_pair(RE(phi, a0), IM(phi, a0), RE(phi, a1), IM(phi, a1), a, -1);
+      GATE(a, x0, y0, x1, y1, state[2 * a0], state[2 * a0 + 1], state[2 * a1],
+           state[2 * a1 + 1]);
     }
-  }
-  for (int i = 0; i < 4; ++i) {
-    for (int b = 0; b < LANES; ++b) grad[i * LANES + b] += 2 * acc[i][b];
   }
 }
 
-static void apply_signs(real *state, int n_qubits, const real *signs) {
+/*
+ * One gate of the adjoint sweep: psi and phi are after the gate on entry, before it on exit
+ * (and before the diagonal signs, when given, that apply_gate applied first). Returns
+ * 2 Re <phi_after| dU/da_i |psi_before> for i = 0..3.
+ */
+static quat adjoint_gate(vec *restrict psi, vec *restrict phi, int n_qubits, int qubit, quat a,
+                         const real *restrict signs) {
+  const int64_t size = (int64_t)1 << n_qubits;
+  const int64_t stride = (int64_t)1 << (n_qubits - 1 - qubit);
+  const quat inverse = dagger(a);
+  quat acc = IDENTITY;
+  for (int64_t high = 0; high < size; high += 2 * stride) {
+    for (int64_t a0 = high; a0 < high + stride; ++a0) {
+      const int64_t a1 = a0 + stride;
+      vec sr0, si0, sr1, si1, pr0, pi0, pr1, pi1;
+      GATE(inverse, psi[2 * a0], psi[2 * a0 + 1], psi[2 * a1], psi[2 * a1 + 1],
+           sr0, si0, sr1, si1);
+      const vec fr0 = phi[2 * a0], fi0 = phi[2 * a0 + 1], fr1 = phi[2 * a1],
+                fi1 = phi[2 * a1 + 1];
+      /* M_rs = sum conj(phi_r) psi_s; dU/da_i = I, -iX, -iY = [[0, -1], [1, 0]], -iZ */
+      acc.w += fr0 * sr0 + fi0 * si0 + fr1 * sr1 + fi1 * si1;
+      acc.x += fr0 * si1 - fi0 * sr1 + fr1 * si0 - fi1 * sr0;
+      acc.y += fr1 * sr0 + fi1 * si0 - fr0 * sr1 - fi0 * si1;
+      acc.z += fr0 * si0 - fi0 * sr0 - fr1 * si1 + fi1 * sr1;
+      GATE(inverse, fr0, fi0, fr1, fi1, pr0, pi0, pr1, pi1);
+      if (signs) {
+        const real s0 = signs[a0], s1 = signs[a1];
+        sr0 *= s0; si0 *= s0; sr1 *= s1; si1 *= s1;
+        pr0 *= s0; pi0 *= s0; pr1 *= s1; pi1 *= s1;
+      }
+      psi[2 * a0] = sr0; psi[2 * a0 + 1] = si0; psi[2 * a1] = sr1; psi[2 * a1 + 1] = si1;
+      phi[2 * a0] = pr0; phi[2 * a0 + 1] = pi0; phi[2 * a1] = pr1; phi[2 * a1 + 1] = pi1;
+    }
+  }
+  return (quat){2 * acc.w, 2 * acc.x, 2 * acc.y, 2 * acc.z};
+}
+
+static void apply_signs(vec *restrict state, int n_qubits, const real *restrict signs) {
   const int64_t size = (int64_t)1 << n_qubits;
   for (int64_t a = 0; a < size; ++a) {
-    real *re = RE(state, a), *im = IM(state, a);
-    const real sign = signs[a];
-    for (int b = 0; b < LANES; ++b) { re[b] *= sign; im[b] *= sign; }
+    state[2 * a] *= signs[a];
+    state[2 * a + 1] *= signs[a];
   }
 }
 
 /* Product state of the qubits' columns U|0> = (a0 - i a3, a2 - i a1), wire 0 first. */
-static void product_state(real *state, int n_qubits, const real *quaternions /* q x 4 x L */) {
-  for (int b = 0; b < LANES; ++b) { RE(state, 0)[b] = 1; IM(state, 0)[b] = 0; }
+static void product_state(vec *restrict state, int n_qubits, const quat *layer0) {
+  state[0] = splat(1);
+  state[1] = splat(0);
   int64_t size = 1;
   for (int qubit = 0; qubit < n_qubits; ++qubit) {
-    const real *q0 = quaternions + (size_t)qubit * 4 * LANES;
-    const real *q1 = q0 + LANES, *q2 = q0 + 2 * LANES, *q3 = q0 + 3 * LANES;
-    for (int64_t a = size - 1; a >= 0; --a) {
-      real *restrict re = RE(state, a), *restrict im = IM(state, a);
-      real *restrict re0 = RE(state, 2 * a), *restrict im0 = IM(state, 2 * a);
-      real *restrict re1 = RE(state, 2 * a + 1), *restrict im1 = IM(state, 2 * a + 1);
-      for (int b = 0; b < LANES; ++b) {
-        const real x = re[b], y = im[b];
-        /* (x + i y)(q0 - i q3) and (x + i y)(q2 - i q1) */
-        re1[b] = x * q2[b] + y * q1[b]; im1[b] = y * q2[b] - x * q1[b];
-        re0[b] = x * q0[b] + y * q3[b]; im0[b] = y * q0[b] - x * q3[b];
-      }
+    const quat u = layer0[qubit];
+    for (int64_t a = size - 1; a >= 0; --a) {  /* downwards: 2a, 2a + 1 >= a are read */
+      const vec x = state[2 * a], y = state[2 * a + 1];
+      state[4 * a + 2] = x * u.y + y * u.x;  /* (x + i y)(a2 - i a1) */
+      state[4 * a + 3] = y * u.y - x * u.x;
+      state[4 * a] = x * u.w + y * u.z;  /* (x + i y)(a0 - i a3) */
+      state[4 * a + 1] = y * u.w - x * u.z;
     }
     size *= 2;
-  }
-}
-
-typedef struct {
-  int batch, n_qubits, n_layers, n_features, n_measured;
-  const int32_t *measured;  /* n_measured wires */
-  const int32_t *cones;     /* per layer, bit j set where qubit j's gate is applied */
-  const real *enc_cos, *enc_sin;  /* (L, q, f, B) half-angle cos, sin of the encoding */
-  const real *weights, *initial;  /* (L, q, 3), (q, 3) */
-  const real *signs;              /* (2**q,) CZ ring diagonal */
-} circuit;
-
-/* Half-angle cos and sin of the sample-independent angles, broadcast over the lanes. */
-typedef struct {
-  real *cos_half, *sin_half;  /* (L + 1, q, 3, LANES): layers' variational blocks, initial */
-} fixed_trig;
-
-static int fixed_trig_init(fixed_trig *trig, const circuit *c) {
-  const size_t count = (size_t)(c->n_layers + 1) * c->n_qubits * 3;
-  trig->cos_half = malloc(count * LANES * sizeof(real));
-  trig->sin_half = malloc(count * LANES * sizeof(real));
-  if (!trig->cos_half || !trig->sin_half) return -1;
-  for (size_t i = 0; i < count; ++i) {
-    const size_t variational = (size_t)c->n_layers * c->n_qubits * 3;
-    const real angle = i < variational ? c->weights[i] : c->initial[i - variational];
-    const real cos_half = (real)cos(0.5 * (double)angle);
-    const real sin_half = (real)sin(0.5 * (double)angle);
-    for (int b = 0; b < LANES; ++b) {
-      trig->cos_half[i * LANES + b] = cos_half;
-      trig->sin_half[i * LANES + b] = sin_half;
-    }
-  }
-  return 0;
-}
-
-static void fixed_trig_free(fixed_trig *trig) {
-  free(trig->cos_half);
-  free(trig->sin_half);
-}
-
-/* Per-chunk copies of the encoding's cos and sin, padded lanes set to the identity. */
-static void load_encoding(const circuit *c, int start, int count, real *cos_half,
-                          real *sin_half) {
-  const size_t angles = (size_t)c->n_layers * c->n_qubits * c->n_features;
-  for (size_t i = 0; i < angles; ++i) {
-    const real *src_cos = c->enc_cos + i * c->batch + start;
-    const real *src_sin = c->enc_sin + i * c->batch + start;
-    for (int b = 0; b < LANES; ++b) {
-      cos_half[i * LANES + b] = b < count ? src_cos[b] : 1;
-      sin_half[i * LANES + b] = b < count ? src_sin[b] : 0;
-    }
-  }
-}
-
-/* The rotations of (layer, qubit) in the order they act; returns how many. */
-static int layer_rotations(const circuit *c, const fixed_trig *trig, const real *cos_half,
-                           const real *sin_half, int layer, int qubit, rotation *out) {
-  int n = 0;
-  const int q = c->n_qubits, f = c->n_features;
-  if (layer == 0) {
-    for (int t = 0; t < 3; ++t) {
-      const size_t i = ((size_t)c->n_layers * q + qubit) * 3 + t;
-      out[n++] = (rotation){trig->cos_half + i * LANES, trig->sin_half + i * LANES, t};
-    }
-  }
-  for (int k = 0; k < f; ++k) {
-    const size_t i = ((size_t)layer * q + qubit) * f + k;
-    out[n++] = (rotation){cos_half + i * LANES, sin_half + i * LANES, k % 3};
-  }
-  for (int t = 0; t < 3; ++t) {
-    const size_t i = ((size_t)layer * q + qubit) * 3 + t;
-    out[n++] = (rotation){trig->cos_half + i * LANES, trig->sin_half + i * LANES, t};
-  }
-  return n;
-}
-
-/* Quaternions of every (layer, qubit) of one chunk: (L, q, 4, LANES). */
-static void layer_quaternions(const circuit *c, const fixed_trig *trig, const real *cos_half,
-                              const real *sin_half, rotation *rotations, real *quaternions) {
-  for (int layer = 0; layer < c->n_layers; ++layer) {
-    for (int qubit = 0; qubit < c->n_qubits; ++qubit) {
-      real *p = quaternions + ((size_t)layer * c->n_qubits + qubit) * 4 * LANES;
-      for (int b = 0; b < LANES; ++b) { p[b] = 1; p[LANES + b] = 0; }
-      memset(p + 2 * LANES, 0, 2 * LANES * sizeof(real));
-      const int n = layer_rotations(c, trig, cos_half, sin_half, layer, qubit, rotations);
-      for (int t = 0; t < n; ++t) {
-        rotate_left(p, rotations[t].cos_half, rotations[t].sin_half, rotations[t].axis, 1);
-      }
-    }
-  }
-}
-
-/* Run one chunk to its final state. */
-static void simulate(const circuit *c, const real *quaternions, real *state) {
-  const int q = c->n_qubits;
-  product_state(state, q, quaternions);
-  for (int layer = 1; layer < c->n_layers; ++layer) {
-    apply_signs(state, q, c->signs);  /* CZ ring of the previous layer */
-    for (int qubit = 0; qubit < q; ++qubit) {
-      if (c->cones[layer] >> qubit & 1) {
-        apply_gate(state, q, qubit, quaternions + ((size_t)layer * q + qubit) * 4 * LANES);
-      }
-    }
   }
 }
 
@@ -287,29 +274,149 @@ static inline real z_sign(int64_t amplitude, int n_qubits, int wire) {
   return (amplitude >> (n_qubits - 1 - wire) & 1) ? -1 : 1;
 }
 
-typedef struct {
-  real *state, *quaternions, *cos_half, *sin_half;
-  rotation *rotations;
-} workspace;
+/* ------------------------------------------------------------------ the circuit */
 
-static int workspace_init(workspace *w, const circuit *c, int with_adjoint) {
-  const size_t amplitudes = (size_t)1 << c->n_qubits;
-  const size_t angles = (size_t)c->n_layers * c->n_qubits * c->n_features;
-  /* psi, then phi for the adjoint pass */
-  w->state = aligned_alloc(64, (with_adjoint ? 2 : 1) * amplitudes * 2 * LANES * sizeof(real));
-  w->quaternions = malloc((size_t)c->n_layers * c->n_qubits * 4 * LANES * sizeof(real));
-  w->cos_half = malloc((angles + 1) * LANES * sizeof(real));
-  w->sin_half = malloc((angles + 1) * LANES * sizeof(real));
-  w->rotations = malloc(((size_t)c->n_features + 6) * sizeof(rotation));
-  return w->state && w->quaternions && w->cos_half && w->sin_half && w->rotations ? 0 : -1;
+typedef struct {
+  int batch, n_qubits, n_layers, n_features, n_measured;
+  const int32_t *measured;  /* n_measured wires */
+  const int32_t *cones;     /* per layer, bit j set where qubit j's gate is applied */
+  const real *x, *lambdas;  /* (B, f), (L, q, f) */
+  const real *weights, *initial;  /* (L, q, 3), (q, 3) */
+  const real *signs;              /* (2**q,) CZ ring diagonal */
+} circuit;
+
+static inline int in_cone(const circuit *c, int layer, int qubit) {
+  return c->cones[layer] >> qubit & 1;
 }
 
+/* Per-call and per-chunk scratch memory. */
+typedef struct {
+  real *fixed_cos, *fixed_sin;  /* (L + 1, q, 3): variational blocks, then the initial one */
+  vec *state;                   /* psi (and phi after it, for the adjoint pass) */
+  vec *features;                /* (f,): this chunk's x, one lane per sample */
+  quat *quaternions;            /* (L, q) */
+  vec *rot_cos, *rot_sin;       /* (L, q, f + 6): each (layer, qubit)'s rotations in order */
+  int *rot_axis;                /* (L, q, f + 6) */
+  int *rot_count;               /* (L, q) */
+  quat *prefix;                 /* (f + 7,) */
+  vec *left, *trailing;         /* (2**q,) complex each: layer 0's contractions */
+} workspace;
+
 static void workspace_free(workspace *w) {
-  free(w->state);
-  free(w->quaternions);
-  free(w->cos_half);
-  free(w->sin_half);
-  free(w->rotations);
+  free(w->fixed_cos); free(w->fixed_sin); free(w->state); free(w->features);
+  free(w->quaternions); free(w->rot_cos); free(w->rot_sin); free(w->rot_axis);
+  free(w->rot_count); free(w->prefix); free(w->left); free(w->trailing);
+}
+
+static void *vectors(size_t count, size_t size) {
+  /* aligned_alloc needs a multiple of the alignment */
+  return aligned_alloc(VECTOR_BYTES, (count * size + VECTOR_BYTES - 1) / VECTOR_BYTES
+                                     * VECTOR_BYTES);
+}
+
+static int workspace_init(workspace *w, const circuit *c, int with_adjoint) {
+  memset(w, 0, sizeof *w);
+  const int q = c->n_qubits, f = c->n_features;
+  const size_t fixed = (size_t)(c->n_layers + 1) * q * 3;
+  w->fixed_cos = malloc(fixed * sizeof(real));
+  w->fixed_sin = malloc(fixed * sizeof(real));
+  w->state = vectors(((size_t)2 << q) * (with_adjoint ? 2 : 1), sizeof(vec));
+  w->features = vectors(f, sizeof(vec));
+  w->quaternions = vectors((size_t)c->n_layers * q, sizeof(quat));
+  const size_t rotations = (size_t)c->n_layers * q * (f + 6);
+  w->rot_cos = vectors(rotations, sizeof(vec));
+  w->rot_sin = vectors(rotations, sizeof(vec));
+  w->rot_axis = malloc(rotations * sizeof(int));
+  w->rot_count = malloc((size_t)c->n_layers * q * sizeof(int));
+  w->prefix = vectors(f + 7, sizeof(quat));
+  w->left = vectors((size_t)2 << q, sizeof(vec));
+  w->trailing = vectors((size_t)2 << q, sizeof(vec));
+  if (!(w->fixed_cos && w->fixed_sin && w->state && w->features && w->quaternions &&
+        w->rot_cos && w->rot_sin && w->rot_axis && w->rot_count && w->prefix && w->left &&
+        w->trailing)) {
+    workspace_free(w);
+    return -1;
+  }
+  for (size_t i = 0; i < fixed; ++i) {
+    const size_t variational = (size_t)c->n_layers * q * 3;
+    const double angle = i < variational ? c->weights[i] : c->initial[i - variational];
+    w->fixed_cos[i] = (real)cos(0.5 * angle);
+    w->fixed_sin[i] = (real)sin(0.5 * angle);
+  }
+  return 0;
+}
+
+/* This chunk's features, one lane per sample; padded lanes 0. */
+static void load_features(const circuit *c, int start, int count, vec *features) {
+  for (int k = 0; k < c->n_features; ++k) {
+    features[k] = splat(0);
+    for (int b = 0; b < count; ++b) features[k][b] = c->x[(size_t)(start + b) * c->n_features + k];
+  }
+}
+
+/* The rotations of (layer, qubit) in the order they act, into the workspace's cache. */
+static void layer_rotations(const circuit *c, workspace *w, int layer, int qubit) {
+  const int q = c->n_qubits, f = c->n_features;
+  const size_t offset = ((size_t)layer * q + qubit) * (f + 6);
+  vec *cos_half = w->rot_cos + offset, *sin_half = w->rot_sin + offset;
+  int *axis = w->rot_axis + offset;
+  int n = 0;
+  if (layer == 0) {
+    for (int t = 0; t < 3; ++t, ++n) {
+      const size_t i = ((size_t)c->n_layers * q + qubit) * 3 + t;
+      cos_half[n] = splat(w->fixed_cos[i]);
+      sin_half[n] = splat(w->fixed_sin[i]);
+      axis[n] = t;
+    }
+  }
+  for (int k = 0; k < f; ++k, ++n) {
+    const real lambda = c->lambdas[((size_t)layer * q + qubit) * f + k];
+    sincos_vec((real)0.5 * lambda * w->features[(qubit + k) % f], &sin_half[n], &cos_half[n]);
+    axis[n] = k % 3;
+  }
+  for (int t = 0; t < 3; ++t, ++n) {
+    const size_t i = ((size_t)layer * q + qubit) * 3 + t;
+    cos_half[n] = splat(w->fixed_cos[i]);
+    sin_half[n] = splat(w->fixed_sin[i]);
+    axis[n] = t;
+  }
+  w->rot_count[(size_t)layer * q + qubit] = n;
+}
+
+/* Quaternions of every (layer, qubit) in the light cone (identity elsewhere). */
+static void layer_quaternions(const circuit *c, workspace *w) {
+  const int q = c->n_qubits, f = c->n_features;
+  for (int layer = 0; layer < c->n_layers; ++layer) {
+    for (int qubit = 0; qubit < q; ++qubit) {
+      const size_t i = (size_t)layer * q + qubit;
+      quat p = identity();
+      if (in_cone(c, layer, qubit)) {
+        layer_rotations(c, w, layer, qubit);
+        const vec *cos_half = w->rot_cos + i * (f + 6), *sin_half = w->rot_sin + i * (f + 6);
+        const int *axis = w->rot_axis + i * (f + 6);
+        for (int t = 0; t < w->rot_count[i]; ++t) {
+          p = rotate_left(p, cos_half[t], sin_half[t], axis[t]);
+        }
+      }
+      w->quaternions[i] = p;
+    }
+  }
+}
+
+/* Run one chunk to its final state. */
+static void simulate(const circuit *c, const quat *quaternions, vec *state) {
+  const int q = c->n_qubits;
+  product_state(state, q, quaternions);
+  for (int layer = 1; layer < c->n_layers; ++layer) {
+    const real *signs = c->signs;  /* the previous layer's CZ ring, with the first gate */
+    for (int qubit = 0; qubit < q; ++qubit) {
+      if (in_cone(c, layer, qubit)) {
+        apply_gate(state, q, qubit, quaternions[(size_t)layer * q + qubit], signs);
+        signs = NULL;
+      }
+    }
+    if (signs) apply_signs(state, q, signs);
+  }
 }
 
 /*
@@ -318,147 +425,193 @@ static void workspace_free(workspace *w) {
  * Returns 0, or -1 when memory ran out.
  */
 int qrl_forward(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
-                const int32_t *measured, const int32_t *cones, const real *enc_cos,
-                const real *enc_sin, const real *weights, const real *initial,
+                const int32_t *measured, const int32_t *cones, const real *x,
+                const real *lambdas, const real *weights, const real *initial,
                 const real *signs, real *out, real *saved) {
   const circuit c = {batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
-                     enc_cos, enc_sin, weights, initial, signs};
+                     x, lambdas, weights, initial, signs};
   const int64_t size = (int64_t)1 << n_qubits;
-  fixed_trig trig = {0};
-  workspace w = {0};
-  int status = fixed_trig_init(&trig, &c) || workspace_init(&w, &c, 0) ? -1 : 0;
-  for (int start = 0; status == 0 && start < batch; start += LANES) {
+  workspace w;
+  if (workspace_init(&w, &c, 0)) return -1;
+  for (int start = 0; start < batch; start += LANES) {
     const int count = batch - start < LANES ? batch - start : LANES;
-    load_encoding(&c, start, count, w.cos_half, w.sin_half);
-    layer_quaternions(&c, &trig, w.cos_half, w.sin_half, w.rotations, w.quaternions);
+    load_features(&c, start, count, w.features);
+    layer_quaternions(&c, &w);
     simulate(&c, w.quaternions, w.state);
     for (int m = 0; m < n_measured; ++m) {
-      real expectation[LANES] = {0};
+      vec expectation = splat(0);
       for (int64_t a = 0; a < size; ++a) {
-        const real sign = z_sign(a, n_qubits, measured[m]);
-        const real *re = RE(w.state, a), *im = IM(w.state, a);
-        for (int b = 0; b < LANES; ++b) expectation[b] += sign * (re[b] * re[b] + im[b] * im[b]);
+        const vec re = w.state[2 * a], im = w.state[2 * a + 1];
+        expectation += z_sign(a, n_qubits, measured[m]) * (re * re + im * im);
       }
       for (int b = 0; b < count; ++b) out[(size_t)(start + b) * n_measured + m] = expectation[b];
     }
     if (saved) {
       memcpy(saved + (size_t)(start / LANES) * size * 2 * LANES, w.state,
-             (size_t)size * 2 * LANES * sizeof(real));
+             (size_t)size * 2 * sizeof(vec));
     }
   }
   workspace_free(&w);
-  fixed_trig_free(&trig);
-  return status;
+  return 0;
+}
+
+/* Gradient of one (layer, qubit)'s quaternion, grad_q, back to its angles. */
+static void rotations_backward(const circuit *c, workspace *w, int layer, int qubit, int start,
+                               int count, quat grad_q, real *grad_x, real *grad_lambdas,
+                               real *grad_weights, real *grad_initial) {
+  const int q = c->n_qubits, f = c->n_features;
+  const size_t offset = ((size_t)layer * q + qubit) * (f + 6);
+  const vec *cos_half = w->rot_cos + offset, *sin_half = w->rot_sin + offset;
+  const int *axis = w->rot_axis + offset;
+  const int n = w->rot_count[(size_t)layer * q + qubit];
+  w->prefix[0] = identity();
+  for (int t = 0; t < n; ++t) {
+    w->prefix[t + 1] = rotate_left(w->prefix[t], cos_half[t], sin_half[t], axis[t]);
+  }
+  const int encoding_start = layer == 0 ? 3 : 0;
+  quat h = grad_q;  /* the cotangent pulled back through the rotations after t */
+  for (int t = n - 1; t >= 0; --t) {
+    h = rotate_left(h, cos_half[t], -sin_half[t], axis[t]);  /* R^T h */
+    const vec grad = angle_gradient(h, w->prefix[t], axis[t]);
+    if (t < encoding_start) {
+      grad_initial[qubit * 3 + t] += lane_sum(grad);
+    } else if (t < encoding_start + f) {
+      const int k = t - encoding_start, feature = (qubit + k) % f;
+      const size_t i = ((size_t)layer * q + qubit) * f + k;
+      grad_lambdas[i] += lane_sum(grad * w->features[feature]);  /* padded lanes: x = 0 */
+      if (grad_x) {
+        for (int b = 0; b < count; ++b) {
+          grad_x[(size_t)(start + b) * f + feature] += grad[b] * c->lambdas[i];
+        }
+      }
+    } else {
+      grad_weights[((size_t)layer * q + qubit) * 3 + (t - encoding_start - f)] += lane_sum(grad);
+    }
+  }
+}
+
+/*
+ * Gradients of the layer-0 quaternions from phi, the cotangent of the product state
+ * psi_0 = u_0 (x) ... (x) u_{q-1}, u_j = U_j|0> = (a0 - i a3, a2 - i a1): with
+ * c_j[s] = sum over the other qubits of conj(phi) prod_{i != j} u_i, dE/da0 = 2 Re c_j[0],
+ * dE/da3 = 2 Im c_j[0], dE/da2 = 2 Re c_j[1], dE/da1 = 2 Im c_j[1]. The qubits before j
+ * are contracted into `left` one at a time and those after j are the trailing product
+ * state, so all q cost about three passes over the state instead of q adjoint gates.
+ */
+static void product_state_backward(const circuit *c, workspace *w, const vec *phi,
+                                   quat *grad_q) {
+  const int q = c->n_qubits;
+  const quat *u = w->quaternions;  /* layer 0 */
+  /* trailing[offset_j + r]: product state of qubits j+1..q-1, offset_j = 2**(q-1-j) - 1 */
+  vec *trailing = w->trailing, *left = w->left;
+  trailing[0] = splat(1);
+  trailing[1] = splat(0);
+  for (int j = q - 1; j > 0; --j) {
+    const int64_t size = (int64_t)1 << (q - 1 - j), from = size - 1, to = 2 * size - 1;
+    const vec u0r = u[j].w, u0i = -u[j].z, u1r = u[j].y, u1i = -u[j].x;
+    for (int64_t r = 0; r < size; ++r) {
+      const vec vr = trailing[2 * (from + r)], vi = trailing[2 * (from + r) + 1];
+      trailing[2 * (to + r)] = u0r * vr - u0i * vi;
+      trailing[2 * (to + r) + 1] = u0r * vi + u0i * vr;
+      trailing[2 * (to + size + r)] = u1r * vr - u1i * vi;
+      trailing[2 * (to + size + r) + 1] = u1r * vi + u1i * vr;
+    }
+  }
+  const int64_t full = (int64_t)1 << q;
+  for (int64_t a = 0; a < full; ++a) {  /* left = conj(phi) */
+    left[2 * a] = phi[2 * a];
+    left[2 * a + 1] = -phi[2 * a + 1];
+  }
+  for (int j = 0; j < q; ++j) {
+    const int64_t half = (int64_t)1 << (q - 1 - j), offset = half - 1;
+    if (in_cone(c, 0, j)) {
+      vec cr[2], ci[2];
+      for (int bit = 0; bit < 2; ++bit) {
+        vec sum_r = splat(0), sum_i = splat(0);
+        for (int64_t r = 0; r < half; ++r) {
+          const vec lr = left[2 * (bit * half + r)], li = left[2 * (bit * half + r) + 1];
+          const vec vr = trailing[2 * (offset + r)], vi = trailing[2 * (offset + r) + 1];
+          sum_r += lr * vr - li * vi;
+          sum_i += lr * vi + li * vr;
+        }
+        cr[bit] = sum_r;
+        ci[bit] = sum_i;
+      }
+      grad_q[j] = (quat){2 * cr[0], 2 * ci[1], 2 * cr[1], 2 * ci[0]};
+    }
+    /* contract qubit j: left[r] <- u_j[0] left[r] + u_j[1] left[r + half] */
+    const vec u0r = u[j].w, u0i = -u[j].z, u1r = u[j].y, u1i = -u[j].x;
+    for (int64_t r = 0; r < half; ++r) {
+      const vec ar = left[2 * r], ai = left[2 * r + 1];
+      const vec br = left[2 * (r + half)], bi = left[2 * (r + half) + 1];
+      left[2 * r] = u0r * ar - u0i * ai + u1r * br - u1i * bi;
+      left[2 * r + 1] = u0r * ai + u0i * ar + u1r * bi + u1i * br;
+    }
+  }
 }
 
 /*
  * Backward from the states saved by qrl_forward and the output cotangents grad_out (B, m).
  * Accumulates (+=) into grad_lambdas (L, q, f), grad_weights (L, q, 3), grad_initial (q, 3)
- * and, where not NULL, grad_x (B, f). x (B, f) and lambdas (L, q, f) are the encoding's
- * inputs, angle = lambda[l, j, k] * x[b, (j + k) mod f]. Returns 0, or -1 out of memory.
+ * and, where not NULL, grad_x (B, f). Returns 0, or -1 when memory ran out.
  */
 int qrl_backward(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
-                 const int32_t *measured, const int32_t *cones, const real *enc_cos,
-                 const real *enc_sin, const real *weights, const real *initial,
-                 const real *signs, const real *x, const real *lambdas, const real *saved,
-                 const real *grad_out, real *grad_x, real *grad_lambdas, real *grad_weights,
-                 real *grad_initial) {
+                 const int32_t *measured, const int32_t *cones, const real *x,
+                 const real *lambdas, const real *weights, const real *initial,
+                 const real *signs, const real *saved, const real *grad_out, real *grad_x,
+                 real *grad_lambdas, real *grad_weights, real *grad_initial) {
   const circuit c = {batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
-                     enc_cos, enc_sin, weights, initial, signs};
-  const int q = n_qubits, f = n_features;
+                     x, lambdas, weights, initial, signs};
+  const int q = n_qubits;
   const int64_t size = (int64_t)1 << q;
-  fixed_trig trig = {0};
-  workspace w = {0};
-  const size_t quaternion_count = (size_t)n_layers * q;
-  real *grad_q = malloc(quaternion_count * 4 * LANES * sizeof(real));
-  real *prefix = malloc(((size_t)f + 7) * 4 * LANES * sizeof(real));
-  int status = fixed_trig_init(&trig, &c) || workspace_init(&w, &c, 1) || !grad_q || !prefix
-               ? -1 : 0;
-  real *psi = w.state, *phi = w.state + (size_t)size * 2 * LANES;
-  for (int start = 0; status == 0 && start < batch; start += LANES) {
+  workspace w;
+  if (workspace_init(&w, &c, 1)) return -1;
+  vec *psi = w.state, *phi = w.state + 2 * size;
+  for (int start = 0; start < batch; start += LANES) {
     const int count = batch - start < LANES ? batch - start : LANES;
-    load_encoding(&c, start, count, w.cos_half, w.sin_half);
-    layer_quaternions(&c, &trig, w.cos_half, w.sin_half, w.rotations, w.quaternions);
-    memcpy(psi, saved + (size_t)(start / LANES) * size * 2 * LANES,
-           (size_t)size * 2 * LANES * sizeof(real));
-    /* phi = O psi, O = sum_m g_m Z_m per lane (padded lanes: g = 0) */
-    for (int64_t a = 0; a < size; ++a) {
-      real weight[LANES] = {0};
-      for (int m = 0; m < n_measured; ++m) {
-        const real sign = z_sign(a, q, measured[m]);
-        for (int b = 0; b < count; ++b) {
-          weight[b] += sign * grad_out[(size_t)(start + b) * n_measured + m];
-        }
-      }
-      const real *re = RE(psi, a), *im = IM(psi, a);
-      real *phi_re = RE(phi, a), *phi_im = IM(phi, a);
-      for (int b = 0; b < LANES; ++b) { phi_re[b] = weight[b] * re[b]; phi_im[b] = weight[b] * im[b]; }
+    load_features(&c, start, count, w.features);
+    layer_quaternions(&c, &w);
+    memcpy(psi, saved + (size_t)(start / LANES) * size * 2 * LANES, (size_t)size * 2 * sizeof(vec));
+    /* phi = O psi, O = sum_m g_m Z_m per lane (padded lanes: g = 0, so they add nothing) */
+    vec g[n_measured];
+    for (int m = 0; m < n_measured; ++m) {
+      g[m] = splat(0);
+      for (int b = 0; b < count; ++b) g[m][b] = grad_out[(size_t)(start + b) * n_measured + m];
     }
-    memset(grad_q, 0, quaternion_count * 4 * LANES * sizeof(real));
-    for (int layer = n_layers - 1; layer >= 0; --layer) {
-      for (int qubit = q - 1; qubit >= 0; --qubit) {
-        if (cones[layer] >> qubit & 1) {
-          const size_t i = ((size_t)layer * q + qubit) * 4 * LANES;
-          adjoint_gate(psi, phi, q, qubit, w.quaternions + i, grad_q + i);
-        }
+    for (int64_t a = 0; a < size; ++a) {
+      vec weight = splat(0);
+      for (int m = 0; m < n_measured; ++m) weight += z_sign(a, q, measured[m]) * g[m];
+      phi[2 * a] = weight * psi[2 * a];
+      phi[2 * a + 1] = weight * psi[2 * a + 1];
+    }
+    for (int layer = n_layers - 1; layer >= 1; --layer) {
+      int first = -1;  /* the gate that carries the previous layer's CZ ring */
+      for (int qubit = 0; qubit < q; ++qubit) {
+        if (in_cone(&c, layer, qubit)) { first = qubit; break; }
       }
-      if (layer > 0) {
+      if (first < 0) {
         apply_signs(psi, q, signs);
         apply_signs(phi, q, signs);
       }
+      for (int qubit = q - 1; qubit >= 0; --qubit) {
+        if (!in_cone(&c, layer, qubit)) continue;
+        const size_t i = (size_t)layer * q + qubit;
+        const quat grad_q = adjoint_gate(psi, phi, q, qubit, w.quaternions[i],
+                                         qubit == first ? signs : NULL);
+        rotations_backward(&c, &w, layer, qubit, start, count, grad_q, grad_x, grad_lambdas,
+                           grad_weights, grad_initial);
+      }
     }
-    /* each (layer, qubit) quaternion back to its angles */
-    for (int layer = 0; layer < n_layers; ++layer) {
-      for (int qubit = 0; qubit < q; ++qubit) {
-        if (!(cones[layer] >> qubit & 1)) continue;
-        const int n = layer_rotations(&c, &trig, w.cos_half, w.sin_half, layer, qubit,
-                                      w.rotations);
-        for (int b = 0; b < LANES; ++b) { prefix[b] = 1; prefix[LANES + b] = 0; }
-        memset(prefix + 2 * LANES, 0, 2 * LANES * sizeof(real));
-        for (int t = 0; t < n; ++t) {
-          real *next = prefix + (size_t)(t + 1) * 4 * LANES;
-          memcpy(next, prefix + (size_t)t * 4 * LANES, 4 * LANES * sizeof(real));
-          rotate_left(next, w.rotations[t].cos_half, w.rotations[t].sin_half,
-                      w.rotations[t].axis, 1);
-        }
-        /* h: the cotangent of the product pulled back through the rotations after t */
-        real h[4 * LANES], angle_grad[LANES];
-        memcpy(h, grad_q + ((size_t)layer * q + qubit) * 4 * LANES, sizeof h);
-        for (int t = n - 1; t >= 0; --t) {
-          const rotation *r = &w.rotations[t];
-          rotate_left(h, r->cos_half, r->sin_half, r->axis, -1);  /* conj(R) h = R^T h */
-          angle_gradient(h, prefix + (size_t)t * 4 * LANES, r->axis, angle_grad);
-          const int encoding_start = layer == 0 ? 3 : 0;
-          if (t < encoding_start) {
-            real sum = 0;
-            for (int b = 0; b < count; ++b) sum += angle_grad[b];
-            grad_initial[qubit * 3 + t] += sum;
-          } else if (t < encoding_start + f) {
-            const int k = t - encoding_start;
-            const int feature = (qubit + k) % f;
-            const size_t li = ((size_t)layer * q + qubit) * f + k;
-            real sum = 0;
-            for (int b = 0; b < count; ++b) {
-              sum += angle_grad[b] * x[(size_t)(start + b) * f + feature];
-            }
-            grad_lambdas[li] += sum;
-            if (grad_x) {
-              for (int b = 0; b < count; ++b) {
-                grad_x[(size_t)(start + b) * f + feature] += angle_grad[b] * lambdas[li];
-              }
-            }
-          } else {
-            real sum = 0;
-            for (int b = 0; b < count; ++b) sum += angle_grad[b];
-            grad_weights[((size_t)layer * q + qubit) * 3 + (t - encoding_start - f)] += sum;
-          }
-        }
+    /* layer 0: phi is now the cotangent of the product state */
+    quat grad_layer0[q];
+    product_state_backward(&c, &w, phi, grad_layer0);
+    for (int qubit = 0; qubit < q; ++qubit) {
+      if (in_cone(&c, 0, qubit)) {
+        rotations_backward(&c, &w, 0, qubit, start, count, grad_layer0[qubit], grad_x,
+                           grad_lambdas, grad_weights, grad_initial);
       }
     }
   }
-  free(prefix);
-  free(grad_q);
   workspace_free(&w);
-  fixed_trig_free(&trig);
-  return status;
+  return 0;
 }

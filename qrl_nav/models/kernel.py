@@ -3,15 +3,15 @@
 The circuit as one fused C kernel: forward and adjoint backward, loaded through ctypes.
 
 ``circuit_kernel.c`` simulates a whole batch per call with the samples in SIMD lanes and
-differentiates it by the adjoint method (see its header). It has no Python or torch
-dependency, so it builds in about two seconds with the system's C compiler; the library is
+differentiates it by the adjoint method (see its header), encoding trigonometry included.
+It has no Python or torch dependency, so it builds in about two seconds with the system's
+C compiler; the library is
 built on first use for this machine (``-O3 -march=native``) and cached under
 ``$QRL_NAV_CACHE`` (default ``~/.cache/qrl_nav``), keyed by the source, the flags, the
 compiler and the CPU, so a shared home directory never hands one CPU another's build.
 
 :class:`KernelCircuitFunction` makes it an autograd node: ``x, lambdas, weights,
-initial_weights -> <Z>``. The encoding's half-angle cos and sin come from ATen (vectorised
-trigonometry) and go in with the weights; everything else is in C.
+initial_weights -> <Z>``.
 """
 
 import ctypes
@@ -94,10 +94,10 @@ def _build(dtype: torch.dtype) -> ctypes.CDLL:
                                         f'{result.stderr.strip()}')
             os.replace(built, path)
     library = ctypes.CDLL(str(path))
-    # five sizes, then data pointers: measured, cones, cos, sin, weights, initial, signs, ...
+    # five sizes, then data pointers: measured, cones, x, lambdas, weights, initial, signs, ...
     header = [ctypes.c_int] * 5 + [ctypes.c_void_p] * 7
     library.qrl_forward.argtypes = header + [ctypes.c_void_p] * 2
-    library.qrl_backward.argtypes = header + [ctypes.c_void_p] * 8
+    library.qrl_backward.argtypes = header + [ctypes.c_void_p] * 6
     library.qrl_forward.restype = library.qrl_backward.restype = ctypes.c_int
     library.qrl_lanes.restype = ctypes.c_int
     return library
@@ -137,25 +137,19 @@ def _pointer(tensor: torch.Tensor | None):
     return None if tensor is None else ctypes.c_void_p(tensor.data_ptr())
 
 
-def _encoding_trig(circuit, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Half-angle cos and sin of the encoding, (L, q, f, B) contiguous, batch last."""
-    cos_half, sin_half = circuit.encoding_trig(x)
-    return cos_half.contiguous(), sin_half.contiguous()
-
-
-def _header(circuit, batch: int, tensors: list[torch.Tensor]) -> list:
+def _header(circuit, tensors: list[torch.Tensor]) -> list:
     """
     Return the leading arguments of both entry points.
 
     :param circuit: the circuit
-    :param batch: number of samples
-    :param tensors: cos, sin, weights, initial: contiguous, referenced until the call returns
+    :param tensors: x, lambdas, weights, initial weights: contiguous, of the circuit's
+        dtype, referenced until the call returns
     :return: ctypes arguments
     """
     for tensor in tensors:
         if not tensor.is_contiguous():
             raise ValueError('the circuit kernel needs contiguous tensors')
-    return [batch, circuit.n_qubits, circuit.n_layers, circuit.n_features,
+    return [tensors[0].shape[0], circuit.n_qubits, circuit.n_layers, circuit.n_features,
             len(circuit.measured), _pointer(circuit.kernel_measured),
             _pointer(circuit.kernel_cones), *[_pointer(t) for t in tensors],
             _pointer(circuit.cz_signs)]
@@ -177,45 +171,34 @@ class KernelCircuitFunction(torch.autograd.Function):
     def forward(ctx, x: torch.Tensor, lambdas: torch.Tensor, weights: torch.Tensor,
                 initial_weights: torch.Tensor, circuit) -> torch.Tensor:
         lib = library(x.dtype)
-        x = x.detach().contiguous()
+        tensors = [t.detach().contiguous() for t in (x, lambdas, weights, initial_weights)]
         batch = x.shape[0]
-        cos_half, sin_half = _encoding_trig(circuit, x)
         out = torch.empty(batch, len(circuit.measured), dtype=x.dtype)
-        needs_grad = any(ctx.needs_input_grad[:4])
         saved = None
-        if needs_grad:
+        if any(ctx.needs_input_grad[:4]):
             lanes = lib.qrl_lanes()
-            chunks = -(-batch // lanes)
-            saved = torch.empty(chunks, 2 ** circuit.n_qubits, 2, lanes, dtype=x.dtype)
-        weights = weights.detach().contiguous()
-        initial_weights = initial_weights.detach().contiguous()
-        header = _header(circuit, batch, [cos_half, sin_half, weights, initial_weights])
-        _check(lib.qrl_forward(*header, _pointer(out), _pointer(saved)), 'forward')
-        if needs_grad:
+            saved = torch.empty(-(-batch // lanes), 2 ** circuit.n_qubits, 2, lanes,
+                                dtype=x.dtype)
             ctx.circuit = circuit
-            ctx.save_for_backward(x, lambdas, weights, initial_weights, cos_half, sin_half,
-                                  saved)
+            ctx.save_for_backward(*tensors, saved)
+        _check(lib.qrl_forward(*_header(circuit, tensors), _pointer(out), _pointer(saved)),
+               'forward')
         return out
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad_out: torch.Tensor):
-        x, lambdas, weights, initial_weights, cos_half, sin_half, saved = ctx.saved_tensors
-        circuit = ctx.circuit
+        *tensors, saved = ctx.saved_tensors
+        x, lambdas, weights, initial_weights = tensors
         lib = library(x.dtype)
-        grad_out = grad_out.detach().to(x.dtype).contiguous()
+        grad_out = grad_out.to(x.dtype).contiguous()
         grad_x = torch.zeros_like(x) if ctx.needs_input_grad[0] else None
-        grad_lambdas = torch.zeros_like(lambdas)
-        grad_weights = torch.zeros_like(weights)
-        grad_initial = torch.zeros_like(initial_weights)
-        lambdas = lambdas.contiguous()
-        header = _header(circuit, x.shape[0], [cos_half, sin_half, weights, initial_weights])
-        status = lib.qrl_backward(*header, _pointer(x), _pointer(lambdas),
-                                  _pointer(saved), _pointer(grad_out), _pointer(grad_x),
-                                  _pointer(grad_lambdas), _pointer(grad_weights),
-                                  _pointer(grad_initial))
+        grads = [torch.zeros_like(t) for t in (lambdas, weights, initial_weights)]
+        status = lib.qrl_backward(*_header(ctx.circuit, tensors), _pointer(saved),
+                                  _pointer(grad_out), _pointer(grad_x),
+                                  *[_pointer(g) for g in grads])
         _check(status, 'backward')
-        return grad_x, grad_lambdas, grad_weights, grad_initial, None
+        return grad_x, *grads, None
 
 
 def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
