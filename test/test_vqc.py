@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from qrl_nav.models import quantum
+from qrl_nav.models import kernel, quantum
 from qrl_nav.models.quantum import ENCODING_AXES, ReuploadingCircuit
 from qrl_nav.models.zoo import build_actor_critic
 
@@ -244,6 +244,7 @@ def test_product_state_is_kron() -> None:
 
 
 CIRCUIT_OPTIONS = {
+    'kernel': {'method': 'kernel'},
     'halves': {'method': 'halves'},
     'blocks-1': {'method': 'blocks', 'block_size': 1},
     'blocks-2': {'method': 'blocks', 'block_size': 2},
@@ -261,6 +262,8 @@ def test_simulator_matches_dense_reference(implementation: str, use_light_cone: 
     options = CIRCUIT_OPTIONS[implementation]
     if n_qubits % options.get('block_size', 1):
         pytest.skip('block size does not divide the qubits')
+    if options['method'] == 'kernel':
+        assert_kernel_builds(F64)
     generator = torch.Generator().manual_seed(11)
     circuit = ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=F64,
                                  generator=generator, use_light_cone=use_light_cone, **options)
@@ -268,6 +271,12 @@ def test_simulator_matches_dense_reference(implementation: str, use_light_cone: 
     got = circuit(x)
     want = cached_reference(n_qubits, n_layers, measured, n_features)
     assert torch.allclose(got, want, atol=TOLERANCE)
+
+
+def assert_kernel_builds(dtype: torch.dtype) -> None:
+    """Require the C kernel wherever there is a C compiler (elsewhere circuits fall back)."""
+    if kernel.compiler() is not None:
+        assert kernel.available(dtype), kernel._FAILURES.get(dtype)
 
 
 @functools.cache
@@ -283,9 +292,11 @@ def cached_reference(n_qubits: int, n_layers: int, measured: tuple[int, ...],
 
 def test_light_cone_and_blocks_agree_in_gradient() -> None:
     x = torch.randn(3, 8, dtype=F64, generator=torch.Generator().manual_seed(2))
+    assert_kernel_builds(F64)
     results = []
     for method, block_size, cone in (('blocks', 1, False), ('blocks', 2, True),
-                                     ('blocks', 4, True), ('halves', None, True)):
+                                     ('blocks', 4, True), ('halves', None, True),
+                                     ('kernel', None, True), ('kernel', None, False)):
         circuit = ReuploadingCircuit(8, 4, 8, (0,), dtype=F64, block_size=block_size,
                                      use_light_cone=cone, method=method,
                                      generator=torch.Generator().manual_seed(3))
@@ -395,7 +406,17 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
         module, inputs = critic, [obs, action]
         forwards = (critic, lambda o, a: pennylane_critic(critic, o, a))
         weights = torch.tensor([[1.0]], dtype=F64)
+    # ours is the default method, the C kernel: check that it is what ran, in float64
+    assert module.circuit.method == quantum.DEFAULT_METHOD == 'kernel'
+    assert_kernel_builds(F64)
+    ran = []
+    hook = module.circuit.register_forward_hook(
+        lambda _module, _inputs, output: ran.append((type(output.grad_fn).__name__,
+                                                     output.dtype)))
     ours = outputs_and_gradients(module, inputs, forwards[0], weights)
+    hook.remove()
+    if kernel.compiler() is not None:
+        assert ran == [('KernelCircuitFunctionBackward', F64)], ran
     theirs = outputs_and_gradients(module, inputs, forwards[1], weights)
     assert len(ours) == len(theirs)
     for index, (got, want) in enumerate(zip(ours, theirs)):
@@ -418,9 +439,11 @@ def test_bench_pennylane_circuit_matches_ours(device_name: str) -> None:
 @pytest.mark.slow
 def test_compiled_circuit_matches_eager() -> None:
     """torch.compile gives the eager result and gradients (a minute or more of compilation)."""
-    eager = ReuploadingCircuit(4, 3, 8, (0,), generator=torch.Generator().manual_seed(1))
+    # torch.compile applies to the torch simulators, not to the default C kernel
+    eager = ReuploadingCircuit(4, 3, 8, (0,), generator=torch.Generator().manual_seed(1),
+                               method='blocks')
     compiled = ReuploadingCircuit(4, 3, 8, (0,), generator=torch.Generator().manual_seed(1),
-                                  compile=True)
+                                  method='blocks', compile=True)
     x = torch.rand(16, 8, generator=torch.Generator().manual_seed(2))
     results = []
     for circuit in (eager, compiled):
