@@ -67,9 +67,18 @@ class DDPGConfig:
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """Polyak averaging: target <- tau * source + (1 - tau) * target, in place."""
+    targets, sources = list(target.parameters()), list(source.parameters())
+    if len(targets) != len(sources):
+        raise ValueError(f'soft_update: {len(targets)} target weights, {len(sources)} source')
     with torch.no_grad():
-        for target_param, param in zip(target.parameters(), source.parameters(), strict=True):
-            target_param.mul_(1.0 - tau).add_(param, alpha=tau)
+        # target + tau (source - target): one fused call for all weights
+        torch._foreach_lerp_(targets, sources, tau)
+
+
+def clear_grads(module: nn.Module) -> None:
+    """Drop every gradient (``zero_grad(set_to_none=True)`` without the optimiser's hooks)."""
+    for param in module.parameters():
+        param.grad = None
 
 
 def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
@@ -86,6 +95,20 @@ def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
     return result
 
 
+def adam(groups: list[dict]) -> torch.optim.Adam:
+    """
+    Adam over parameter groups, fused into one kernel per step where torch has one.
+
+    The fused CPU Adam computes the same update as the default loop (to rounding) at about
+    half its per-step overhead, which matters for circuit models with a few hundred weights.
+
+    :param groups: parameter groups with their learning rates
+    :return: the optimiser
+    """
+    floating = all(p.is_floating_point() for group in groups for p in group['params'])
+    return torch.optim.Adam(groups, fused=True if floating else None)
+
+
 class DDPG:
     """The four networks, two optimisers and the update rule of DDPG."""
 
@@ -95,8 +118,8 @@ class DDPG:
         self.qf1 = critic
         self.actor_target = copy.deepcopy(actor)
         self.qf1_target = copy.deepcopy(critic)
-        self.actor_optimizer = torch.optim.Adam(_param_groups(actor, config))
-        self.q_optimizer = torch.optim.Adam(_param_groups(critic, config))
+        self.actor_optimizer = adam(_param_groups(actor, config))
+        self.q_optimizer = adam(_param_groups(critic, config))
         self.updates = 0
 
     @property
@@ -139,7 +162,7 @@ class DDPG:
                             + (1.0 - dones.view(-1, 1)) * self.config.gamma * qf1_next_target)
         qf1_a_values = self.qf1(obs, actions)
         qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
-        self.q_optimizer.zero_grad()
+        clear_grads(self.qf1)
         qf1_loss.backward()
         self.q_optimizer.step()
         self.updates += 1
@@ -147,7 +170,7 @@ class DDPG:
                    'losses/qf1_values': qf1_a_values.mean().item()}
         if self.updates % self.config.policy_frequency == 0:
             actor_loss = -self.qf1(obs, self._judged(self.actor(obs))).mean()
-            self.actor_optimizer.zero_grad()
+            clear_grads(self.actor)
             actor_loss.backward()
             self.actor_optimizer.step()
             soft_update(self.actor_target, self.actor, self.config.tau)

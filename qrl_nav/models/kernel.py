@@ -133,8 +133,8 @@ def available(dtype: torch.dtype = torch.float32) -> bool:
     return True
 
 
-def _pointer(tensor: torch.Tensor | None):
-    return None if tensor is None else ctypes.c_void_p(tensor.data_ptr())
+def _pointer(tensor: torch.Tensor | None) -> int | None:
+    return None if tensor is None else tensor.data_ptr()
 
 
 def _header(circuit, tensors: list[torch.Tensor]) -> list:
@@ -214,5 +214,12 @@ def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
     if x.dtype != circuit.lambdas.dtype:
         raise ValueError(f"input dtype {x.dtype} differs from the circuit's "
                          f'{circuit.lambdas.dtype}')
-    return KernelCircuitFunction.apply(x, circuit.lambdas, circuit.weights,
-                                       circuit.initial_weights, circuit)
+    parameters = (circuit.lambdas, circuit.weights, circuit.initial_weights)
+    if torch.is_grad_enabled() and (x.requires_grad or any(p.requires_grad for p in parameters)):
+        return KernelCircuitFunction.apply(x, *parameters, circuit)
+    # no graph to build: skip autograd's bookkeeping (target networks, action selection)
+    tensors = [t.detach().contiguous() for t in (x, *parameters)]
+    out = torch.empty(x.shape[0], len(circuit.measured), dtype=x.dtype)
+    _check(library(x.dtype).qrl_forward(*_header(circuit, tensors), _pointer(out), None),
+           'forward')
+    return out
