@@ -2,13 +2,15 @@
 """
 ``qrl-nav bench``: this project's circuit simulator against PennyLane, side by side.
 
-For each model and backend (``qrl_nav``, PennyLane ``default.qubit`` with backprop,
-``lightning.qubit`` with the adjoint method) on the same circuit, weights, batch and thread
-count, it times actor and critic forward+backward at batch 64, action selection at batch 1
-and one full DDPG update (critic step, actor step, both Adams, soft updates of the two
-targets: ``policy_frequency=1`` so that every update has all of them). Backends run
-interleaved, one measurement each per round, and the report holds medians, so a noisy
-shared machine slows them alike. PennyLane is optional: without it only ``qrl_nav`` runs.
+For each model and backend (``qrl_nav``, the default simulation method: the fused C kernel;
+``qrl_nav_torch``, the torch simulator 'blocks', through torch.compile unless uncompiled;
+PennyLane ``default.qubit`` with backprop, ``lightning.qubit`` with the adjoint method) on
+the same circuit, weights, batch and thread count, it times actor and critic
+forward+backward at batch 64, action selection at batch 1 and one full DDPG update (critic
+step, actor step, both Adams, soft updates of the two targets: ``policy_frequency=1`` so that
+every update has all of them). Backends run interleaved, one measurement each per round, and
+the report holds medians, so a noisy shared machine slows them alike. PennyLane is optional:
+without it only this project's backends run.
 """
 
 import argparse
@@ -23,18 +25,22 @@ import time
 import torch
 from torch import nn
 
-from qrl_nav.models.quantum import ENCODING_AXES, ReuploadingCircuit
+from qrl_nav.models import kernel
+from qrl_nav.models.quantum import DEFAULT_METHOD, ENCODING_AXES, ReuploadingCircuit
 from qrl_nav.models.zoo import build_actor_critic, parse_model_name
 
 DEFAULT_MODELS = ('q_4_3', 'q_4_5', 'q_8_3', 'q_8_5', 'q_12_5', 'h_4_3', 'h_8_5', 'c_16_16',
                   'c_256_256')
 QUICK_MODELS = ('q_8_5',)
-BACKENDS = ('qrl_nav', 'default.qubit', 'lightning.qubit')
+BACKENDS = ('qrl_nav', 'qrl_nav_torch', 'default.qubit', 'lightning.qubit')
+OWN_METHODS = {'qrl_nav': DEFAULT_METHOD, 'qrl_nav_torch': 'blocks'}
+"""This project's backends and their simulation methods; torch.compile applies to
+'qrl_nav_torch' only (the C kernel is compiled already)."""
 PENNYLANE_DIFF_METHODS = {'default.qubit': 'backprop', 'lightning.qubit': 'adjoint'}
 BATCH = 64
 MEASUREMENTS = ('actor_fb_ms', 'critic_fb_ms', 'act_ms', 'update_ms')
-REPEATS = {'qrl_nav': 20, 'default.qubit': 5, 'lightning.qubit': 2}
-QUICK_REPEATS = {'qrl_nav': 5, 'default.qubit': 2, 'lightning.qubit': 1}
+REPEATS = {'qrl_nav': 20, 'qrl_nav_torch': 10, 'default.qubit': 5, 'lightning.qubit': 2}
+QUICK_REPEATS = {'qrl_nav': 5, 'qrl_nav_torch': 3, 'default.qubit': 2, 'lightning.qubit': 1}
 SCALING_QUBITS = (4, 6, 8, 10, 12, 14, 16)
 SCALING_LAYERS = (3, 5)
 _QNODES: dict = {}
@@ -125,15 +131,19 @@ def build_backend(name: str, backend: str, *, compile: bool,
 
     :param name: model name
     :param backend: one of :data:`BACKENDS`
-    :param compile: torch.compile the ``qrl_nav`` circuits
+    :param compile: torch.compile the ``qrl_nav_torch`` circuits (the others ignore it)
     :param seed: initialisation seed (the same for every backend)
     :return: (actor, critic)
     """
-    family = parse_model_name(name).family
-    options = {'compile': compile} if family != 'classical' and backend == 'qrl_nav' else {}
+    if backend not in BACKENDS:
+        raise ValueError(f'backend must be one of {BACKENDS}, got {backend!r}')
+    options = {}
+    if parse_model_name(name).family != 'classical' and backend in OWN_METHODS:
+        options['method'] = OWN_METHODS[backend]
+        options['compile'] = compile and backend == 'qrl_nav_torch'
     actor, critic = build_actor_critic(name, generator=torch.Generator().manual_seed(seed),
                                        **options)
-    if backend != 'qrl_nav':
+    if backend not in OWN_METHODS:
         actor.circuit = PennyLaneCircuit(actor.circuit, backend)
         critic.circuit = PennyLaneCircuit(critic.circuit, backend)
     return actor, critic
@@ -170,7 +180,7 @@ class Subject:
         :param name: model name
         :param backend: one of :data:`BACKENDS`
         :param batch: the batch every measurement uses
-        :param compile: torch.compile the ``qrl_nav`` circuits
+        :param compile: torch.compile the ``qrl_nav_torch`` circuits
         :param warm_up: run every operation once before timing (else only action selection)
         """
         from qrl_nav.ddpg import DDPG, DDPGConfig
@@ -233,12 +243,17 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
     :param name: model name
     :param backends: backends to run (PennyLane ones are skipped for classical models)
     :param repeats: measurements per backend
-    :param compile: torch.compile the ``qrl_nav`` circuits
+    :param compile: torch.compile the ``qrl_nav_torch`` circuits
     :param warm_up_pennylane: run every PennyLane operation once before timing
     :param log: callable for progress lines, or None
-    :return: the model's result record
+    :return: the model's result record: per measurement, milliseconds by backend;
+        ``ratio_vs_default_qubit``, default.qubit's update time over ``qrl_nav``'s (None
+        without default.qubit), and ``ratio_vs_default_qubit_by_backend`` for every other
+        backend; ``kernel``, whether ``qrl_nav`` ran the C kernel (else it fell back to
+        'blocks', uncompiled)
     """
-    if parse_model_name(name).family == 'classical':
+    classical = parse_model_name(name).family == 'classical'
+    if classical:
         backends = ('qrl_nav',)
     batch = random_batch(BATCH)
     subjects = []
@@ -246,19 +261,22 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
         if log:
             log(f'{name}: warming up {backend}')
         subjects.append(Subject(name, backend, batch, compile=compile,
-                                warm_up=backend == 'qrl_nav' or warm_up_pennylane))
+                                warm_up=backend in OWN_METHODS or warm_up_pennylane))
     for round_index in range(max(repeats[backend] for backend in backends)):
         for subject in subjects:
             if round_index < repeats[subject.backend]:
                 subject.measure_once()
     record: dict = {'model': name, 'batch': BATCH, 'threads': torch.get_num_threads(),
-                    'compile': compile}
+                    'compile': compile,
+                    'kernel': None if classical else kernel.available(torch.float32)}
     medians = {subject.backend: subject.medians() for subject in subjects}
     for key in MEASUREMENTS:
         record[key] = {backend: round(values[key], 3) for backend, values in medians.items()}
     reference = medians.get('default.qubit', {}).get('update_ms')
-    record['ratio_vs_default_qubit'] = (round(reference / medians['qrl_nav']['update_ms'], 1)
-                                        if reference else None)
+    ratios = {backend: round(reference / values['update_ms'], 1) if reference else None
+              for backend, values in medians.items() if backend != 'default.qubit'}
+    record['ratio_vs_default_qubit'] = ratios['qrl_nav']
+    record['ratio_vs_default_qubit_by_backend'] = ratios
     record['warmup_s'] = {subject.backend: round(subject.warmup_s, 2) for subject in subjects}
     record['rss_growth_mb'] = {subject.backend: round(subject.rss_growth_mb, 1)
                                for subject in subjects}
@@ -267,7 +285,8 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
 
 
 def scaling(qubits: tuple[int, ...], layers: tuple[int, ...], repeats: int,
-            with_pennylane: bool, log=None) -> list[dict]:
+            with_pennylane: bool, log=None,
+            own_backends: tuple[str, ...] = tuple(OWN_METHODS)) -> list[dict]:
     """
     Critic forward+backward time at batch 64 against qubits and layers (uncompiled).
 
@@ -276,21 +295,25 @@ def scaling(qubits: tuple[int, ...], layers: tuple[int, ...], repeats: int,
     :param repeats: measurements per point
     :param with_pennylane: also time default.qubit up to 10 qubits
     :param log: callable for progress lines, or None
+    :param own_backends: this project's backends to time (default: the C kernel and, for
+        comparison, 'blocks')
     :return: one record per (backend, qubits, layers)
     """
     batch = random_batch(BATCH)
     points = []
     for n_layers in layers:
         for n_qubits in qubits:
-            backends = ['qrl_nav']
+            backends = list(own_backends)
             if with_pennylane and n_qubits <= 10:
                 backends.append('default.qubit')
             for backend in backends:
                 if log:
                     log(f'scaling: q_{n_qubits}_{n_layers} on {backend}')
                 _, critic = build_backend(f'q_{n_qubits}_{n_layers}', backend, compile=False)
+                if backend in OWN_METHODS:  # the first call builds the kernel
+                    critic(batch['obs'], batch['actions']).sum().backward()
                 times = []
-                for _ in range(repeats if backend == 'qrl_nav' else 2):
+                for _ in range(repeats if backend in OWN_METHODS else 2):
                     start = time.perf_counter()
                     critic(batch['obs'], batch['actions']).sum().backward()
                     times.append(1e3 * (time.perf_counter() - start))
@@ -363,19 +386,25 @@ def _bench_command(args: argparse.Namespace) -> int:
     models = args.models or (QUICK_MODELS if args.quick else DEFAULT_MODELS)
     for name in models:
         parse_model_name(name)
-    backends = ('qrl_nav',)
-    if not args.no_pennylane:
+    # qrl_nav always runs: the JSON's ratio_vs_default_qubit is its ratio
+    backends = ('qrl_nav', *[b for b in args.backends if b in OWN_METHODS and b != 'qrl_nav'])
+    pennylane = [b for b in args.backends if b not in OWN_METHODS]
+    if pennylane and not args.no_pennylane:
         if pennylane_available():
-            backends = ('qrl_nav', *[b for b in args.backends if b != 'qrl_nav'])
+            backends += tuple(pennylane)
         else:
-            print('qrl-nav bench: PennyLane is not installed; timing qrl_nav only',
+            print('qrl-nav bench: PennyLane is not installed; timing this project only',
                   file=sys.stderr)
     repeats = dict(QUICK_REPEATS if args.quick else REPEATS)
     if args.repeats:
-        repeats['qrl_nav'] = args.repeats
+        for backend in OWN_METHODS:
+            repeats[backend] = args.repeats
 
     def log(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
+
+    if not kernel.available(torch.float32):
+        log("qrl-nav bench: the circuit kernel is unavailable; 'qrl_nav' runs 'blocks'")
 
     records = [bench_model(name, backends, repeats, compile=use_compile,
                            warm_up_pennylane=not args.quick, log=log) for name in models]
@@ -386,7 +415,8 @@ def _bench_command(args: argparse.Namespace) -> int:
     if args.plot:
         qubits = (4, 8, 12) if args.quick else SCALING_QUBITS
         points = scaling(qubits, SCALING_LAYERS, 3 if args.quick else 5,
-                         with_pennylane=len(backends) > 1, log=log)
+                         with_pennylane='default.qubit' in backends, log=log,
+                         own_backends=tuple(b for b in backends if b in OWN_METHODS))
         plot_scaling(points, args.plot)
         log(f'wrote {args.plot}')
     if args.json:
@@ -395,8 +425,9 @@ def _bench_command(args: argparse.Namespace) -> int:
         print(markdown(records))
         if environment:
             print(f"\nenvironment: {environment.get('steps_per_s', 0.0):.0f} steps/s (3x3)")
-        print(f'\npeak memory: {_peak_rss_mb():.0f} MiB; threads: {torch.get_num_threads()}; '
-              f'compile: {use_compile}')
+        print(f'\nqrl_nav: {DEFAULT_METHOD!r} (C kernel); qrl_nav_torch: '
+              f"{OWN_METHODS['qrl_nav_torch']!r}, compile: {use_compile}")
+        print(f'peak memory: {_peak_rss_mb():.0f} MiB; threads: {torch.get_num_threads()}')
     return 0
 
 
@@ -429,21 +460,23 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     :param subparsers: the ``qrl-nav`` subparsers
     """
     parser = subparsers.add_parser(
-        'bench', help='time the circuit simulator against PennyLane',
+        'bench', help='time the circuit simulators against PennyLane',
         description=__doc__.split('\n\n')[1].replace('\n', ' '))
     parser.add_argument('--models', nargs='+', metavar='NAME',
                         help=f'models (default: {" ".join(DEFAULT_MODELS)})')
     parser.add_argument('--quick', action='store_true',
-                        help=f'{" ".join(QUICK_MODELS)}, few repeats, uncompiled, no '
-                             'PennyLane warm-up: under a minute on an idle machine')
+                        help=f'{" ".join(QUICK_MODELS)}, few repeats, qrl_nav_torch '
+                             'uncompiled, no PennyLane warm-up: under a minute on an idle '
+                             'machine')
     parser.add_argument('--json', action='store_true', help='print JSON records')
     parser.add_argument('--plot', metavar='FILE.png', help='write the scaling plot')
     parser.add_argument('--no-pennylane', action='store_true',
                         help='time this project only')
     parser.add_argument('--backends', nargs='+', choices=BACKENDS, default=list(BACKENDS),
-                        help='PennyLane devices to compare with (default: both)')
+                        help='backends to time (default: all; qrl_nav always runs)')
     parser.add_argument('--compile', dest='compile', action='store_true', default=None,
-                        help='torch.compile the circuits (default unless --quick)')
+                        help='torch.compile the qrl_nav_torch circuits (default unless '
+                             '--quick; the C kernel of qrl_nav is compiled already)')
     parser.add_argument('--no-compile', dest='compile', action='store_false')
     parser.add_argument('--threads', type=int, default=1, help='torch threads (default 1)')
     parser.add_argument('--repeats', type=int, default=0,

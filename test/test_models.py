@@ -251,6 +251,26 @@ def test_bench_record_for_a_classical_model() -> None:
     assert '| c_7_7 | qrl_nav |' in markdown([record])
 
 
+def test_bench_record_for_a_circuit_model_has_both_own_backends() -> None:
+    from qrl_nav.bench import bench_model, build_backend, markdown
+
+    record = bench_model('q_4_3', ('qrl_nav', 'qrl_nav_torch'),
+                         {'qrl_nav': 2, 'qrl_nav_torch': 1}, compile=False)
+    assert set(record['update_ms']) == {'qrl_nav', 'qrl_nav_torch'}
+    assert all(value > 0 for value in record['update_ms'].values())
+    assert record['ratio_vs_default_qubit'] is None
+    assert record['ratio_vs_default_qubit_by_backend'] == {'qrl_nav': None,
+                                                           'qrl_nav_torch': None}
+    assert '| q_4_3 | qrl_nav_torch |' in markdown([record])
+    # torch.compile reaches the torch simulator only; the kernel is compiled C already
+    actor, critic = build_backend('q_4_3', 'qrl_nav_torch', compile=True)
+    assert actor.circuit.method == critic.circuit.method == 'blocks' and actor.circuit.compile
+    actor, _ = build_backend('q_4_3', 'qrl_nav', compile=True)
+    assert actor.circuit.method == 'kernel' and not actor.circuit.compile
+    with pytest.raises(ValueError, match='backend must be one of'):
+        build_backend('q_4_3', 'qrl', compile=False)
+
+
 def test_compile_flag_reaches_circuits_and_is_ignored_for_mlps() -> None:
     actor, critic = build_actor_critic('q_4_3', compile=True)
     assert actor.circuit.compile and critic.circuit.compile

@@ -427,10 +427,12 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
 
 
 @pytest.mark.parametrize('device_name', ['default.qubit', 'lightning.qubit'])
-def test_bench_pennylane_circuit_matches_ours(device_name: str) -> None:
+@pytest.mark.parametrize('own,method', [('qrl_nav', 'kernel'), ('qrl_nav_torch', 'blocks')])
+def test_bench_pennylane_circuit_matches_ours(device_name: str, own: str, method: str) -> None:
     from qrl_nav.bench import build_backend
 
-    ours, _ = build_backend('q_4_3', 'qrl_nav', compile=False)
+    ours, _ = build_backend('q_4_3', own, compile=False)
+    assert ours.circuit.method == method and not ours.circuit.compile
     theirs, _ = build_backend('q_4_3', device_name, compile=False)
     obs, _ = random_batch(3, 4)
     obs = obs.float()
