@@ -541,7 +541,8 @@ class ReuploadingCircuit(nn.Module):
         self._schedule = self._build_schedule()
         rows = n_qubits // 2
         self._halves = (rows, n_qubits - rows)
-        self._final_offset = self._schedule[1] if method == 'blocks' else 0
+        # 'kernel' falls back to 'blocks' where it cannot be built: measure for 'blocks' then
+        self._final_offset = self._schedule[1] if method != 'halves' else 0
         cone_masks = [sum(1 << qubit for qubit in cone) for cone in self._cones]
         self.register_buffer('kernel_cones', torch.tensor(cone_masks, dtype=torch.int32),
                              persistent=False)  # (L,) bit j: qubit j's gate is applied
