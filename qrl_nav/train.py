@@ -143,6 +143,7 @@ class Trainer:
         self.wall_s = 0.0
         self.recent = []  # (return, success) of the last episodes, for the progress bar
         self.obs = None
+        self.summary_extra = {}  # more summary.json fields (a stacked run names its seeds)
 
     # --- the loop -------------------------------------------------------------------
     def run(self, progress: bool = True) -> None:
@@ -150,67 +151,94 @@ class Trainer:
         from tqdm import tqdm
 
         config = self.config
+        bar = tqdm(total=config.steps, initial=self.global_step, disable=not progress,
+                   unit='step', dynamic_ncols=True, desc=f'{config.model} {config.maze}')
+        self.begin()
+        try:
+            while self.global_step < config.steps:
+                self.observe(self._action(self.obs))
+                if self.global_step > config.ddpg.learning_starts:
+                    batch = self.buffer.sample(config.ddpg.batch_size, self.sample_rng)
+                    self.losses.update(self.learner.update(batch))
+                bar.update(1)
+                if self.end_of_step():
+                    bar.set_postfix(**self.progress())
+        finally:
+            bar.close()
+            self.log_file.close()
+        self.finish()
+
+    def begin(self) -> None:
+        """Open the run directory and its log; reset the env for the first episode."""
+        config = self.config
         self.out_dir.mkdir(parents=True, exist_ok=True)
         (self.out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(),
                                                                 sort_keys=False))
         log_exists = (self.out_dir / 'episodes.csv').exists()
-        log_file = open(self.out_dir / 'episodes.csv', 'a', newline='')  # noqa: SIM115
-        log = csv.DictWriter(log_file, fieldnames=EPISODE_FIELDS)
+        self.log_file = open(self.out_dir / 'episodes.csv', 'a', newline='')  # noqa: SIM115
+        self.log = csv.DictWriter(self.log_file, fieldnames=EPISODE_FIELDS)
         if not log_exists:
-            log.writeheader()
-        bar = tqdm(total=config.steps, initial=self.global_step, disable=not progress,
-                   unit='step', dynamic_ncols=True, desc=f'{config.model} {config.maze}')
-        next_checkpoint = (self.global_step // config.checkpoint_every + 1) \
+            self.log.writeheader()
+        self.next_checkpoint = (self.global_step // config.checkpoint_every + 1) \
             * config.checkpoint_every
-        started = time.perf_counter() - self.wall_s
+        self.started = time.perf_counter() - self.wall_s
         if self.obs is None:
             self.obs, _ = self.env.reset(seed=config.seed if self.episode == 0 else None)
-        episode_return, episode_steps, losses = 0.0, 0, {}
-        try:
-            while self.global_step < config.steps:
-                action = self._action(self.obs)
-                next_obs, reward, terminated, truncated, info = self.env.step(action)
-                self.buffer.add(self.obs, next_obs, action, reward, terminated)
-                self.obs = next_obs
-                self.global_step += 1
-                episode_return += reward
-                episode_steps += 1
-                if self.global_step > config.ddpg.learning_starts:
-                    batch = self.buffer.sample(config.ddpg.batch_size, self.sample_rng)
-                    losses.update(self.learner.update(batch))
-                bar.update(1)
-                if not (terminated or truncated):
-                    continue
-                self.episode += 1
-                self.wall_s = time.perf_counter() - started
-                log.writerow({
-                    'episode': self.episode, 'global_step': self.global_step,
-                    'return': round(episode_return, 4), 'steps': episode_steps,
-                    'success': int(info['success']), 'collision': int(info['collision']),
-                    'qf1_loss': _fmt(losses.get('losses/qf1_loss')),
-                    'actor_loss': _fmt(losses.get('losses/actor_loss')),
-                    'qf1_values': _fmt(losses.get('losses/qf1_values')),
-                    'wall_s': round(self.wall_s, 2)})
-                self.recent = (self.recent + [(episode_return, bool(info['success']))])[-20:]
-                bar.set_postfix(ret=f'{episode_return:.2f}',
-                                success=f'{sum(s for _, s in self.recent)}/{len(self.recent)}')
-                episode_return, episode_steps = 0.0, 0
-                self.obs, _ = self.env.reset()
-                if self.global_step >= next_checkpoint:
-                    log_file.flush()
-                    self.save_checkpoint()
-                    next_checkpoint += config.checkpoint_every
-        finally:
-            bar.close()
-            log_file.close()
-        self.wall_s = time.perf_counter() - started
-        self.save_checkpoint(at_episode_start=episode_steps == 0)
+        self.episode_return, self.episode_steps, self.losses = 0.0, 0, {}
+        self.last_step = None
+
+    def observe(self, action: np.ndarray) -> None:
+        """Step the env with an action and store the transition (before any update)."""
+        next_obs, reward, terminated, truncated, info = self.env.step(action)
+        self.buffer.add(self.obs, next_obs, action, reward, terminated)
+        self.obs = next_obs
+        self.global_step += 1
+        self.episode_return += reward
+        self.episode_steps += 1
+        self.last_step = (terminated, truncated, info)
+
+    def end_of_step(self) -> bool:
+        """After the step's update: log and reset at an episode's end; True if it ended."""
+        terminated, truncated, info = self.last_step
+        if not (terminated or truncated):
+            return False
+        self.episode += 1
+        self.wall_s = time.perf_counter() - self.started
+        losses = self.losses
+        self.log.writerow({
+            'episode': self.episode, 'global_step': self.global_step,
+            'return': round(self.episode_return, 4), 'steps': self.episode_steps,
+            'success': int(info['success']), 'collision': int(info['collision']),
+            'qf1_loss': _fmt(losses.get('losses/qf1_loss')),
+            'actor_loss': _fmt(losses.get('losses/actor_loss')),
+            'qf1_values': _fmt(losses.get('losses/qf1_values')),
+            'wall_s': round(self.wall_s, 2)})
+        self.recent = (self.recent + [(self.episode_return, bool(info['success']))])[-20:]
+        self.last_return = self.episode_return
+        self.episode_return, self.episode_steps = 0.0, 0
+        self.obs, _ = self.env.reset()
+        if self.global_step >= self.next_checkpoint:
+            self.log_file.flush()
+            self.save_checkpoint()
+            self.next_checkpoint += self.config.checkpoint_every
+        return True
+
+    def progress(self) -> dict:
+        """Progress-bar fields: the last episode's return and the recent success count."""
+        return {'ret': f'{self.last_return:.2f}',
+                'success': f'{sum(s for _, s in self.recent)}/{len(self.recent)}'}
+
+    def finish(self) -> None:
+        """Write the final checkpoint, the policy and summary.json."""
+        config = self.config
+        self.wall_s = time.perf_counter() - self.started
+        self.save_checkpoint(at_episode_start=self.episode_steps == 0)
         self._save_policy(self.out_dir / 'policy.pt')
         summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,
                    'steps': self.global_step, 'episodes': self.episode,
                    'wall_s': round(self.wall_s, 1),
                    'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1),
-                   'machine': machine_description()}
+                   'machine': machine_description(), **self.summary_extra}
         (self.out_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
 
     def _save_policy(self, path: Path) -> None:

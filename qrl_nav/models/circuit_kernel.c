@@ -419,12 +419,8 @@ static void simulate(const circuit *c, const quat *quaternions, vec *state) {
   }
 }
 
-/*
- * Forward: expectation values out (B, m) of the measured wires. When saved is not NULL it
- * receives each chunk's final state, (ceil(B / LANES), 2**q, 2, LANES), for the backward.
- * Returns 0, or -1 when memory ran out.
- */
-int qrl_forward(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
+/* One network's forward (see qrl_forward). */
+static int forward_network(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
                 const int32_t *measured, const int32_t *cones, const real *x,
                 const real *lambdas, const real *weights, const real *initial,
                 const real *signs, real *out, real *saved) {
@@ -550,12 +546,8 @@ static void product_state_backward(const circuit *c, workspace *w, const vec *ph
   }
 }
 
-/*
- * Backward from the states saved by qrl_forward and the output cotangents grad_out (B, m).
- * Accumulates (+=) into grad_lambdas (L, q, f), grad_weights (L, q, 3), grad_initial (q, 3)
- * and, where not NULL, grad_x (B, f). Returns 0, or -1 when memory ran out.
- */
-int qrl_backward(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
+/* One network's backward (see qrl_backward). */
+static int backward_network(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
                  const int32_t *measured, const int32_t *cones, const real *x,
                  const real *lambdas, const real *weights, const real *initial,
                  const real *signs, const real *saved, const real *grad_out, real *grad_x,
@@ -613,5 +605,64 @@ int qrl_backward(int batch, int n_qubits, int n_layers, int n_features, int n_me
     }
   }
   workspace_free(&w);
+  return 0;
+}
+
+/* Elements per network of the circuit's arrays. */
+typedef struct { size_t x, lambdas, weights, initial, out, saved; } strides;
+
+static strides network_strides(int batch, int n_qubits, int n_layers, int n_features,
+                               int n_measured) {
+  const size_t chunks = ((size_t)batch + LANES - 1) / LANES;
+  return (strides){(size_t)batch * n_features, (size_t)n_layers * n_qubits * n_features,
+                   (size_t)n_layers * n_qubits * 3, (size_t)n_qubits * 3,
+                   (size_t)batch * n_measured, chunks * ((size_t)2 << n_qubits) * LANES};
+}
+
+/*
+ * Forward of n_networks circuits of one shape, each with its own weights and batch: arrays
+ * are stacked on a leading network axis, x (N, B, f), lambdas (N, L, q, f), weights
+ * (N, L, q, 3), initial (N, q, 3), out (N, B, m) the expectation values of the measured
+ * wires. When saved is not NULL it receives each chunk's final state,
+ * (N, ceil(B / LANES), 2**q, 2, LANES), for the backward. Returns 0, or -1 out of memory.
+ */
+int qrl_forward(int n_networks, int batch, int n_qubits, int n_layers, int n_features,
+                int n_measured, const int32_t *measured, const int32_t *cones, const real *x,
+                const real *lambdas, const real *weights, const real *initial,
+                const real *signs, real *out, real *saved) {
+  const strides s = network_strides(batch, n_qubits, n_layers, n_features, n_measured);
+  for (int n = 0; n < n_networks; ++n) {
+    if (forward_network(batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
+                        x + n * s.x, lambdas + n * s.lambdas, weights + n * s.weights,
+                        initial + n * s.initial, signs, out + n * s.out,
+                        saved ? saved + n * s.saved : NULL)) {
+      return -1;
+    }
+  }
+  return 0;
+}
+
+/*
+ * Backward from the states saved by qrl_forward and the output cotangents grad_out
+ * (N, B, m). Accumulates (+=) into grad_lambdas (N, L, q, f), grad_weights (N, L, q, 3),
+ * grad_initial (N, q, 3) and, where not NULL, grad_x (N, B, f). Returns 0, or -1 out of
+ * memory.
+ */
+int qrl_backward(int n_networks, int batch, int n_qubits, int n_layers, int n_features,
+                 int n_measured, const int32_t *measured, const int32_t *cones, const real *x,
+                 const real *lambdas, const real *weights, const real *initial,
+                 const real *signs, const real *saved, const real *grad_out, real *grad_x,
+                 real *grad_lambdas, real *grad_weights, real *grad_initial) {
+  const strides s = network_strides(batch, n_qubits, n_layers, n_features, n_measured);
+  for (int n = 0; n < n_networks; ++n) {
+    if (backward_network(batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
+                         x + n * s.x, lambdas + n * s.lambdas, weights + n * s.weights,
+                         initial + n * s.initial, signs, saved + n * s.saved,
+                         grad_out + n * s.out, grad_x ? grad_x + n * s.x : NULL,
+                         grad_lambdas + n * s.lambdas, grad_weights + n * s.weights,
+                         grad_initial + n * s.initial)) {
+      return -1;
+    }
+  }
   return 0;
 }

@@ -94,8 +94,8 @@ def _build(dtype: torch.dtype) -> ctypes.CDLL:
                                         f'{result.stderr.strip()}')
             os.replace(built, path)
     library = ctypes.CDLL(str(path))
-    # five sizes, then data pointers: measured, cones, x, lambdas, weights, initial, signs, ...
-    header = [ctypes.c_int] * 5 + [ctypes.c_void_p] * 7
+    # six sizes, then data pointers: measured, cones, x, lambdas, weights, initial, signs, ...
+    header = [ctypes.c_int] * 6 + [ctypes.c_void_p] * 7
     library.qrl_forward.argtypes = header + [ctypes.c_void_p] * 2
     library.qrl_backward.argtypes = header + [ctypes.c_void_p] * 6
     library.qrl_forward.restype = library.qrl_backward.restype = ctypes.c_int
@@ -141,15 +141,17 @@ def _header(circuit, tensors: list[torch.Tensor]) -> list:
     """
     Return the leading arguments of both entry points.
 
-    :param circuit: the circuit
+    :param circuit: the circuit (or a stack of circuits of one shape)
     :param tensors: x, lambdas, weights, initial weights: contiguous, of the circuit's
-        dtype, referenced until the call returns
+        dtype, referenced until the call returns; stacked, each with a leading network axis
     :return: ctypes arguments
     """
     for tensor in tensors:
         if not tensor.is_contiguous():
             raise ValueError('the circuit kernel needs contiguous tensors')
-    return [tensors[0].shape[0], circuit.n_qubits, circuit.n_layers, circuit.n_features,
+    x = tensors[0]
+    networks = x.shape[0] if x.dim() == 3 else 1
+    return [networks, x.shape[-2], circuit.n_qubits, circuit.n_layers, circuit.n_features,
             len(circuit.measured), _pointer(circuit.kernel_measured),
             _pointer(circuit.kernel_cones), *[_pointer(t) for t in tensors],
             _pointer(circuit.cz_signs)]
@@ -172,13 +174,13 @@ class KernelCircuitFunction(torch.autograd.Function):
                 initial_weights: torch.Tensor, circuit) -> torch.Tensor:
         lib = library(x.dtype)
         tensors = [t.detach().contiguous() for t in (x, lambdas, weights, initial_weights)]
-        batch = x.shape[0]
-        out = torch.empty(batch, len(circuit.measured), dtype=x.dtype)
+        out = _output(circuit, x)
         saved = None
         if any(ctx.needs_input_grad[:4]):
             lanes = lib.qrl_lanes()
-            saved = torch.empty(-(-batch // lanes), 2 ** circuit.n_qubits, 2, lanes,
-                                dtype=x.dtype)
+            # (N, chunks, 2**q, 2, lanes), without N for one network
+            saved = torch.empty(*x.shape[:-2], -(-x.shape[-2] // lanes), 2 ** circuit.n_qubits,
+                                2, lanes, dtype=x.dtype)
             ctx.circuit = circuit
             ctx.save_for_backward(*tensors, saved)
         _check(lib.qrl_forward(*_header(circuit, tensors), _pointer(out), _pointer(saved)),
@@ -201,13 +203,20 @@ class KernelCircuitFunction(torch.autograd.Function):
         return grad_x, *grads, None
 
 
+def _output(circuit, x: torch.Tensor) -> torch.Tensor:
+    return torch.empty(*x.shape[:-1], len(circuit.measured), dtype=x.dtype)
+
+
 def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
     """
     Run the circuit through the C kernel.
 
-    :param circuit: a ReuploadingCircuit
-    :param x: (B, f) input features, float32 or float64, on the CPU
-    :return: (B, len(measured)) expectation values, differentiable once
+    :param circuit: a ReuploadingCircuit, or a
+        :class:`~qrl_nav.models.stacked.StackedCircuit` (parameters with a leading network
+        axis N, one kernel call for all)
+    :param x: (B, f) input features, float32 or float64, on the CPU; (N, B, f) for a stack
+    :return: (B, len(measured)) expectation values, (N, B, len(measured)) for a stack,
+        differentiable once
     """
     if x.device.type != 'cpu':
         raise KernelUnavailable(f'the circuit kernel runs on the CPU, got {x.device}')
@@ -219,7 +228,7 @@ def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
         return KernelCircuitFunction.apply(x, *parameters, circuit)
     # no graph to build: skip autograd's bookkeeping (target networks, action selection)
     tensors = [t.detach().contiguous() for t in (x, *parameters)]
-    out = torch.empty(x.shape[0], len(circuit.measured), dtype=x.dtype)
+    out = _output(circuit, x)
     _check(library(x.dtype).qrl_forward(*_header(circuit, tensors), _pointer(out), None),
            'forward')
     return out
