@@ -95,20 +95,6 @@ def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
     return result
 
 
-def adam(groups: list[dict]) -> torch.optim.Adam:
-    """
-    Adam over parameter groups, fused into one kernel per step where torch has one.
-
-    The fused CPU Adam computes the same update as the default loop (to rounding) at about
-    half its per-step overhead, which matters for circuit models with a few hundred weights.
-
-    :param groups: parameter groups with their learning rates
-    :return: the optimiser
-    """
-    floating = all(p.is_floating_point() for group in groups for p in group['params'])
-    return torch.optim.Adam(groups, fused=True if floating else None)
-
-
 class DDPG:
     """The four networks, two optimisers and the update rule of DDPG."""
 
@@ -118,8 +104,10 @@ class DDPG:
         self.qf1 = critic
         self.actor_target = copy.deepcopy(actor)
         self.qf1_target = copy.deepcopy(critic)
-        self.actor_optimizer = adam(_param_groups(actor, config))
-        self.q_optimizer = adam(_param_groups(critic, config))
+        # torch's default (foreach) Adam, not fused=True: the fused kernel rounds a
+        # tensor's tail unlike its body, so stacked networks would drift from single ones
+        self.actor_optimizer = torch.optim.Adam(_param_groups(actor, config))
+        self.q_optimizer = torch.optim.Adam(_param_groups(critic, config))
         self.updates = 0
 
     @property
@@ -131,12 +119,25 @@ class DDPG:
         return scale * self.config.exploration_noise
 
     def act(self, obs: torch.Tensor, generator: torch.Generator | None = None,
-            explore: bool = True) -> torch.Tensor:
-        """Actor's action for a batch of observations, plus clipped Gaussian noise."""
+            explore: bool = True,
+            generators: list[torch.Generator] | None = None) -> torch.Tensor:
+        """
+        Actor's action for a batch of observations, plus clipped Gaussian noise.
+
+        :param obs: (B, obs_dim), or (N, B, obs_dim) for stacked networks
+        :param generator: source of the exploration noise
+        :param explore: add the noise
+        :param generators: stacked networks: one noise source per network instead
+        :return: actions of the obs' leading shape, within the bounds
+        """
         with torch.no_grad():
             action = self.actor(obs)
             if explore:
-                noise = torch.randn(action.shape, generator=generator, dtype=action.dtype)
+                if generators is not None:
+                    noise = torch.stack([torch.randn(action.shape[1:], generator=g,
+                                                     dtype=action.dtype) for g in generators])
+                else:
+                    noise = torch.randn(action.shape, generator=generator, dtype=action.dtype)
                 action = action + noise * self.noise_std
             return self.clip(action)
 
@@ -150,32 +151,55 @@ class DDPG:
         """Return the action the critic is asked about: clipped if ``clip_actions`` is set."""
         return self.clip(action) if self.config.clip_actions else action
 
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        """One DDPG step on a batch (obs, actions, rewards, next_obs, dones); returns metrics."""
+    def update(self, batch: dict[str, torch.Tensor]) -> dict:
+        """
+        One DDPG step on a batch (obs, actions, rewards, next_obs, dones).
+
+        A batch with a leading network axis, obs (N, B, obs_dim), trains stacked networks
+        (:mod:`qrl_nav.models.stacked`): each network's loss is its own batch mean and their
+        sum is minimised, so every network gets exactly its own gradient.
+
+        :return: metrics, floats; lists of N floats for stacked networks
+        """
         obs, actions = batch['obs'], batch['actions']
         rewards, next_obs, dones = batch['rewards'], batch['next_obs'], batch['dones']
+        stacked = obs.dim() == 3
         with torch.no_grad():
             next_state_actions = self._judged(self.actor_target(next_obs))
             qf1_next_target = self.qf1_target(next_obs, next_state_actions)
-            # (batch,) -> (batch, 1) so the sum broadcasts against the critic's output
-            next_q_value = (rewards.view(-1, 1)
-                            + (1.0 - dones.view(-1, 1)) * self.config.gamma * qf1_next_target)
+            # (..., batch) -> (..., batch, 1) so the sum broadcasts against the critic's output
+            next_q_value = (rewards.unsqueeze(-1)
+                            + (1.0 - dones.unsqueeze(-1)) * self.config.gamma * qf1_next_target)
         qf1_a_values = self.qf1(obs, actions)
-        qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
+        if stacked:
+            qf1_losses = ((qf1_a_values - next_q_value) ** 2).mean(dim=(-2, -1))  # (N,)
+            qf1_loss = qf1_losses.sum()
+        else:
+            qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
         clear_grads(self.qf1)
         qf1_loss.backward()
         self.q_optimizer.step()
         self.updates += 1
-        metrics = {'losses/qf1_loss': qf1_loss.item(),
-                   'losses/qf1_values': qf1_a_values.mean().item()}
+        if stacked:
+            metrics = {'losses/qf1_loss': qf1_losses.tolist(),
+                       'losses/qf1_values': qf1_a_values.detach().mean(dim=(-2, -1)).tolist()}
+        else:
+            metrics = {'losses/qf1_loss': qf1_loss.item(),
+                       'losses/qf1_values': qf1_a_values.mean().item()}
         if self.updates % self.config.policy_frequency == 0:
-            actor_loss = -self.qf1(obs, self._judged(self.actor(obs))).mean()
+            q_values = self.qf1(obs, self._judged(self.actor(obs)))
+            if stacked:
+                actor_losses = -q_values.mean(dim=(-2, -1))
+                actor_loss = actor_losses.sum()
+            else:
+                actor_loss = -q_values.mean()
             clear_grads(self.actor)
             actor_loss.backward()
             self.actor_optimizer.step()
             soft_update(self.actor_target, self.actor, self.config.tau)
             soft_update(self.qf1_target, self.qf1, self.config.tau)
-            metrics['losses/actor_loss'] = actor_loss.item()
+            metrics['losses/actor_loss'] = (actor_losses.tolist() if stacked
+                                            else actor_loss.item())
         return metrics
 
     def state_dict(self) -> dict:

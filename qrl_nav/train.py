@@ -385,6 +385,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--model', help='zoo name, e.g. q_8_5, h_4_5, c_256_256')
     train.add_argument('--maze', help='3x3, 4x4, 5x5 or a maze YAML')
     train.add_argument('--seed', type=int)
+    train.add_argument('--seeds', type=int, nargs='+', metavar='SEED',
+                       help='train these seeds of a circuit model (q_*) in one process, '
+                            'networks stacked; runs go to <out>_s<seed> (default out: '
+                            'runs/<model>_<maze>)')
     train.add_argument('--steps', type=int, help='total environment steps (default 120000)')
     train.add_argument('--checkpoint-every', type=int)
     train.add_argument('--feature-scaling', choices=FEATURE_SCALINGS)
@@ -456,6 +460,8 @@ def _config_from_args(args: argparse.Namespace) -> TrainConfig:
 def run_train(args: argparse.Namespace) -> int:
     if args.from_bag:
         return run_train_from_bags(args)
+    if args.seeds:
+        return run_train_stacked(args)
     if args.resume:
         expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed', 'feature_scaling',
                                                       'circuit_actor_output')}
@@ -472,10 +478,37 @@ def run_train(args: argparse.Namespace) -> int:
     out = trainer.out_dir
     print(f'trained {trainer.global_step} steps in {trainer.wall_s:.0f} s -> {out}')
     if not args.no_eval:
-        actor, _ = load_policy(str(out))
-        result = evaluate_actor(actor, trainer.config, trainer.config.eval_episodes)
-        (out / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
-        print(json.dumps(result))
+        _final_evaluation(trainer)
+    return 0
+
+
+def _final_evaluation(trainer: Trainer) -> None:
+    actor, _ = load_policy(str(trainer.out_dir))
+    result = evaluate_actor(actor, trainer.config, trainer.config.eval_episodes)
+    (trainer.out_dir / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
+    print(json.dumps({'run': str(trainer.out_dir), **result}))
+
+
+def run_train_stacked(args: argparse.Namespace) -> int:
+    from qrl_nav.stacked_train import StackedTrainer, seed_dirs
+
+    for flag in ('seed', 'resume'):
+        if getattr(args, flag) is not None:
+            raise ConfigError(f'--seeds and --{flag} exclude each other (resume a stacked '
+                              f'run seed by seed: --resume <out>_s<seed>)')
+    config = _config_from_args(args)
+    dirs = seed_dirs(args.out or f'runs/{config.model}_{config.maze}', args.seeds)
+    for out in dirs:
+        if (out / 'checkpoint.pt').exists():
+            raise CheckpointError(f'{out} already holds a run; use another --out')
+    stacked = StackedTrainer(config, args.seeds, dirs)
+    stacked.run(progress=not args.quiet)
+    wall_s = stacked.trainers[0].wall_s
+    print(f'trained seeds {args.seeds} for {config.steps} steps each in {wall_s:.0f} s -> '
+          f'{", ".join(str(d) for d in dirs)}')
+    if not args.no_eval:
+        for trainer in stacked.trainers:
+            _final_evaluation(trainer)
     return 0
 
 

@@ -883,7 +883,7 @@ class QuantumCritic(nn.Module):
         :return: (B, 1)
         """
         normalised = (action - self.action_bias) / self.action_scale
-        features = self.pre_layer(self.input_scaling(torch.cat([obs, normalised], dim=1)))
+        features = self.pre_layer(self.input_scaling(torch.cat([obs, normalised], dim=-1)))
         return self.circuit(features) * self.output_weights
 
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:

@@ -1,0 +1,184 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+N circuit networks of one architecture as one module, weights stacked on a network axis.
+
+Several seeds of a circuit model train in one process this way (``qrl-nav train --seeds``):
+every weight gets a leading axis N, inputs are (N, B, features), all N circuits run in one
+kernel call and every other operation of a DDPG update is one torch operation over the
+stack, so the per-operation overhead that dominates small circuits is paid once, not N
+times. The networks never mix: each one's loss is its own mean and the sum of the N losses
+has each network's own gradient.
+
+:class:`StackedCircuit` replaces a :class:`ReuploadingCircuit`; the actor and critic are
+the ordinary :class:`QuantumActor` and :class:`QuantumCritic` around it, with output
+weights of shape (N, 1, m) that broadcast over the batch. :func:`network_state` cuts one
+network's ``state_dict`` back out, in the single-network layout, so a stacked run's
+checkpoints and policies are ordinary ones.
+"""
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from qrl_nav.models.kernel import simulate_kernel
+from qrl_nav.models.quantum import QuantumActor, QuantumCritic, ReuploadingCircuit
+
+CIRCUIT_BUFFERS = ('cz_signs', 'kernel_cones', 'kernel_measured')
+
+
+class StackedCircuit(nn.Module):
+    """
+    N re-uploading circuits of one shape; ``forward(x)`` maps (N, B, f) to (N, B, m).
+
+    Parameters ``initial_weights`` (N, q, 3), ``weights`` (N, L, q, 3), ``lambdas``
+    (N, L, q, f), in :class:`ReuploadingCircuit`'s order. Runs on the C kernel only.
+    """
+
+    def __init__(self, circuits: Sequence[ReuploadingCircuit]) -> None:
+        """
+        Stack copies of the circuits' weights.
+
+        :param circuits: one or more circuits of the same shape, measured qubits and dtype
+        :raises ValueError: for circuits of different shapes
+        """
+        super().__init__()
+        if not circuits:
+            raise ValueError('StackedCircuit needs at least one circuit')
+        first = circuits[0]
+        shape = (first.n_qubits, first.n_layers, first.n_features, first.measured,
+                 tuple(first.kernel_cones.tolist()), first.lambdas.dtype)
+        for other in circuits[1:]:
+            other_shape = (other.n_qubits, other.n_layers, other.n_features, other.measured,
+                           tuple(other.kernel_cones.tolist()), other.lambdas.dtype)
+            if other_shape != shape:
+                raise ValueError(f'circuits to stack differ: {shape} and {other_shape}')
+        self.n_qubits, self.n_layers, self.n_features = first.n_qubits, first.n_layers, \
+            first.n_features
+        self.measured = first.measured
+        self.networks = len(circuits)
+        for name in ('initial_weights', 'weights', 'lambdas'):
+            stacked = torch.stack([getattr(c, name).detach() for c in circuits])
+            setattr(self, name, nn.Parameter(stacked.clone()))
+        for name in CIRCUIT_BUFFERS:
+            self.register_buffer(name, getattr(first, name).clone(), persistent=False)
+
+    def extra_repr(self) -> str:
+        """Summarise the stack's shape."""
+        return (f'networks={self.networks}, qubits={self.n_qubits}, layers={self.n_layers}, '
+                f'features={self.n_features}, measured={self.measured}')
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """
+        Return the expectation values <Z> of the measured qubits of every network.
+
+        :param x: (N, B, f) input features, network n's batch in x[n]
+        :return: (N, B, len(measured))
+        """
+        if x.dim() != 3 or x.shape[0] != self.networks or x.shape[2] != self.n_features:
+            raise ValueError(f'expected input of shape ({self.networks}, batch, '
+                             f'{self.n_features}), got {tuple(x.shape)}')
+        return simulate_kernel(self, x.contiguous())
+
+
+def _check_stackable(modules: Sequence[nn.Module]) -> None:
+    kinds = {type(module) for module in modules}
+    if len(kinds) != 1 or kinds.pop() not in (QuantumActor, QuantumCritic):
+        raise ValueError('only circuit models (q_*) stack: got '
+                         f'{sorted(type(m).__name__ for m in modules)}')
+    for module in modules:
+        if not isinstance(module.pre_layer, nn.Identity):
+            raise ValueError(f'{module.model_name}: hybrid models (a classical layer before '
+                             f'the circuit) do not stack')
+    first = modules[0]
+    for module in modules[1:]:
+        same_scaling = all(torch.equal(a, b) for a, b in
+                           zip(first.input_scaling.buffers(), module.input_scaling.buffers(),
+                               strict=True))
+        if module.model_name != first.model_name or not same_scaling:
+            raise ValueError('networks to stack need one model and one feature scaling')
+
+
+def _stack_output_weights(module: nn.Module, modules: Sequence[nn.Module]) -> None:
+    # (m,) per network -> (N, 1, m): broadcasts over the batch axis of (N, B, m)
+    stacked = torch.stack([m.output_weights.detach() for m in modules]).unsqueeze(1)
+    module.output_weights = nn.Parameter(stacked.clone())
+
+
+def stack_actors(actors: Sequence[QuantumActor]) -> QuantumActor:
+    """
+    Stack circuit actors of one architecture into one ``(N, B, obs) -> (N, B, act)`` actor.
+
+    :param actors: actors built by :func:`qrl_nav.models.zoo.build_actor_critic`
+    :return: a QuantumActor around a :class:`StackedCircuit`
+    :raises ValueError: for hybrid or classical actors, or mixed architectures
+    """
+    _check_stackable(actors)
+    first = actors[0]
+    low = float(first.action_bias[0] - first.action_scale[0])
+    high = float(first.action_bias[0] + first.action_scale[0])
+    actor = QuantumActor(StackedCircuit([a.circuit for a in actors]), action_low=low,
+                         action_high=high, input_scaling=first.input_scaling,
+                         output=first.output, model_name=first.model_name)
+    _stack_output_weights(actor, actors)
+    return actor
+
+
+def stack_critics(critics: Sequence[QuantumCritic]) -> QuantumCritic:
+    """
+    Stack circuit critics of one architecture into one ``(N, B, ...) -> (N, B, 1)`` critic.
+
+    :param critics: critics built by :func:`qrl_nav.models.zoo.build_actor_critic`
+    :return: a QuantumCritic around a :class:`StackedCircuit`
+    :raises ValueError: for hybrid or classical critics, or mixed architectures
+    """
+    _check_stackable(critics)
+    first = critics[0]
+    low = float(first.action_bias[0] - first.action_scale[0])
+    high = float(first.action_bias[0] + first.action_scale[0])
+    critic = QuantumCritic(StackedCircuit([c.circuit for c in critics]), action_low=low,
+                           action_high=high, action_dim=first.action_bias.numel(),
+                           input_scaling=first.input_scaling, model_name=first.model_name)
+    _stack_output_weights(critic, critics)
+    return critic
+
+
+def network_state(stacked: nn.Module, index: int, template: nn.Module) -> dict:
+    """
+    Cut network ``index`` out of a stacked module, as the single network's ``state_dict``.
+
+    :param stacked: from :func:`stack_actors` or :func:`stack_critics`
+    :param index: network, 0 <= index < N
+    :param template: a single network of the same architecture (gives names and shapes)
+    :return: a state_dict that ``template.load_state_dict`` takes
+    """
+    stacked_state = stacked.state_dict()
+    parameters = {name for name, _ in stacked.named_parameters()}
+    state = {}
+    for name, value in template.state_dict().items():
+        source = stacked_state[name]
+        state[name] = (source[index].reshape(value.shape) if name in parameters
+                       else source).detach().clone()
+    return state
+
+
+def network_optimizer_state(optimizer: torch.optim.Optimizer, index: int,
+                            template: nn.Module) -> dict:
+    """
+    Cut network ``index``'s moments out of the optimiser of a stacked module.
+
+    :param optimizer: Adam over the stacked module's parameter groups
+    :param index: network
+    :param template: a single network of the same architecture; its ``parameter_groups``
+        order is the optimiser's parameter order
+    :return: the state_dict of the single network's optimiser
+    """
+    state = optimizer.state_dict()
+    groups = template.parameter_groups()
+    shapes = [p.shape for key in ('body', 'output') for p in groups.get(key, [])]
+    per_network = {}
+    for key, values in state['state'].items():
+        per_network[key] = {name: (value[index].reshape(shapes[key])
+                                   if name != 'step' else value).detach().clone()
+                            for name, value in values.items()}
+    return {'state': per_network, 'param_groups': [dict(g) for g in state['param_groups']]}
