@@ -284,6 +284,44 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
     return record
 
 
+def bench_stacked(name: str, networks: int, repeats: int) -> dict:
+    """
+    One DDPG update per network: N single learners against one stack of N, interleaved.
+
+    :param name: a circuit model (q_*)
+    :param networks: stack size N
+    :param repeats: measurements of each
+    :return: ``{'model': 'stacked:<name>', 'networks', 'update_ms_single',
+        'update_ms_stacked_per_network', 'ratio'}`` (ratio: single over stacked per network)
+    """
+    from qrl_nav.ddpg import DDPG, DDPGConfig
+    from qrl_nav.models.stacked import stack_actors, stack_critics
+
+    config = DDPGConfig(policy_frequency=1)
+    pairs = [build_actor_critic(name, generator=torch.Generator().manual_seed(seed))
+             for seed in range(networks)]
+    single = DDPG(*pairs[0], config)
+    stacked = DDPG(stack_actors([a for a, _ in pairs]), stack_critics([c for _, c in pairs]),
+                   config)
+    batches = [random_batch(BATCH, seed) for seed in range(networks)]
+    stacked_batch = {key: torch.stack([b[key] for b in batches]) for key in batches[0]}
+    single.update(batches[0])
+    stacked.update(stacked_batch)
+    single_ms, stacked_ms = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        single.update(batches[0])
+        single_ms.append(1e3 * (time.perf_counter() - start))
+        start = time.perf_counter()
+        stacked.update(stacked_batch)
+        stacked_ms.append(1e3 * (time.perf_counter() - start) / networks)
+    single_median, stacked_median = statistics.median(single_ms), statistics.median(stacked_ms)
+    return {'model': f'stacked:{name}', 'networks': networks,
+            'update_ms_single': round(single_median, 3),
+            'update_ms_stacked_per_network': round(stacked_median, 3),
+            'ratio': round(single_median / stacked_median, 2)}
+
+
 def scaling(qubits: tuple[int, ...], layers: tuple[int, ...], repeats: int,
             with_pennylane: bool, log=None,
             own_backends: tuple[str, ...] = tuple(OWN_METHODS)) -> list[dict]:
@@ -409,6 +447,9 @@ def _bench_command(args: argparse.Namespace) -> int:
     records = [bench_model(name, backends, repeats, compile=use_compile,
                            warm_up_pennylane=not args.quick, log=log) for name in models]
     extra = []
+    if args.stacked > 1 and kernel.available(torch.float32):
+        extra += [bench_stacked(name, args.stacked, 10 if args.quick else 40) for name in models
+                  if parse_model_name(name).family == 'quantum']
     environment = None if args.quick else env_steps(1000)
     if environment:
         extra.append({'model': 'env:3x3', 'steps_per_s': environment.get('steps_per_s')})
@@ -423,6 +464,12 @@ def _bench_command(args: argparse.Namespace) -> int:
         print(json.dumps(records + extra))
     else:
         print(markdown(records))
+        for record in extra:
+            if record['model'].startswith('stacked:'):
+                print(f"\n{record['model'][8:]}, {record['networks']} networks stacked: "
+                      f"{record['update_ms_stacked_per_network']:.2f} ms per network's update "
+                      f"against {record['update_ms_single']:.2f} ms alone "
+                      f"({record['ratio']:.2f}x)")
         if environment:
             print(f"\nenvironment: {environment.get('steps_per_s', 0.0):.0f} steps/s (3x3)")
         print(f'\nqrl_nav: {DEFAULT_METHOD!r} (C kernel); qrl_nav_torch: '
@@ -479,6 +526,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                              '--quick; the C kernel of qrl_nav is compiled already)')
     parser.add_argument('--no-compile', dest='compile', action='store_false')
     parser.add_argument('--threads', type=int, default=1, help='torch threads (default 1)')
+    parser.add_argument('--stacked', type=int, default=4, metavar='N',
+                        help='also time N circuit networks updated as one stack against one '
+                             'alone (train --seeds; default 4, 0 to skip)')
     parser.add_argument('--repeats', type=int, default=0,
                         help='measurements of this project per operation')
     parser.set_defaults(func=_bench_command)

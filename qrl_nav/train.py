@@ -69,7 +69,9 @@ class TrainConfig:
     eval_start_noise_yaw_rad: float = 0.05  # start yaw noise of test episodes (std, rad)
     eval_seed: int = 1000  # seed of the test episodes' start noise
     threads: int = 1  # torch threads (1 on shared machines: 2 threads can be 300x slower)
-    compile: bool = False  # torch.compile the circuit simulator (~30 s warm-up, ~3x faster)
+    # torch.compile the PyTorch circuit simulator, which runs only where the C kernel cannot
+    # be built (no C compiler); the kernel itself needs no warm-up
+    compile: bool = False
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
 
     def __post_init__(self) -> None:
@@ -398,7 +400,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)
     train.add_argument('--compile', action='store_true', default=None,
-                       help='torch.compile the networks (worth it for 120k-step circuit runs)')
+                       help='torch.compile the PyTorch circuit simulator, the fallback where '
+                            'the C kernel cannot be built (no C compiler)')
     train.add_argument('--out', help='run directory (default runs/<model>_<maze>_s<seed>)')
     train.add_argument('--resume', metavar='DIR', help='continue the run in DIR')
     train.add_argument('--from-bag', nargs='+', metavar='BAG',

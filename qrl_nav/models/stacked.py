@@ -105,6 +105,12 @@ def _stack_output_weights(module: nn.Module, modules: Sequence[nn.Module]) -> No
     module.output_weights = nn.Parameter(stacked.clone())
 
 
+def _action_bounds(module: nn.Module) -> dict[str, float]:
+    """Return the bounds a single actor or critic was built with (bias -+ scale)."""
+    return {'action_low': float(module.action_bias[0] - module.action_scale[0]),
+            'action_high': float(module.action_bias[0] + module.action_scale[0])}
+
+
 def stack_actors(actors: Sequence[QuantumActor]) -> QuantumActor:
     """
     Stack circuit actors of one architecture into one ``(N, B, obs) -> (N, B, act)`` actor.
@@ -115,11 +121,9 @@ def stack_actors(actors: Sequence[QuantumActor]) -> QuantumActor:
     """
     _check_stackable(actors)
     first = actors[0]
-    low = float(first.action_bias[0] - first.action_scale[0])
-    high = float(first.action_bias[0] + first.action_scale[0])
-    actor = QuantumActor(StackedCircuit([a.circuit for a in actors]), action_low=low,
-                         action_high=high, input_scaling=first.input_scaling,
-                         output=first.output, model_name=first.model_name)
+    actor = QuantumActor(StackedCircuit([a.circuit for a in actors]), **_action_bounds(first),
+                         input_scaling=first.input_scaling, output=first.output,
+                         model_name=first.model_name)
     _stack_output_weights(actor, actors)
     return actor
 
@@ -134,10 +138,8 @@ def stack_critics(critics: Sequence[QuantumCritic]) -> QuantumCritic:
     """
     _check_stackable(critics)
     first = critics[0]
-    low = float(first.action_bias[0] - first.action_scale[0])
-    high = float(first.action_bias[0] + first.action_scale[0])
-    critic = QuantumCritic(StackedCircuit([c.circuit for c in critics]), action_low=low,
-                           action_high=high, action_dim=first.action_bias.numel(),
+    critic = QuantumCritic(StackedCircuit([c.circuit for c in critics]),
+                           **_action_bounds(first), action_dim=first.action_bias.numel(),
                            input_scaling=first.input_scaling, model_name=first.model_name)
     _stack_output_weights(critic, critics)
     return critic

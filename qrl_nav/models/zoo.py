@@ -169,9 +169,9 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
     :param dtype: parameter dtype
     :param feature_scaling: 'raw' or 'pi' (module docstring)
     :param generator: random source of the initialisation (actor first, then critic)
-    :param compile: run the circuits through ``torch.compile`` (minutes of warm-up on a busy
-        2-core machine, cached on disk for later processes, then several times faster);
-        MLPs always run eagerly, so it is ignored for classical models
+    :param compile: run the PyTorch circuit simulator through ``torch.compile`` where it
+        runs (circuits with ``method='blocks'`` or ``'halves'``, or where the C kernel cannot
+        be built); ignored by the kernel and by MLPs
     :param circuit_actor_output: 'linear' or 'tanh' (module docstring); circuits only
     :param circuit_options: for circuits, passed to :class:`ReuploadingCircuit`
         (``method``, ``block_size``, ``use_light_cone``)
