@@ -29,6 +29,8 @@ import torch
 SOURCE = Path(__file__).with_name('circuit_kernel.c')
 FLAGS = ('-O3', '-march=native', '-std=c11', '-shared', '-fPIC')
 VARIANTS = {torch.float32: (), torch.float64: ('-DREAL_IS_DOUBLE',)}
+MAX_QUBITS = 30
+"""The light cone travels as one int32 bit mask per layer."""
 _LIBRARIES: dict = {}
 _FAILURES: dict = {}
 _LOCK = threading.Lock()
@@ -220,6 +222,9 @@ def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
     """
     if x.device.type != 'cpu':
         raise KernelUnavailable(f'the circuit kernel runs on the CPU, got {x.device}')
+    if circuit.n_qubits > MAX_QUBITS:
+        raise KernelUnavailable(f'the circuit kernel handles up to {MAX_QUBITS} qubits, got '
+                                f'{circuit.n_qubits}')
     if x.dtype != circuit.lambdas.dtype:
         raise ValueError(f"input dtype {x.dtype} differs from the circuit's "
                          f'{circuit.lambdas.dtype}')

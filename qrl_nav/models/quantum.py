@@ -55,7 +55,7 @@ import warnings
 import torch
 from torch import nn
 
-from qrl_nav.models.kernel import KernelUnavailable, simulate_kernel
+from qrl_nav.models.kernel import MAX_QUBITS, KernelUnavailable, simulate_kernel
 
 ENCODING_AXES = ('X', 'Y', 'Z')
 """Rotation axis of encoding position k is ``ENCODING_AXES[k % 3]``."""
@@ -543,7 +543,9 @@ class ReuploadingCircuit(nn.Module):
         self._halves = (rows, n_qubits - rows)
         # 'kernel' falls back to 'blocks' where it cannot be built: measure for 'blocks' then
         self._final_offset = self._schedule[1] if method != 'halves' else 0
-        cone_masks = [sum(1 << qubit for qubit in cone) for cone in self._cones]
+        # int32 bit masks; past MAX_QUBITS the kernel refuses the circuit and 'blocks' runs
+        cone_masks = ([sum(1 << qubit for qubit in cone) for cone in self._cones]
+                      if n_qubits <= MAX_QUBITS else [0] * n_layers)
         self.register_buffer('kernel_cones', torch.tensor(cone_masks, dtype=torch.int32),
                              persistent=False)  # (L,) bit j: qubit j's gate is applied
         self.register_buffer('kernel_measured', torch.tensor(self.measured, dtype=torch.int32),
