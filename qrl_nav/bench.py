@@ -14,6 +14,7 @@ without it only this project's backends run.
 """
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -262,10 +263,18 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
             log(f'{name}: warming up {backend}')
         subjects.append(Subject(name, backend, batch, compile=compile,
                                 warm_up=backend in OWN_METHODS or warm_up_pennylane))
-    for round_index in range(max(repeats[backend] for backend in backends)):
-        for subject in subjects:
-            if round_index < repeats[subject.backend]:
-                subject.measure_once()
+    # as timeit does: no garbage collection inside a timing (PennyLane leaves millions of
+    # objects for the collector to walk), one collection between rounds
+    try:
+        for round_index in range(max(repeats[backend] for backend in backends)):
+            gc.collect()
+            gc.disable()
+            for subject in subjects:
+                if round_index < repeats[subject.backend]:
+                    subject.measure_once()
+            gc.enable()
+    finally:
+        gc.enable()
     record: dict = {'model': name, 'batch': BATCH, 'threads': torch.get_num_threads(),
                     'compile': compile,
                     'kernel': None if classical else kernel.available(torch.float32)}

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, fields
 import torch
 from torch import nn
 import torch.nn.functional as F  # noqa: N812
+from torch.optim.optimizer import _get_scalar_dtype
 
 from qrl_nav.errors import ConfigError, check_keys
 
@@ -75,10 +76,56 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
         torch._foreach_lerp_(targets, sources, tau)
 
 
-def clear_grads(module: nn.Module) -> None:
+def clear_grads(params: Iterable[torch.Tensor]) -> None:
     """Drop every gradient (``zero_grad(set_to_none=True)`` without the optimiser's hooks)."""
-    for param in module.parameters():
+    for param in params:
         param.grad = None
+
+
+class Adam(torch.optim.Adam):
+    """
+    ``torch.optim.Adam`` with its per-step bookkeeping trimmed, for networks of a few tensors.
+
+    With the options DDPG uses (no weight decay, amsgrad, maximize, capturable, foreach or
+    fused) ``step`` runs the arithmetic of torch's single-tensor Adam, operation for
+    operation, so results and ``state_dict`` are torch's to the bit (tested); it skips the
+    optimiser hooks and the profiler and dispatch layers, which cost more than the maths
+    for a circuit's few hundred weights. Other options go to torch's own ``step``.
+    """
+
+    _PLAIN = {'amsgrad': False, 'weight_decay': 0, 'maximize': False, 'capturable': False,
+              'differentiable': False, 'foreach': None, 'fused': None}
+
+    @torch.no_grad()
+    def step(self, closure=None):  # noqa: ANN001, ANN201 (torch's signature)
+        """Take one Adam step (see the class docstring)."""
+        if closure is not None or any(group.get(key) != value for group in self.param_groups
+                                      for key, value in self._PLAIN.items()):
+            return super().step(closure)
+        for group in self.param_groups:
+            beta1, beta2 = group['betas']
+            lr, eps = group['lr'], group['eps']
+            for param in group['params']:
+                grad = param.grad
+                if grad is None:
+                    continue
+                state = self.state[param]
+                if not state:
+                    state['step'] = torch.tensor(0.0, dtype=_get_scalar_dtype())
+                    state['exp_avg'] = torch.zeros_like(param,
+                                                        memory_format=torch.preserve_format)
+                    state['exp_avg_sq'] = torch.zeros_like(param,
+                                                           memory_format=torch.preserve_format)
+                exp_avg, exp_avg_sq, step_t = state['exp_avg'], state['exp_avg_sq'], state['step']
+                step_t += 1
+                exp_avg.lerp_(grad, 1 - beta1)
+                exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+                step = step_t.item()
+                step_size = lr / (1 - beta1 ** step)
+                bias_correction2_sqrt = (1 - beta2 ** step) ** 0.5
+                denom = (exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
+                param.addcdiv_(exp_avg, denom, value=-step_size)
+        return None
 
 
 def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
@@ -104,10 +151,13 @@ class DDPG:
         self.qf1 = critic
         self.actor_target = copy.deepcopy(actor)
         self.qf1_target = copy.deepcopy(critic)
-        # torch's default (foreach) Adam, not fused=True: the fused kernel rounds a
-        # tensor's tail unlike its body, so stacked networks would drift from single ones
-        self.actor_optimizer = torch.optim.Adam(_param_groups(actor, config))
-        self.q_optimizer = torch.optim.Adam(_param_groups(critic, config))
+        # not fused=True: the fused kernel rounds a tensor's tail unlike its body, so stacked
+        # networks would drift from single ones
+        self.actor_optimizer = Adam(_param_groups(actor, config))
+        self.q_optimizer = Adam(_param_groups(critic, config))
+        # parameter lists once: walking the modules costs more than a circuit's maths
+        self._params = {name: list(getattr(self, name).parameters())
+                        for name in ('actor', 'qf1', 'actor_target', 'qf1_target')}
         self.updates = 0
 
     @property
@@ -176,7 +226,7 @@ class DDPG:
             qf1_loss = qf1_losses.sum()
         else:
             qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
-        clear_grads(self.qf1)
+        clear_grads(self._params['qf1'])
         qf1_loss.backward()
         self.q_optimizer.step()
         self.updates += 1
@@ -193,11 +243,14 @@ class DDPG:
                 actor_loss = actor_losses.sum()
             else:
                 actor_loss = -q_values.mean()
-            clear_grads(self.actor)
+            clear_grads(self._params['actor'])
             actor_loss.backward()
             self.actor_optimizer.step()
-            soft_update(self.actor_target, self.actor, self.config.tau)
-            soft_update(self.qf1_target, self.qf1, self.config.tau)
+            with torch.no_grad():  # soft_update on the cached lists
+                torch._foreach_lerp_(self._params['actor_target'], self._params['actor'],
+                                     self.config.tau)
+                torch._foreach_lerp_(self._params['qf1_target'], self._params['qf1'],
+                                     self.config.tau)
             metrics['losses/actor_loss'] = (actor_losses.tolist() if stacked
                                             else actor_loss.item())
         return metrics

@@ -167,3 +167,34 @@ def test_replay_ring_overwrites_oldest_and_round_trips(tmp_path):
     loaded = ReplayBuffer.load(tmp_path / 'buffer.npz')
     assert loaded.position == buffer.position and loaded.full
     assert np.array_equal(loaded.obs, buffer.obs)
+
+
+def test_ddpg_adam_is_torch_adam_to_the_bit() -> None:
+    """The trimmed Adam takes torch's steps exactly and keeps torch's state_dict."""
+    from qrl_nav.ddpg import Adam
+
+    torch.manual_seed(0)
+    ours_params = [torch.nn.Parameter(torch.randn(shape)) for shape in ((5, 3), (7,), (1,))]
+    theirs_params = [torch.nn.Parameter(p.detach().clone()) for p in ours_params]
+
+    def groups(params: list) -> list[dict]:
+        return [{'params': params[:2], 'lr': 1e-3}, {'params': params[2:], 'lr': 1e-2}]
+
+    ours, theirs = Adam(groups(ours_params)), torch.optim.Adam(groups(theirs_params))
+    for _ in range(25):
+        for a, b in zip(ours_params, theirs_params, strict=True):
+            a.grad = torch.randn_like(a)
+            b.grad = a.grad.clone()
+        ours.step()
+        theirs.step()
+    for a, b in zip(ours_params, theirs_params, strict=True):
+        assert torch.equal(a, b)
+    mine, torch_state = ours.state_dict(), theirs.state_dict()
+    assert mine['param_groups'] == torch_state['param_groups']
+    for key, values in torch_state['state'].items():
+        for name, value in values.items():
+            assert torch.equal(mine['state'][key][name], value), (key, name)
+    # a checkpoint of torch's Adam continues in ours exactly
+    resumed = Adam(groups(ours_params))
+    resumed.load_state_dict(theirs.state_dict())
+    assert resumed.state_dict()['state'][0]['step'] == 25
