@@ -226,6 +226,20 @@ class Subject:
             operation()
             self.times[key].append(1e3 * (time.perf_counter() - start))
 
+    def back_to_back_update_ms(self, count: int = 30) -> float:
+        """Return the median of ``count`` DDPG updates run one after the other (ms)."""
+        times = []
+        gc.collect()
+        gc.disable()
+        try:
+            for _ in range(count):
+                start = time.perf_counter()
+                self.learner.update(self.batch)
+                times.append(1e3 * (time.perf_counter() - start))
+        finally:
+            gc.enable()
+        return statistics.median(times)
+
     def medians(self) -> dict[str, float]:
         """Return the median of every measurement (ms)."""
         return {key: statistics.median(values) for key, values in self.times.items() if values}
@@ -275,6 +289,10 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
             gc.enable()
     finally:
         gc.enable()
+    back_to_back = {}
+    for subject in subjects:
+        if subject.backend in OWN_METHODS:
+            back_to_back[subject.backend] = round(subject.back_to_back_update_ms(), 3)
     record: dict = {'model': name, 'batch': BATCH, 'threads': torch.get_num_threads(),
                     'compile': compile,
                     'kernel': None if classical else kernel.available(torch.float32)}
@@ -284,6 +302,9 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
     reference = medians.get('default.qubit', {}).get('update_ms')
     ratios = {backend: round(reference / values['update_ms'], 1) if reference else None
               for backend, values in medians.items() if backend != 'default.qubit'}
+    # the interleaved medians start every call on caches the other backends just used; a
+    # training loop runs updates back to back (with env steps between them)
+    record['update_ms_back_to_back'] = back_to_back
     record['ratio_vs_default_qubit'] = ratios['qrl_nav']
     record['ratio_vs_default_qubit_by_backend'] = ratios
     record['warmup_s'] = {subject.backend: round(subject.warmup_s, 2) for subject in subjects}
@@ -473,6 +494,9 @@ def _bench_command(args: argparse.Namespace) -> int:
         print(json.dumps(records + extra))
     else:
         print(markdown(records))
+        for record in records:
+            for backend, value in record.get('update_ms_back_to_back', {}).items():
+                print(f"{record['model']} {backend}: {value:.2f} ms per update back to back")
         for record in extra:
             if record['model'].startswith('stacked:'):
                 print(f"\n{record['model'][8:]}, {record['networks']} networks stacked: "
