@@ -27,7 +27,8 @@ def random_batch(generator: torch.Generator, batch: int = 64) -> dict[str, torch
             'dones': (torch.rand(batch, generator=generator) < 0.1).float()}
 
 
-@pytest.mark.parametrize('model,output', [('q_8_5', 'linear'), ('q_4_3', 'tanh'), ('q_4_3', 'linear'), ('q_8_5', 'tanh')])
+@pytest.mark.parametrize('model,output', [('q_8_5', 'linear'), ('q_4_3', 'tanh'),
+                                          ('q_4_3', 'linear'), ('q_8_5', 'tanh')])
 def test_stacked_update_is_each_network_own_update(model: str, output: str) -> None:
     """Three networks updated as a stack end where three separate learners end, bit for bit."""
     config = DDPGConfig(policy_frequency=1)
