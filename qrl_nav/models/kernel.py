@@ -28,6 +28,8 @@ import torch
 
 SOURCE = Path(__file__).with_name('circuit_kernel.c')
 FLAGS = ('-O3', '-march=native', '-std=c11', '-shared', '-fPIC')
+PORTABLE_FLAGS = ('-O3', '-std=c11', '-shared', '-fPIC')
+"""Tried when a compiler refuses -march=native (the kernel is then slower, not wrong)."""
 VARIANTS = {torch.float32: (), torch.float64: ('-DREAL_IS_DOUBLE',)}
 MAX_QUBITS = 30
 """The light cone travels as one int32 bit mask per layer."""
@@ -76,25 +78,38 @@ def _library_path(cc: str, flags: tuple[str, ...]) -> Path:
     return cache_dir() / f'circuit_kernel_{key.hexdigest()[:16]}.so'
 
 
+def _compile(cc: str, flags: tuple[str, ...], path: Path) -> str | None:
+    """Build the library at ``path``; return the compiler's complaint, or None."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # build beside the target, then rename: concurrent processes never load a half file
+    with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
+        built = Path(scratch) / path.name
+        result = subprocess.run([cc, *flags, '-o', str(built), str(SOURCE), '-lm'],
+                                capture_output=True, text=True, check=False)
+        if result.returncode != 0:
+            return result.stderr.strip()
+        os.replace(built, path)
+    return None
+
+
 def _build(dtype: torch.dtype) -> ctypes.CDLL:
     if dtype not in VARIANTS:
         raise KernelUnavailable(f'the C kernel handles float32 and float64, not {dtype}')
     cc = compiler()
     if cc is None:
         raise KernelUnavailable('no C compiler (cc, gcc or clang, or $CC) was found')
-    flags = FLAGS + VARIANTS[dtype]
-    path = _library_path(cc, flags)
-    if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # build beside the target, then rename: concurrent processes never load a half file
-        with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
-            built = Path(scratch) / path.name
-            result = subprocess.run([cc, *flags, '-o', str(built), str(SOURCE), '-lm'],
-                                    capture_output=True, text=True, check=False)
-            if result.returncode != 0:
-                raise KernelUnavailable(f'{cc} failed to build {SOURCE.name}:\n'
-                                        f'{result.stderr.strip()}')
-            os.replace(built, path)
+    errors = []
+    for base in (FLAGS, PORTABLE_FLAGS):
+        flags = base + VARIANTS[dtype]
+        path = _library_path(cc, flags)
+        if path.exists():
+            break
+        error = _compile(cc, flags, path)
+        if error is None:
+            break
+        errors.append(error)
+    else:
+        raise KernelUnavailable(f'{cc} failed to build {SOURCE.name}:\n{errors[0]}')
     library = ctypes.CDLL(str(path))
     # six sizes, then data pointers: measured, cones, x, lambdas, weights, initial, signs, ...
     header = [ctypes.c_int] * 6 + [ctypes.c_void_p] * 7
