@@ -641,23 +641,24 @@ class ReuploadingCircuit(nn.Module):
         if x.dim() != 2 or x.shape[1] != self.n_features:
             raise ValueError(f'expected input of shape (batch, {self.n_features}), '
                              f'got {tuple(x.shape)}')
-        if self.method == 'kernel':
+        method = self.method
+        if method == 'kernel':
             try:
                 return simulate_kernel(self, x)
             except KernelUnavailable as error:
                 _warn_kernel_unavailable(error)
-                return SIMULATORS[FALLBACK_METHOD](self, self.encoding_trig(x))
+                method = FALLBACK_METHOD  # compiled too where `compile` asks for it
         encoding = self.encoding_trig(x)
         if self.compile and not _COMPILE_FAILED:
             try:
-                return _compiled(SIMULATORS[self.method])(self, encoding)
+                return _compiled(SIMULATORS[method])(self, encoding)
             except Exception as error:  # noqa: BLE001 (any compiler failure: run eagerly)
                 if not _is_compiler_failure(error):
                     raise
                 _COMPILE_FAILED.append(repr(error))
                 warnings.warn(f'torch.compile failed, simulating eagerly: {error!r}',
                               RuntimeWarning, stacklevel=2)
-        return SIMULATORS[self.method](self, encoding)
+        return SIMULATORS[method](self, encoding)
 
 
 def simulate_blocks(circuit: ReuploadingCircuit,
@@ -743,8 +744,9 @@ COMPILE_OPTIONS = {'cpp_wrapper': True}
 """Inductor options: a C++ wrapper calls the ~50 kernels of a graph without Python."""
 _COMPILED: dict = {}
 _COMPILE_FAILED: list[str] = []
-_KERNEL_WARNED: list[str] = []
 """Set once torch.compile failed in this process (no C++ compiler, ...): then run eagerly."""
+_KERNEL_WARNED: list[str] = []
+"""Set once a circuit fell back from the kernel in this process (warn once)."""
 
 
 def _warn_kernel_unavailable(error: Exception) -> None:
