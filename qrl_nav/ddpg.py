@@ -13,7 +13,6 @@ from dataclasses import asdict, dataclass, fields
 
 import torch
 from torch import nn
-import torch.nn.functional as F  # noqa: N812
 from torch.optim.optimizer import _get_scalar_dtype
 
 from qrl_nav.errors import ConfigError, check_keys
@@ -68,7 +67,12 @@ class DDPGConfig:
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """Polyak averaging: target <- tau * source + (1 - tau) * target, in place."""
-    targets, sources = list(target.parameters()), list(source.parameters())
+    soft_update_params(list(target.parameters()), list(source.parameters()), tau)
+
+
+def soft_update_params(targets: list[torch.Tensor], sources: list[torch.Tensor],
+                       tau: float) -> None:
+    """:func:`soft_update` on parameter lists (the learner keeps its lists)."""
     if len(targets) != len(sources):
         raise ValueError(f'soft_update: {len(targets)} target weights, {len(sources)} source')
     with torch.no_grad():
@@ -213,7 +217,6 @@ class DDPG:
         """
         obs, actions = batch['obs'], batch['actions']
         rewards, next_obs, dones = batch['rewards'], batch['next_obs'], batch['dones']
-        stacked = obs.dim() == 3
         with torch.no_grad():
             next_state_actions = self._judged(self.actor_target(next_obs))
             qf1_next_target = self.qf1_target(next_obs, next_state_actions)
@@ -221,38 +224,24 @@ class DDPG:
             next_q_value = (rewards.unsqueeze(-1)
                             + (1.0 - dones.unsqueeze(-1)) * self.config.gamma * qf1_next_target)
         qf1_a_values = self.qf1(obs, actions)
-        if stacked:
-            qf1_losses = ((qf1_a_values - next_q_value) ** 2).mean(dim=(-2, -1))  # (N,)
-            qf1_loss = qf1_losses.sum()
-        else:
-            qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
+        # each network's mean squared error, () or (N,): F.mse_loss to the bit for one network
+        qf1_losses = ((qf1_a_values - next_q_value) ** 2).mean(dim=(-2, -1))
         clear_grads(self._params['qf1'])
-        qf1_loss.backward()
+        qf1_losses.sum().backward()
         self.q_optimizer.step()
         self.updates += 1
-        if stacked:
-            metrics = {'losses/qf1_loss': qf1_losses.tolist(),
-                       'losses/qf1_values': qf1_a_values.detach().mean(dim=(-2, -1)).tolist()}
-        else:
-            metrics = {'losses/qf1_loss': qf1_loss.item(),
-                       'losses/qf1_values': qf1_a_values.mean().item()}
+        # tolist(): a float for one network, a list of N floats for a stack
+        metrics = {'losses/qf1_loss': qf1_losses.tolist(),
+                   'losses/qf1_values': qf1_a_values.detach().mean(dim=(-2, -1)).tolist()}
         if self.updates % self.config.policy_frequency == 0:
-            q_values = self.qf1(obs, self._judged(self.actor(obs)))
-            if stacked:
-                actor_losses = -q_values.mean(dim=(-2, -1))
-                actor_loss = actor_losses.sum()
-            else:
-                actor_loss = -q_values.mean()
+            actor_losses = -self.qf1(obs, self._judged(self.actor(obs))).mean(dim=(-2, -1))
             clear_grads(self._params['actor'])
-            actor_loss.backward()
+            actor_losses.sum().backward()
             self.actor_optimizer.step()
-            with torch.no_grad():  # soft_update on the cached lists
-                torch._foreach_lerp_(self._params['actor_target'], self._params['actor'],
-                                     self.config.tau)
-                torch._foreach_lerp_(self._params['qf1_target'], self._params['qf1'],
-                                     self.config.tau)
-            metrics['losses/actor_loss'] = (actor_losses.tolist() if stacked
-                                            else actor_loss.item())
+            for name in ('actor', 'qf1'):
+                soft_update_params(self._params[f'{name}_target'], self._params[name],
+                                   self.config.tau)
+            metrics['losses/actor_loss'] = actor_losses.tolist()
         return metrics
 
     def state_dict(self) -> dict:

@@ -198,3 +198,37 @@ def test_ddpg_adam_is_torch_adam_to_the_bit() -> None:
     resumed = Adam(groups(ours_params))
     resumed.load_state_dict(theirs.state_dict())
     assert resumed.state_dict()['state'][0]['step'] == 25
+
+
+@pytest.mark.parametrize('model', ['c_7_7', 'q_4_3'])
+def test_update_is_cleanrl_update_to_the_bit(model: str) -> None:
+    """One network: the same weights as CleanRL's lines (F.mse_loss, -Q.mean(), Polyak)."""
+    import copy
+
+    import torch.nn.functional as F  # noqa: N812
+
+    config = DDPGConfig(policy_frequency=1)
+    ddpg = DDPG(*build_actor_critic(model, generator=torch.Generator().manual_seed(4)), config)
+    reference = copy.deepcopy(ddpg)
+    batch = fixed_batch()
+    for _ in range(3):
+        metrics = ddpg.update(batch)
+        with torch.no_grad():
+            next_actions = reference._judged(reference.actor_target(batch['next_obs']))
+            target = (batch['rewards'].view(-1, 1) + (1.0 - batch['dones'].view(-1, 1))
+                      * config.gamma * reference.qf1_target(batch['next_obs'], next_actions))
+        qf1_loss = F.mse_loss(reference.qf1(batch['obs'], batch['actions']), target)
+        reference.q_optimizer.zero_grad()
+        qf1_loss.backward()
+        reference.q_optimizer.step()
+        actor_loss = -reference.qf1(batch['obs'],
+                                    reference._judged(reference.actor(batch['obs']))).mean()
+        reference.actor_optimizer.zero_grad()
+        actor_loss.backward()
+        reference.actor_optimizer.step()
+        soft_update(reference.actor_target, reference.actor, config.tau)
+        soft_update(reference.qf1_target, reference.qf1, config.tau)
+        assert metrics['losses/qf1_loss'] == pytest.approx(qf1_loss.item(), rel=1e-6)
+    for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
+        for key, value in getattr(reference, name).state_dict().items():
+            assert torch.equal(getattr(ddpg, name).state_dict()[key], value), (name, key)
