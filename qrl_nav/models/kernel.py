@@ -189,20 +189,16 @@ class KernelCircuitFunction(torch.autograd.Function):
     @staticmethod
     def forward(ctx, x: torch.Tensor, lambdas: torch.Tensor, weights: torch.Tensor,
                 initial_weights: torch.Tensor, circuit) -> torch.Tensor:
-        lib = library(x.dtype)
-        tensors = [t.detach().contiguous() for t in (x, lambdas, weights, initial_weights)]
-        out = _output(circuit, x)
+        tensors = _inputs(x, lambdas, weights, initial_weights)
         saved = None
         if any(ctx.needs_input_grad[:4]):
-            lanes = lib.qrl_lanes()
+            lanes = library(x.dtype).qrl_lanes()
             # (N, chunks, 2**q, 2, lanes), without N for one network
             saved = torch.empty(*x.shape[:-2], -(-x.shape[-2] // lanes), 2 ** circuit.n_qubits,
                                 2, lanes, dtype=x.dtype)
             ctx.circuit = circuit
             ctx.save_for_backward(*tensors, saved)
-        _check(lib.qrl_forward(*_header(circuit, tensors), _pointer(out), _pointer(saved)),
-               'forward')
-        return out
+        return _forward(circuit, tensors, saved)
 
     @staticmethod
     @torch.autograd.function.once_differentiable
@@ -220,8 +216,18 @@ class KernelCircuitFunction(torch.autograd.Function):
         return grad_x, *grads, None
 
 
-def _output(circuit, x: torch.Tensor) -> torch.Tensor:
-    return torch.empty(*x.shape[:-1], len(circuit.measured), dtype=x.dtype)
+def _inputs(*tensors: torch.Tensor) -> list[torch.Tensor]:
+    """x, lambdas, weights, initial weights as the kernel reads them."""
+    return [t.detach().contiguous() for t in tensors]
+
+
+def _forward(circuit, tensors: list[torch.Tensor], saved: torch.Tensor | None) -> torch.Tensor:
+    """Run qrl_forward; return <Z> of shape (..., B, m), the final states into ``saved``."""
+    x = tensors[0]
+    out = torch.empty(*x.shape[:-1], len(circuit.measured), dtype=x.dtype)
+    _check(library(x.dtype).qrl_forward(*_header(circuit, tensors), _pointer(out),
+                                        _pointer(saved)), 'forward')
+    return out
 
 
 def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
@@ -247,8 +253,4 @@ def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
     if torch.is_grad_enabled() and (x.requires_grad or any(p.requires_grad for p in parameters)):
         return KernelCircuitFunction.apply(x, *parameters, circuit)
     # no graph to build: skip autograd's bookkeeping (target networks, action selection)
-    tensors = [t.detach().contiguous() for t in (x, *parameters)]
-    out = _output(circuit, x)
-    _check(library(x.dtype).qrl_forward(*_header(circuit, tensors), _pointer(out), None),
-           'forward')
-    return out
+    return _forward(circuit, _inputs(x, *parameters), None)
