@@ -27,6 +27,12 @@ from qrl_nav.models.quantum import QuantumActor, QuantumCritic, ReuploadingCircu
 CIRCUIT_BUFFERS = ('cz_signs', 'kernel_cones', 'kernel_measured')
 
 
+def _shape(circuit: ReuploadingCircuit) -> tuple:
+    """Return what circuits must share to stack: sizes, measured, light cone, dtype."""
+    return (circuit.n_qubits, circuit.n_layers, circuit.n_features, circuit.measured,
+            tuple(circuit.kernel_cones.tolist()), circuit.lambdas.dtype)
+
+
 class StackedCircuit(nn.Module):
     """
     N re-uploading circuits of one shape; ``forward(x)`` maps (N, B, f) to (N, B, m).
@@ -46,20 +52,17 @@ class StackedCircuit(nn.Module):
         if not circuits:
             raise ValueError('StackedCircuit needs at least one circuit')
         first = circuits[0]
-        shape = (first.n_qubits, first.n_layers, first.n_features, first.measured,
-                 tuple(first.kernel_cones.tolist()), first.lambdas.dtype)
         for other in circuits[1:]:
-            other_shape = (other.n_qubits, other.n_layers, other.n_features, other.measured,
-                           tuple(other.kernel_cones.tolist()), other.lambdas.dtype)
-            if other_shape != shape:
-                raise ValueError(f'circuits to stack differ: {shape} and {other_shape}')
+            if _shape(other) != _shape(first):
+                raise ValueError(f'circuits to stack differ: {_shape(first)} and '
+                                 f'{_shape(other)}')
         self.n_qubits, self.n_layers, self.n_features = first.n_qubits, first.n_layers, \
             first.n_features
         self.measured = first.measured
         self.networks = len(circuits)
         for name in ('initial_weights', 'weights', 'lambdas'):
-            stacked = torch.stack([getattr(c, name).detach() for c in circuits])
-            setattr(self, name, nn.Parameter(stacked.clone()))
+            setattr(self, name, nn.Parameter(torch.stack([getattr(c, name).detach()
+                                                          for c in circuits])))
         for name in CIRCUIT_BUFFERS:
             self.register_buffer(name, getattr(first, name).clone(), persistent=False)
 
@@ -92,9 +95,12 @@ def _check_stackable(modules: Sequence[nn.Module]) -> None:
                              f'the circuit) do not stack')
     first = modules[0]
     for module in modules[1:]:
-        same_scaling = all(torch.equal(a, b) for a, b in
-                           zip(first.input_scaling.buffers(), module.input_scaling.buffers(),
-                               strict=True))
+        buffers = list(module.input_scaling.buffers())
+        first_buffers = list(first.input_scaling.buffers())
+        same_scaling = (type(module.input_scaling) is type(first.input_scaling)
+                        and len(buffers) == len(first_buffers)
+                        and all(torch.equal(a, b)
+                                for a, b in zip(first_buffers, buffers, strict=True)))
         if module.model_name != first.model_name or not same_scaling:
             raise ValueError('networks to stack need one model and one feature scaling')
 
@@ -102,7 +108,7 @@ def _check_stackable(modules: Sequence[nn.Module]) -> None:
 def _stack_output_weights(module: nn.Module, modules: Sequence[nn.Module]) -> None:
     # (m,) per network -> (N, 1, m): broadcasts over the batch axis of (N, B, m)
     stacked = torch.stack([m.output_weights.detach() for m in modules]).unsqueeze(1)
-    module.output_weights = nn.Parameter(stacked.clone())
+    module.output_weights = nn.Parameter(stacked)
 
 
 def _action_bounds(module: nn.Module) -> dict[str, float]:
