@@ -481,15 +481,16 @@ def run_train(args: argparse.Namespace) -> int:
     out = trainer.out_dir
     print(f'trained {trainer.global_step} steps in {trainer.wall_s:.0f} s -> {out}')
     if not args.no_eval:
-        _final_evaluation(trainer)
+        _final_evaluation(trainer.out_dir, trainer.config)
     return 0
 
 
-def _final_evaluation(trainer: Trainer) -> None:
-    actor, _ = load_policy(str(trainer.out_dir))
-    result = evaluate_actor(actor, trainer.config, trainer.config.eval_episodes)
-    (trainer.out_dir / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
-    print(json.dumps({'run': str(trainer.out_dir), **result}))
+def _final_evaluation(out: Path, config: TrainConfig) -> None:
+    """Test a finished run's policy.pt, write its eval.json and print the result."""
+    actor, _ = load_policy(str(out))
+    result = evaluate_actor(actor, config, config.eval_episodes)
+    (out / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
+    print(json.dumps({'run': str(out), **result}))
 
 
 def run_train_stacked(args: argparse.Namespace) -> int:
@@ -511,7 +512,7 @@ def run_train_stacked(args: argparse.Namespace) -> int:
           f'{", ".join(str(d) for d in dirs)}')
     if not args.no_eval:
         for trainer in stacked.trainers:
-            _final_evaluation(trainer)
+            _final_evaluation(trainer.out_dir, trainer.config)
     return 0
 
 
@@ -527,10 +528,7 @@ def run_train_from_bags(args: argparse.Namespace) -> int:
     print(f'{summary["updates"]} updates on {summary["transitions"]} transitions from '
           f'{len(args.from_bag)} bag(s) in {summary["wall_s"]:.0f} s -> {out}')
     if not args.no_eval:
-        actor, _ = load_policy(str(out))
-        result = evaluate_actor(actor, config, config.eval_episodes)
-        (out / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
-        print(json.dumps(result))
+        _final_evaluation(out, config)
     return 0
 
 
