@@ -14,6 +14,7 @@ without it only this project's backends run.
 """
 
 import argparse
+import contextlib
 import gc
 import json
 import math
@@ -229,20 +230,32 @@ class Subject:
     def back_to_back_update_ms(self, count: int = 30) -> float:
         """Return the median of ``count`` DDPG updates run one after the other (ms)."""
         times = []
-        gc.collect()
-        gc.disable()
-        try:
+        with no_gc():
             for _ in range(count):
                 start = time.perf_counter()
                 self.learner.update(self.batch)
                 times.append(1e3 * (time.perf_counter() - start))
-        finally:
-            gc.enable()
         return statistics.median(times)
 
     def medians(self) -> dict[str, float]:
         """Return the median of every measurement (ms)."""
         return {key: statistics.median(values) for key, values in self.times.items() if values}
+
+
+@contextlib.contextmanager
+def no_gc():
+    """
+    Time without garbage collection, as timeit does, after one collection.
+
+    PennyLane leaves millions of objects for the collector to walk; a collection that falls
+    inside one backend's timing would be charged to it.
+    """
+    gc.collect()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
 
 
 def _peak_rss_mb() -> float:
@@ -277,18 +290,11 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
             log(f'{name}: warming up {backend}')
         subjects.append(Subject(name, backend, batch, compile=compile,
                                 warm_up=backend in OWN_METHODS or warm_up_pennylane))
-    # as timeit does: no garbage collection inside a timing (PennyLane leaves millions of
-    # objects for the collector to walk), one collection between rounds
-    try:
-        for round_index in range(max(repeats[backend] for backend in backends)):
-            gc.collect()
-            gc.disable()
+    for round_index in range(max(repeats[backend] for backend in backends)):
+        with no_gc():
             for subject in subjects:
                 if round_index < repeats[subject.backend]:
                     subject.measure_once()
-            gc.enable()
-    finally:
-        gc.enable()
     back_to_back = {}
     for subject in subjects:
         if subject.backend in OWN_METHODS:
@@ -338,13 +344,14 @@ def bench_stacked(name: str, networks: int, repeats: int) -> dict:
     single.update(batches[0])
     stacked.update(stacked_batch)
     single_ms, stacked_ms = [], []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        single.update(batches[0])
-        single_ms.append(1e3 * (time.perf_counter() - start))
-        start = time.perf_counter()
-        stacked.update(stacked_batch)
-        stacked_ms.append(1e3 * (time.perf_counter() - start) / networks)
+    with no_gc():
+        for _ in range(repeats):
+            start = time.perf_counter()
+            single.update(batches[0])
+            single_ms.append(1e3 * (time.perf_counter() - start))
+            start = time.perf_counter()
+            stacked.update(stacked_batch)
+            stacked_ms.append(1e3 * (time.perf_counter() - start) / networks)
     single_median, stacked_median = statistics.median(single_ms), statistics.median(stacked_ms)
     return {'model': f'stacked:{name}', 'networks': networks,
             'update_ms_single': round(single_median, 3),
