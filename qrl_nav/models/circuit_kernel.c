@@ -56,8 +56,6 @@ enum { AXIS_X, AXIS_Y, AXIS_Z };
 
 int qrl_lanes(void) { return LANES; }
 
-static inline vec load(const real *p) { vec v; memcpy(&v, p, sizeof v); return v; }
-static inline void store(real *p, vec v) { memcpy(p, &v, sizeof v); }
 static inline vec splat(real value) { return (vec){0} + value; }
 
 static inline real lane_sum(vec v) {
@@ -139,10 +137,10 @@ static inline void sincos_vec(vec t, vec *sin_out, vec *cos_out) {
 
 /* ------------------------------------------------------------------ quaternions */
 
-static const quat IDENTITY = {{0}, {0}, {0}, {0}};
+static const quat ZERO = {{0}, {0}, {0}, {0}};
 
 static inline quat identity(void) {
-  quat p = IDENTITY;
+  quat p = ZERO;
   p.w = splat(1);
   return p;
 }
@@ -217,7 +215,7 @@ static quat adjoint_gate(vec *restrict psi, vec *restrict phi, int n_qubits, int
   const int64_t size = (int64_t)1 << n_qubits;
   const int64_t stride = (int64_t)1 << (n_qubits - 1 - qubit);
   const quat inverse = dagger(a);
-  quat acc = IDENTITY;
+  quat acc = ZERO;
   for (int64_t high = 0; high < size; high += 2 * stride) {
     for (int64_t a0 = high; a0 < high + stride; ++a0) {
       const int64_t a1 = a0 + stride;
