@@ -43,8 +43,8 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_node = sim_node.node:main',
-            'agent_node = qrl_nav.agent_node:main',
-            'trainer_node = qrl_nav.trainer_node:main',
+            'agent_node = qrl_nav.nodes.agent_node:main',
+            'trainer_node = qrl_nav.nodes.trainer_node:main',
             'qrl-nav = qrl_nav.cli:main',
         ],
     },

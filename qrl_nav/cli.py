@@ -11,10 +11,10 @@ from qrl_nav.errors import QrlNavError
 COMMAND_MODULES = (
     'sim_node.calibrate',
     'qrl_nav.models.zoo',
-    'qrl_nav.train',
-    'qrl_nav.bench',
-    'qrl_nav.bag',
-    'qrl_nav.deploy',
+    'qrl_nav.learner.trainer',
+    'qrl_nav.bench.circuits',
+    'qrl_nav.bag.cli',
+    'qrl_nav.nodes.deploy',
     'qrl_nav.demo',
 )
 

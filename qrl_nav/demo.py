@@ -13,13 +13,13 @@ import json
 from pathlib import Path
 import time
 
-from qrl_nav.checkpoint import load_policy
+from qrl_nav.learner.checkpoint import load_policy
 
 DEMO_POLICY = 'q_8_5_3x3'  # the paper's 8-qubit, 5-layer circuit, 851 weights
 
 
 def step_evaluate(out: Path, policy: str, maze: str) -> dict:
-    from qrl_nav.train import evaluate_actor, evaluation_config
+    from qrl_nav.learner.trainer import evaluate_actor, evaluation_config
     from sim_node.calibrate import plot_trajectory
     from sim_node.mazes import load_maze
 
@@ -34,7 +34,7 @@ def step_evaluate(out: Path, policy: str, maze: str) -> dict:
 
 
 def step_dds(out: Path, policy: str, maze: str, episodes: int) -> dict:
-    from qrl_nav.deploy import run_dds_episodes
+    from qrl_nav.nodes.deploy import run_dds_episodes
 
     return run_dds_episodes(policy, maze, episodes, out / 'dds')
 

@@ -20,7 +20,7 @@ import shutil
 import numpy as np
 
 from qrl_nav import bag, transport
-from qrl_nav.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.mdp.kinematics import DiffDrive, wheels_to_twist
 from qrl_nav.transport import msgs
 from sim_node import calibrate
 from sim_node.env import MazeEnv

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.features import wrap_angle
-from qrl_nav.kinematics import DiffDrive
-from qrl_nav.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
+from qrl_nav.mdp.features import wrap_angle
+from qrl_nav.mdp.kinematics import DiffDrive
+from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
 from sim_node.mazes import WALL_THICKNESS_M, Maze, known_mazes, load_maze
 
 PLAN_RESOLUTION_M = 0.02

@@ -8,9 +8,9 @@ import gymnasium
 from gymnasium import spaces
 import numpy as np
 
-from qrl_nav.features import FeatureConfig, observation, scan_indices
-from qrl_nav.kinematics import DiffDrive
-from qrl_nav.reward import RewardConfig, step_reward
+from qrl_nav.mdp.features import FeatureConfig, observation, scan_indices
+from qrl_nav.mdp.kinematics import DiffDrive
+from qrl_nav.mdp.reward import RewardConfig, step_reward
 from sim_node.mazes import Maze, load_maze
 from sim_node.world import PHYSICS_DT_S, SUBSTEPS_PER_ACTION, World
 
@@ -35,7 +35,7 @@ class MazeEnv(gymnasium.Env):
 
     ## Observation space
 
-    ``Box((6,), float32)``, computed by :func:`qrl_nav.features.observation` from the
+    ``Box((6,), float32)``, computed by :func:`qrl_nav.mdp.features.observation` from the
     LaserScan-layout ranges, the yaw and the body-frame velocity, exactly as the ROS nodes
     compute it from ``/scan`` and ``/odom``:
 
@@ -54,7 +54,7 @@ class MazeEnv(gymnasium.Env):
 
     ## Rewards
 
-    Paper eq. 1 as :func:`qrl_nav.reward.step_reward` reads it (``reward`` argument):
+    Paper eq. 1 as :func:`qrl_nav.mdp.reward.step_reward` reads it (``reward`` argument):
     goal reached -> +10; collision -> -1; distance to the goal decreased by at least
     0.05 m -> that decrease; otherwise -0.2.
 
@@ -77,9 +77,9 @@ class MazeEnv(gymnasium.Env):
 
     ``maze`` (name such as ``'3x3'``, ``'maze_4x4'``, a YAML path or a Maze),
     ``scan_rays`` (LiDAR rays over the full circle), ``max_range_m`` (LiDAR range mapping
-    to 1.0), ``max_steps``, ``reward`` (:class:`~qrl_nav.reward.RewardConfig`),
+    to 1.0), ``max_steps``, ``reward`` (:class:`~qrl_nav.mdp.reward.RewardConfig`),
     ``start_noise_m``, ``start_noise_yaw_rad``, ``render_mode`` (None or 'rgb_array'),
-    ``drive`` (:class:`~qrl_nav.kinematics.DiffDrive`), ``drive_model`` (``'physics'``:
+    ``drive`` (:class:`~qrl_nav.mdp.kinematics.DiffDrive`), ``drive_model`` (``'physics'``:
     wheels under Bullet velocity control, or ``'kinematic'``: ideal wheels, ~8x faster;
     see :mod:`sim_node.world`).
 

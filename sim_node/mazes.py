@@ -28,7 +28,7 @@ import sys
 import yaml
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.kinematics import DiffDrive
+from qrl_nav.mdp.kinematics import DiffDrive
 
 MAZE_PATH_ENV = 'QRL_NAV_MAZE_PATH'
 WALL_THICKNESS_M = 0.04

@@ -33,7 +33,7 @@ topic              type                                  QoS       meaning
 ``initialpose``    geometry_msgs/PoseWithCovarianceSt.   reliable  reset the robot to this pose
 =================  ====================================  ========  ============================
 
-Commands are clipped to the wheel-speed bounds of :class:`~qrl_nav.kinematics.DiffDrive`
+Commands are clipped to the wheel-speed bounds of :class:`~qrl_nav.mdp.kinematics.DiffDrive`
 and rounded to float32, the dtype of ``MazeEnv``'s action space, so a command over topics
 applies exactly the wheel speeds the in-process environment applies for the same action.
 A command with a NaN is ignored with a warning.
@@ -74,9 +74,9 @@ import time
 import numpy as np
 
 from qrl_nav import transport
-from qrl_nav.episode import Throttle, clip_wheels, declare_drive_parameters, twist_command
-from qrl_nav.features import FeatureConfig, yaw_from_quaternion
-from qrl_nav.kinematics import DiffDrive
+from qrl_nav.mdp.episode import Throttle, clip_wheels, declare_drive_parameters, twist_command
+from qrl_nav.mdp.features import FeatureConfig, yaw_from_quaternion
+from qrl_nav.mdp.kinematics import DiffDrive
 from qrl_nav.transport import msgs
 from sim_node.mazes import load_maze
 from sim_node.world import PHYSICS_DT_S, World

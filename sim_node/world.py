@@ -45,8 +45,8 @@ import math
 import numpy as np
 import pybullet
 
-from qrl_nav.features import wrap_angle
-from qrl_nav.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.mdp.features import wrap_angle
+from qrl_nav.mdp.kinematics import DiffDrive, wheels_to_twist
 from sim_node.mazes import OBSTACLE_HALF_HEIGHT_M, WALL_HEIGHT_M, WALL_THICKNESS_M, Maze, load_maze
 
 PHYSICS_DT_S = 0.01

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from qrl_nav.kinematics import DiffDrive
-from qrl_nav.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
+from qrl_nav.mdp.kinematics import DiffDrive
+from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
 from sim_node.calibrate import add_commands, calibrate, plan_path, plot_trajectory, pursuit_action
 from sim_node.mazes import load_maze
 

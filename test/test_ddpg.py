@@ -5,10 +5,16 @@ import numpy as np
 import pytest
 import torch
 
-from qrl_nav.ddpg import DDPG, DDPGConfig, flat_parameters, load_flat_parameters, soft_update
 from qrl_nav.errors import ConfigError
+from qrl_nav.learner.ddpg import (
+    DDPG,
+    DDPGConfig,
+    flat_parameters,
+    load_flat_parameters,
+    soft_update,
+)
+from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.models.zoo import build_actor_critic
-from qrl_nav.replay import ReplayBuffer
 
 
 def fixed_batch(size: int = 64, seed: int = 0) -> dict[str, torch.Tensor]:
@@ -171,7 +177,7 @@ def test_replay_ring_overwrites_oldest_and_round_trips(tmp_path):
 
 def test_ddpg_adam_is_torch_adam_to_the_bit() -> None:
     """The trimmed Adam takes torch's steps exactly and keeps torch's state_dict."""
-    from qrl_nav.ddpg import Adam
+    from qrl_nav.learner.ddpg import Adam
 
     torch.manual_seed(0)
     ours_params = [torch.nn.Parameter(torch.randn(shape)) for shape in ((5, 3), (7,), (1,))]

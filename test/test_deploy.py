@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from qrl_nav.bag import BagReader
-from qrl_nav.deploy import run_dds_episodes, split_episodes
-from qrl_nav.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
+from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
+from qrl_nav.nodes.deploy import run_dds_episodes, split_episodes
 
 pytestmark = pytest.mark.dds
 

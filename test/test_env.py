@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.features import observation
-from qrl_nav.reward import RewardConfig
+from qrl_nav.mdp.features import observation
+from qrl_nav.mdp.reward import RewardConfig
 import sim_node  # noqa: F401 - registers the Gymnasium ids
 from sim_node.env import MazeEnv, bench_env_steps
 from sim_node.mazes import known_mazes, load_maze

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from qrl_nav.features import (
+from qrl_nav.mdp.features import (
     LIDAR_ANGLES_RAD,
     FeatureConfig,
     lidar_features,
@@ -16,7 +16,7 @@ from qrl_nav.features import (
     wrap_angle,
     yaw_from_quaternion,
 )
-from qrl_nav.kinematics import DiffDrive
+from qrl_nav.mdp.kinematics import DiffDrive
 
 
 def test_scan_indices_minus_pi_layout():

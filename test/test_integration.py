@@ -94,8 +94,8 @@ def wait_for(predicate, timeout_s: float, what: str, procs: Processes) -> None:
 
 def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
     """Sim, agent and trainer in lockstep; the trainer is SIGKILLed and resumes."""
-    from qrl_nav.checkpoint import CHECKPOINT_FORMAT, load_file
-    from qrl_nav.episode import replay_in_env, twist_command
+    from qrl_nav.learner.checkpoint import CHECKPOINT_FORMAT, load_file
+    from qrl_nav.mdp.episode import replay_in_env, twist_command
 
     run = tmp_path / 'run'
     params = tmp_path / 'trainer.yaml'
@@ -105,10 +105,10 @@ def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
         'ddpg': {'learning_starts': 80, 'batch_size': 16, 'buffer_size': 1000}}}}))
     procs.start('sim', 'sim_node.node', '--ros-args', '-p', 'lockstep:=true',
                 '-p', 'cmd_type:=twist_stamped', '-r', 'cmd_vel:=/trainer/cmd_vel')
-    procs.start('agent', 'qrl_nav.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+    procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
                 '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
                 '-p', 'exploration_noise:=1.0', '-p', 'seed:=3')
-    trainer = procs.start('trainer', 'qrl_nav.trainer_node', '--ros-args',
+    trainer = procs.start('trainer', 'qrl_nav.nodes.trainer_node', '--ros-args',
                           '--params-file', str(params))
     checkpoint = run / 'checkpoint.pt'
     wait_for(checkpoint.exists, 60, 'the first checkpoint', procs)
@@ -116,7 +116,8 @@ def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
     trainer.wait(10)
     saved_step = load_file(checkpoint, CHECKPOINT_FORMAT)['global_step']
     assert 60 <= saved_step < 240
-    procs.start('resumed', 'qrl_nav.trainer_node', '--ros-args', '--params-file', str(params))
+    procs.start('resumed', 'qrl_nav.nodes.trainer_node', '--ros-args', '--params-file',
+                str(params))
     assert procs.wait('resumed', 60) == 0, procs.logs()
     assert f'resuming {run} at step {saved_step}' in (procs.log_dir / 'resumed.err').read_text()
     summary = json.loads((run / 'summary.json').read_text())
@@ -219,7 +220,7 @@ print(json.dumps({'marks': marks, 'commands': commands}), flush=True)
 
 
 def test_agent_survives_bad_scans_and_zeroes_stale_sensors(procs):
-    agent = procs.start('agent', 'qrl_nav.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+    agent = procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
                         '-p', 'rate_hz:=20.0', '-p', 'watchdog_timeout_s:=0.5')
     procs.start('driver', code=FAULT_DRIVER)
     assert procs.wait('driver', 60) == 0, procs.logs()
@@ -265,7 +266,7 @@ print(json.dumps(commands), flush=True)
 def test_killing_sim_node_stops_the_agent(procs, tmp_path):
     sim = procs.start('sim', 'sim_node.node', '--ros-args', '-p', 'lockstep:=false',
                       '-p', 'control_period_s:=0.1')
-    procs.start('agent', 'qrl_nav.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+    procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
                 '-p', 'rate_hz:=10.0')
     stop_file = tmp_path / 'stop'
     procs.start('recorder', str(stop_file), code=RECORDER)
@@ -291,7 +292,7 @@ def test_bench_lockstep_reports_a_rate(procs):
     """bench_lockstep runs (in a child: it creates a participant); not a timing check."""
     procs.start('bench', code="""
         import json
-        from qrl_nav.trainer_node import bench_lockstep
+        from qrl_nav.nodes.trainer_node import bench_lockstep
         print(json.dumps(bench_lockstep(100, scan_rays=24, timeout_s=60)))
     """)
     assert procs.wait('bench', 120) == 0, procs.logs()

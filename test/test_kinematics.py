@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from qrl_nav.kinematics import DiffDrive, twist_to_wheels, wheels_to_twist
+from qrl_nav.mdp.kinematics import DiffDrive, twist_to_wheels, wheels_to_twist
 
 R_M, L_M = 0.035, 0.23
 

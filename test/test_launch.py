@@ -18,10 +18,10 @@ import textwrap
 import pytest
 import yaml
 
-from qrl_nav.ddpg import DDPGConfig
-from qrl_nav.features import LIDAR_ANGLES_RAD, FeatureConfig
-from qrl_nav.kinematics import DiffDrive
-from qrl_nav.train import TrainConfig
+from qrl_nav.learner.ddpg import DDPGConfig
+from qrl_nav.learner.trainer import TrainConfig
+from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig
+from qrl_nav.mdp.kinematics import DiffDrive
 
 REPO = Path(__file__).resolve().parent.parent
 NODES = ('sim_node', 'agent_node', 'trainer_node')
@@ -70,8 +70,8 @@ for node in ('sim_node', 'agent_node', 'trainer_node'):
 args += ['--params-file', sys.argv[2]]  # node entries: they beat the files' like -p cannot
 transport.init(args)
 from sim_node.node import SimNode
-from qrl_nav.agent_node import AgentNode
-from qrl_nav.trainer_node import TrainerNode
+from qrl_nav.nodes.agent_node import AgentNode
+from qrl_nav.nodes.trainer_node import TrainerNode
 declared = {}
 for cls in (SimNode, AgentNode, TrainerNode):
     node = cls()

@@ -16,9 +16,10 @@ import pytest
 import torch
 
 from qrl_nav import transport
-from qrl_nav.agent_node import Agent, load_actor
-from qrl_nav.ddpg import DDPGConfig, flat_parameters
-from qrl_nav.episode import (
+from qrl_nav.errors import CheckpointError
+from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
+from qrl_nav.learner.trainer import TrainConfig
+from qrl_nav.mdp.episode import (
     EpisodeTracker,
     Observation,
     clip_wheels,
@@ -27,11 +28,10 @@ from qrl_nav.episode import (
     stamp_ns,
     twist_command,
 )
-from qrl_nav.errors import CheckpointError
-from qrl_nav.features import FeatureConfig
-from qrl_nav.kinematics import DiffDrive, wheels_to_twist
-from qrl_nav.train import TrainConfig
-from qrl_nav.trainer_node import TopicTrainer
+from qrl_nav.mdp.features import FeatureConfig
+from qrl_nav.mdp.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.nodes.agent_node import Agent, load_actor
+from qrl_nav.nodes.trainer_node import TopicTrainer
 from qrl_nav.transport import msgs
 
 torch.set_num_threads(1)

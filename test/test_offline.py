@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from qrl_nav.cli import main
-from qrl_nav.episode import replay_in_env
 from qrl_nav.errors import BagError
-from qrl_nav.offline import transitions_from_bag
+from qrl_nav.learner.offline import transitions_from_bag
+from qrl_nav.mdp.episode import replay_in_env
 
 EXAMPLE_BAG = Path(__file__).resolve().parent.parent / 'bags' / 'example_3x3'
 
@@ -31,7 +31,7 @@ def test_example_bag_transitions_equal_the_env():
 
 
 def test_reward_variant_is_applied_to_recorded_transitions():
-    from qrl_nav.reward import RewardConfig
+    from qrl_nav.mdp.reward import RewardConfig
     literal, _ = transitions_from_bag(EXAMPLE_BAG, reward=RewardConfig(variant='paper_literal'))
     default, _ = transitions_from_bag(EXAMPLE_BAG)
     assert sum(t.reward for t in literal) < sum(t.reward for t in default) - 3.0

@@ -4,7 +4,7 @@
 import pytest
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS, RewardConfig, step_reward
+from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS, RewardConfig, step_reward
 
 PROGRESS = RewardConfig()
 LITERAL = RewardConfig(variant='paper_literal')

@@ -8,12 +8,12 @@ import json
 import pytest
 import torch
 
-from qrl_nav.checkpoint import load_policy
 from qrl_nav.cli import main
-from qrl_nav.ddpg import DDPG, DDPGConfig
+from qrl_nav.learner.checkpoint import load_policy
+from qrl_nav.learner.ddpg import DDPG, DDPGConfig
+from qrl_nav.learner.trainer import Trainer
 from qrl_nav.models.stacked import network_state, stack_actors, stack_critics
 from qrl_nav.models.zoo import build_actor_critic
-from qrl_nav.train import Trainer
 
 TINY = ['--model', 'q_4_3', '--maze', '3x3', '--learning-starts', '100',
         '--checkpoint-every', '200', '--quiet']
@@ -108,8 +108,8 @@ def test_seeds_errors_name_the_problem(tmp_path, capsys) -> None:
 
 def test_stacked_trainer_needs_one_model(tmp_path) -> None:
     from qrl_nav.errors import ConfigError
-    from qrl_nav.stacked_train import StackedTrainer, seed_dirs
-    from qrl_nav.train import TrainConfig
+    from qrl_nav.learner.stacked import StackedTrainer, seed_dirs
+    from qrl_nav.learner.trainer import TrainConfig
 
     config = TrainConfig(model='q_4_3', maze='3x3', steps=10)
     with pytest.raises(ConfigError, match='distinct'):

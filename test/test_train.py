@@ -11,9 +11,9 @@ import time
 import pytest
 import torch
 
-from qrl_nav.checkpoint import load_policy
 from qrl_nav.cli import main
-from qrl_nav.ddpg import flat_parameters
+from qrl_nav.learner.checkpoint import load_policy
+from qrl_nav.learner.ddpg import flat_parameters
 
 TINY = ['--model', 'c_7_7', '--maze', '3x3', '--seed', '3', '--learning-starts', '100',
         '--checkpoint-every', '200', '--quiet']
@@ -95,7 +95,7 @@ def test_bad_names_and_files_give_one_line_errors(tmp_path, capsys):
 
 
 def test_policy_of_another_architecture_is_refused(tmp_path):
-    from qrl_nav.checkpoint import CheckpointError, save_policy
+    from qrl_nav.learner.checkpoint import CheckpointError, save_policy
     from qrl_nav.models.zoo import build_actor_critic
     actor, _ = build_actor_critic('q_4_3')
     path = tmp_path / 'policy.pt'
@@ -112,7 +112,7 @@ def test_policy_of_another_architecture_is_refused(tmp_path):
 def test_table_pools_seeds_like_table_1(tmp_path, capsys):
     import yaml
 
-    from qrl_nav.train import TrainConfig, table_rows
+    from qrl_nav.learner.trainer import TrainConfig, table_rows
     evals = [{'successes': 10, 'episodes': 10, 'reward_mean': 12.0, 'reward_std': 0.0,
               'steps_mean': 20.0, 'steps_std': 0.0},
              {'successes': 0, 'episodes': 10, 'reward_mean': 0.0, 'reward_std': 0.0,
@@ -142,7 +142,7 @@ def test_circuit_actor_output_travels_with_the_run_and_the_policy(tmp_path):
     actor, metadata = load_policy(str(out))
     assert actor.output == 'tanh' and metadata['circuit_actor_output'] == 'tanh'
     # A file without the key was written before the option existed: the paper's map.
-    from qrl_nav.checkpoint import model_options
+    from qrl_nav.learner.checkpoint import model_options
     assert model_options({}) == {'feature_scaling': 'raw', 'circuit_actor_output': 'linear'}
     # Resuming with another output map is another architecture.
     resume = main(['train', '--resume', str(out), '--steps', '240', '--quiet', '--no-eval',
@@ -171,8 +171,8 @@ def test_evaluate_checkpoints_scores_every_kept_actor(tmp_path, capsys):
 
 @pytest.mark.parametrize('name', ['c_256_256_3x3', 'q_8_5_3x3', 'q_8_5_4x4', 'q_8_5_5x5'])
 def test_shipped_policies_reach_the_goal_above_t2(name, capsys):
-    from qrl_nav.checkpoint import shipped_policies
-    from qrl_nav.reward import THRESHOLDS
+    from qrl_nav.learner.checkpoint import shipped_policies
+    from qrl_nav.mdp.reward import THRESHOLDS
     assert name in shipped_policies()
     assert main(['evaluate', '--policy', name, '--episodes', '3', '--json']) == 0
     result = json.loads(capsys.readouterr().out)

@@ -429,7 +429,7 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
 @pytest.mark.parametrize('device_name', ['default.qubit', 'lightning.qubit'])
 @pytest.mark.parametrize('own,method', [('qrl_nav', 'kernel'), ('qrl_nav_torch', 'blocks')])
 def test_bench_pennylane_circuit_matches_ours(device_name: str, own: str, method: str) -> None:
-    from qrl_nav.bench import build_backend
+    from qrl_nav.bench.circuits import build_backend
 
     ours, _ = build_backend('q_4_3', own, compile=False)
     assert ours.circuit.method == method and not ours.circuit.compile

@@ -9,7 +9,7 @@ Choices the paper leaves open, made here and named:
 
 - Actions: CleanRL's ``action_bias + action_scale * y`` with scale (high - low) / 2 and
   bias (high + low) / 2; y = tanh(...) for MLPs, y = w_i <Z_i> for circuits (the actor is
-  not clipped: exploration clips, see ``qrl_nav.ddpg``).
+  not clipped: exploration clips, see ``qrl_nav.learner.ddpg``).
 - ``circuit_actor_output``: 'linear' is the paper's ``y = w_i <Z_i>``, which leaves [-1, 1]
   once an output weight grows past 1; 'tanh' squashes it, ``y = tanh(w_i <Z_i>)``, as
   CleanRL's actor does. Classical actors always end in tanh.
@@ -59,7 +59,7 @@ OUTPUT_INIT = 1.0
 
 OBS_LOW = (0.0, 0.0, 0.0, -math.pi, 0.0, 0.0)
 OBS_HIGH = (1.0, 1.0, 1.0, math.pi, 1.0, 1.0)
-"""Bounds of the six features (``qrl_nav.features``): 3 LiDAR, yaw, linear, angular speed."""
+"""Bounds of the six features (``qrl_nav.mdp.features``): 3 LiDAR, yaw, linear, angular speed."""
 
 
 @dataclass(frozen=True)

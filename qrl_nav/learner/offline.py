@@ -4,7 +4,7 @@
 A bag recorded in lockstep (by trainer_node, by `qrl-nav demo`, or `bags/example_3x3`)
 holds, per control step, one observation (`/scan` and `/odom` sharing a sim-time stamp,
 and one `/collision`) and the command that answered it. Transitions are rebuilt with the
-same code the trainer node runs (`qrl_nav.episode`: features, reward, episode rules):
+same code the trainer node runs (`qrl_nav.mdp.episode`: features, reward, episode rules):
 
 - observations are keyed by their stamp; a resent observation (same stamp) is skipped;
   the k-th `/collision` belongs to the k-th new observation (sim_node never resends it);
@@ -22,7 +22,9 @@ import time
 import numpy as np
 import torch
 
-from qrl_nav.episode import (
+from qrl_nav.errors import BagError
+from qrl_nav.learner.replay import ReplayBuffer
+from qrl_nav.mdp.episode import (
     EpisodeTracker,
     Observation,
     observation_from_messages,
@@ -30,10 +32,8 @@ from qrl_nav.episode import (
     stamp_ns,
     twist_command,
 )
-from qrl_nav.errors import BagError
-from qrl_nav.features import FeatureConfig
-from qrl_nav.replay import ReplayBuffer
-from qrl_nav.reward import RewardConfig
+from qrl_nav.mdp.features import FeatureConfig
+from qrl_nav.mdp.reward import RewardConfig
 
 # Command topics in order of preference: trainer_node's applied command, then the agent's.
 COMMAND_TOPICS = ('/trainer/cmd_vel', '/cmd_vel')
@@ -66,7 +66,7 @@ def transitions_from_bag(path: str | Path, maze: str | None = None,
     :param reward: reward reading to apply (default the paper's)
     :param max_steps: episode step limit of the recording (truncation)
     :param features: feature normalisation (default: max range 5 m)
-    :return: (list of :class:`qrl_nav.episode.Transition`, maze name)
+    :return: (list of :class:`qrl_nav.mdp.episode.Transition`, maze name)
     """
     from qrl_nav.bag import BagReader
     from sim_node.mazes import load_maze
@@ -137,7 +137,7 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
     """
     Learn offline: fill the replay buffer from bags, then run `config.steps` DDPG updates.
 
-    :param config: a :class:`qrl_nav.train.TrainConfig`; ``steps`` counts updates here
+    :param config: a :class:`qrl_nav.learner.trainer.TrainConfig`; ``steps`` counts updates here
     :param bags: bag directories
     :param out_dir: run directory (config.yaml, policy.pt, updates.csv, summary.json)
     :param progress: show a progress bar
@@ -147,8 +147,8 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
     from tqdm import tqdm
     import yaml
 
-    from qrl_nav.checkpoint import model_options, save_policy
-    from qrl_nav.train import build_learner, machine_description
+    from qrl_nav.learner.checkpoint import model_options, save_policy
+    from qrl_nav.learner.trainer import build_learner, machine_description
 
     transitions = []
     for path in bags:

@@ -17,9 +17,9 @@ from torch import nn
 from qrl_nav.errors import CheckpointError
 
 POLICY_FORMAT = 'qrl_nav.policy'
-CHECKPOINT_FORMAT = 'qrl_nav.checkpoint'
+CHECKPOINT_FORMAT = 'qrl_nav.learner.checkpoint'
 FORMAT_VERSION = 1
-POLICY_DIR = Path(__file__).parent / 'policies'
+POLICY_DIR = Path(__file__).resolve().parents[1] / 'policies'
 
 
 def atomic_save(payload: dict, path: str | Path) -> None:

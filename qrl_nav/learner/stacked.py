@@ -20,15 +20,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from qrl_nav.ddpg import DDPG
 from qrl_nav.errors import ConfigError
+from qrl_nav.learner.ddpg import DDPG
+from qrl_nav.learner.trainer import TrainConfig, Trainer
 from qrl_nav.models.stacked import (
     network_optimizer_state,
     network_state,
     stack_actors,
     stack_critics,
 )
-from qrl_nav.train import TrainConfig, Trainer
 
 
 class StackedLearnerView:

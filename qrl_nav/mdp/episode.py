@@ -3,9 +3,9 @@
 Observations and transitions from ROS messages, computed as ``sim_node.env.MazeEnv`` does.
 
 The agent and trainer nodes turn ``sensor_msgs/LaserScan`` + ``nav_msgs/Odometry`` into the
-six features with :func:`qrl_nav.features.observation` (any LaserScan layout), and the
+six features with :func:`qrl_nav.mdp.features.observation` (any LaserScan layout), and the
 trainer turns consecutive observations into transitions with
-:func:`qrl_nav.reward.step_reward` and the environment's episode rules: success when the
+:func:`qrl_nav.mdp.reward.step_reward` and the environment's episode rules: success when the
 robot is within the goal radius (checked first), collision when ``/collision`` says so,
 truncation after ``max_steps`` actions. Pure functions and one small class; no middleware.
 """
@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from qrl_nav.features import FeatureConfig, observation, yaw_from_quaternion
-from qrl_nav.kinematics import DiffDrive, twist_to_wheels
-from qrl_nav.reward import RewardConfig, step_reward
+from qrl_nav.mdp.features import FeatureConfig, observation, yaw_from_quaternion
+from qrl_nav.mdp.kinematics import DiffDrive, twist_to_wheels
+from qrl_nav.mdp.reward import RewardConfig, step_reward
 
 _DRIVE = DiffDrive()
 _REWARD = RewardConfig()

@@ -30,7 +30,8 @@ import numpy as np
 import torch
 import yaml
 
-from qrl_nav.checkpoint import (
+from qrl_nav.errors import CheckpointError, ConfigError, check_keys
+from qrl_nav.learner.checkpoint import (
     CHECKPOINT_FORMAT,
     FORMAT_VERSION,
     atomic_save,
@@ -41,10 +42,9 @@ from qrl_nav.checkpoint import (
     save_policy,
     shipped_policies,
 )
-from qrl_nav.ddpg import DDPG, DDPGConfig
-from qrl_nav.errors import CheckpointError, ConfigError, check_keys
+from qrl_nav.learner.ddpg import DDPG, DDPGConfig
+from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
-from qrl_nav.replay import ReplayBuffer
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
                   'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s')
@@ -62,7 +62,7 @@ class TrainConfig:
     checkpoint_every: int = 10_000  # steps between checkpoints (taken at episode ends)
     feature_scaling: str = 'raw'  # circuit input: 'raw' features or rescaled to [-pi, pi]
     circuit_actor_output: str = 'linear'  # circuit actor: 'linear' w<Z> or 'tanh' tanh(w<Z>)
-    reward_variant: str = 'progress'  # see qrl_nav.reward.RewardConfig
+    reward_variant: str = 'progress'  # see qrl_nav.mdp.reward.RewardConfig
     max_episode_steps: int = 100  # truncation
     eval_episodes: int = 10  # deterministic test episodes at the end
     eval_start_noise_m: float = 0.05  # start position noise of test episodes (std, m)
@@ -107,7 +107,7 @@ class TrainConfig:
 
 def make_env(config: TrainConfig, evaluation: bool = False):
     """Build the environment of a run (evaluation adds the seeded start-pose noise)."""
-    from qrl_nav.reward import RewardConfig
+    from qrl_nav.mdp.reward import RewardConfig
     from sim_node.env import MazeEnv
 
     noise_m = config.eval_start_noise_m if evaluation else 0.0
@@ -494,7 +494,7 @@ def _final_evaluation(out: Path, config: TrainConfig) -> None:
 
 
 def run_train_stacked(args: argparse.Namespace) -> int:
-    from qrl_nav.stacked_train import StackedTrainer, seed_dirs
+    from qrl_nav.learner.stacked import StackedTrainer, seed_dirs
 
     for flag in ('seed', 'resume'):
         if getattr(args, flag) is not None:
@@ -517,7 +517,7 @@ def run_train_stacked(args: argparse.Namespace) -> int:
 
 
 def run_train_from_bags(args: argparse.Namespace) -> int:
-    from qrl_nav.offline import train_from_bags
+    from qrl_nav.learner.offline import train_from_bags
 
     if args.steps is None:
         args.steps = 10_000
@@ -537,7 +537,7 @@ def evaluation_config(actor: torch.nn.Module, metadata: dict, maze: str | None =
     """
     Build the TrainConfig that evaluates a loaded policy as its run's final evaluation did.
 
-    :param actor: from :func:`qrl_nav.checkpoint.load_policy`
+    :param actor: from :func:`qrl_nav.learner.checkpoint.load_policy`
     :param metadata: the policy's metadata (model options, training maze)
     :param maze: test maze (default: the training maze, else 3x3)
     :param eval_seed: seed of the test episodes' start noise (default: TrainConfig's)
@@ -627,7 +627,7 @@ def run_plot(args: argparse.Namespace) -> int:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from qrl_nav.reward import THRESHOLDS
+    from qrl_nav.mdp.reward import THRESHOLDS
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     mazes = set()

@@ -5,7 +5,7 @@ agent_node: policy inference for any differential-drive robot (``ros2 run qrl_na
 Subscribes ``scan`` (sensor_msgs/LaserScan, any layout: -pi..pi or 0..2pi, any ray count,
 +inf = no return; the rays nearest ``lidar_angles_rad`` are used) and ``odom``
 (nav_msgs/Odometry, twist in the body frame), computes the six features with
-:func:`qrl_nav.features.observation`, runs the actor (wheel speeds in rad/s) and publishes
+:func:`qrl_nav.mdp.features.observation`, runs the actor (wheel speeds in rad/s) and publishes
 ``cmd_vel`` as geometry_msgs/Twist or TwistStamped (``cmd_type``), converted with the
 drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
 
@@ -22,7 +22,7 @@ drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
 - ``exploration_noise`` > 0 (training) adds N(0, std) rad/s per wheel from a generator
   seeded with ``seed``, clipped to the actor's action bounds.
 - ``policy_weights`` (std_msgs/Float32MultiArray): a flat weight vector as
-  :func:`qrl_nav.ddpg.flat_parameters` writes it replaces the actor's weights; a vector of
+  :func:`qrl_nav.learner.ddpg.flat_parameters` writes it replaces the actor's weights; a vector of
   the wrong length or with NaN is ignored with a warning.
 
 ``policy`` is a shipped policy name, a ``policy.pt``, a run directory, a ``checkpoint.pt``,
@@ -38,7 +38,8 @@ import numpy as np
 import torch
 
 from qrl_nav import transport
-from qrl_nav.checkpoint import (
+from qrl_nav.errors import CheckpointError, ConfigError
+from qrl_nav.learner.checkpoint import (
     CHECKPOINT_FORMAT,
     MODEL_OPTIONS,
     load_file,
@@ -46,11 +47,15 @@ from qrl_nav.checkpoint import (
     load_weights,
     model_options,
 )
-from qrl_nav.ddpg import load_flat_parameters
-from qrl_nav.episode import Throttle, declare_drive_parameters, observation_from_messages, stamp_ns
-from qrl_nav.errors import CheckpointError, ConfigError
-from qrl_nav.features import LIDAR_ANGLES_RAD, FeatureConfig
-from qrl_nav.kinematics import wheels_to_twist
+from qrl_nav.learner.ddpg import load_flat_parameters
+from qrl_nav.mdp.episode import (
+    Throttle,
+    declare_drive_parameters,
+    observation_from_messages,
+    stamp_ns,
+)
+from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig
+from qrl_nav.mdp.kinematics import wheels_to_twist
 from qrl_nav.transport import msgs
 
 CMD_TYPES = ('twist', 'twist_stamped')

@@ -19,7 +19,7 @@ episode ends race-free: for each observation ``S`` it sends exactly one answer, 
    ``collision`` received after the trainer's previous answer (sim_node publishes one
    ``collision`` per new observation and never resends it, so this pairing is exact).
 2. If an action was pending, the transition (s, a, r, s', terminated) is computed with
-   :class:`qrl_nav.episode.EpisodeTracker`, i.e. ``features.observation`` and
+   :class:`qrl_nav.mdp.episode.EpisodeTracker`, i.e. ``features.observation`` and
    ``reward.step_reward`` by ``MazeEnv.step``'s rules, stored in the replay buffer, and
    one DDPG update runs after ``learning_starts`` (the in-process ``Trainer``'s schedule);
    weights go out on ``policy_weights`` every ``publish_weights_every`` updates and at
@@ -30,7 +30,7 @@ episode ends race-free: for each observation ``S`` it sends exactly one answer, 
    before ``learning_starts`` replaced by uniform random wheel speeds from the trainer's
    own ``seed + 1`` generator (as ``Trainer._action``), afterwards agent_node's policy
    action with its exploration noise. The stored action is the wheel pair sim_node will
-   apply (kinematics, clip, float32: :func:`qrl_nav.episode.twist_command`).
+   apply (kinematics, clip, float32: :func:`qrl_nav.mdp.episode.twist_command`).
 4. A resent observation (same stamp) gets the same answer again; sim_node drops it if it
    already applied one. At start-up (and after ``answer_timeout_s`` without progress
    while resetting) the trainer answers the latest observation it has seen with a reset.
@@ -63,7 +63,8 @@ import torch
 import yaml
 
 from qrl_nav import transport
-from qrl_nav.checkpoint import (
+from qrl_nav.errors import CheckpointError
+from qrl_nav.learner.checkpoint import (
     CHECKPOINT_FORMAT,
     FORMAT_VERSION,
     atomic_save,
@@ -71,8 +72,10 @@ from qrl_nav.checkpoint import (
     model_options,
     save_policy,
 )
-from qrl_nav.ddpg import DDPGConfig, flat_parameters
-from qrl_nav.episode import (
+from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
+from qrl_nav.learner.replay import ReplayBuffer
+from qrl_nav.learner.trainer import EPISODE_FIELDS, TrainConfig, build_learner, machine_description
+from qrl_nav.mdp.episode import (
     EpisodeTracker,
     Observation,
     Throttle,
@@ -82,12 +85,9 @@ from qrl_nav.episode import (
     stamp_ns,
     twist_command,
 )
-from qrl_nav.errors import CheckpointError
-from qrl_nav.features import FeatureConfig
-from qrl_nav.kinematics import DiffDrive, wheels_to_twist
-from qrl_nav.replay import ReplayBuffer
-from qrl_nav.reward import RewardConfig
-from qrl_nav.train import EPISODE_FIELDS, TrainConfig, build_learner, machine_description
+from qrl_nav.mdp.features import FeatureConfig
+from qrl_nav.mdp.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.mdp.reward import RewardConfig
 from qrl_nav.transport import msgs
 from sim_node.mazes import load_maze
 
@@ -601,7 +601,7 @@ def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360
         subprocess.Popen([sys.executable, '-m', 'sim_node.node', '--ros-args',
                           '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
                           '-p', f'scan_rays:={scan_rays}', '-p', f'maze:={maze}'], env=env),
-        subprocess.Popen([sys.executable, '-m', 'qrl_nav.agent_node', '--ros-args',
+        subprocess.Popen([sys.executable, '-m', 'qrl_nav.nodes.agent_node', '--ros-args',
                           '-p', f'policy:={model}', '-p', 'lockstep:=true',
                           '-p', 'cmd_type:=twist_stamped'], env=env),
     ]

@@ -77,9 +77,9 @@ def run_dds_episodes(policy: str, maze: str, episodes: int, out_dir: str | Path,
     processes = [
         _start('sim_node.node', {'maze': maze, **lockstep}, env, out_dir,
                remaps=('cmd_vel:=/trainer/cmd_vel',)),
-        _start('qrl_nav.agent_node', {'policy': policy, **lockstep}, env, out_dir),
+        _start('qrl_nav.nodes.agent_node', {'policy': policy, **lockstep}, env, out_dir),
     ]
-    runner = _start('qrl_nav.trainer_node',
+    runner = _start('qrl_nav.nodes.trainer_node',
                     {'learn': 'false', 'episodes': episodes, 'maze': maze,
                      'output_dir': str(out_dir), 'model': 'c_7_7'}, env, out_dir)
     try:

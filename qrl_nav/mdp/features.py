@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from qrl_nav.kinematics import DiffDrive
+from qrl_nav.mdp.kinematics import DiffDrive
 
 # The paper's three LiDAR directions, relative to the robot's heading (REP 103: +left).
 LIDAR_ANGLES_RAD = (-math.pi / 4, 0.0, math.pi / 4)

@@ -185,7 +185,7 @@ class Subject:
         :param compile: torch.compile the ``qrl_nav_torch`` circuits
         :param warm_up: run every operation once before timing (else only action selection)
         """
-        from qrl_nav.ddpg import DDPG, DDPGConfig
+        from qrl_nav.learner.ddpg import DDPG, DDPGConfig
 
         self.name, self.backend, self.batch = name, backend, batch
         actor, critic = build_backend(name, backend, compile=compile)
@@ -330,7 +330,7 @@ def bench_stacked(name: str, networks: int, repeats: int) -> dict:
     :return: ``{'model': 'stacked:<name>', 'networks', 'update_ms_single',
         'update_ms_stacked_per_network', 'ratio'}`` (ratio: single over stacked per network)
     """
-    from qrl_nav.ddpg import DDPG, DDPGConfig
+    from qrl_nav.learner.ddpg import DDPG, DDPGConfig
     from qrl_nav.models.stacked import stack_actors, stack_critics
 
     config = DDPGConfig(policy_frequency=1)
@@ -520,7 +520,7 @@ def _bench_command(args: argparse.Namespace) -> int:
 
 def run_bench_topics(args: argparse.Namespace) -> int:
     """Time nodes over topics: lockstep steps/s and the DDS round trip, on loopback."""
-    from qrl_nav.trainer_node import bench_lockstep
+    from qrl_nav.nodes.trainer_node import bench_lockstep
     from qrl_nav.transport.dds import bench_round_trip
 
     load_before = os.getloadavg()[0]
