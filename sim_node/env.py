@@ -8,9 +8,10 @@ import gymnasium
 from gymnasium import spaces
 import numpy as np
 
+from qrl_nav.mdp.episode import Episode
 from qrl_nav.mdp.features import FeatureConfig, observation, scan_indices
 from qrl_nav.mdp.kinematics import DiffDrive
-from qrl_nav.mdp.reward import RewardConfig, step_reward
+from qrl_nav.mdp.reward import RewardConfig
 from sim_node.mazes import Maze, load_maze
 from sim_node.world import PHYSICS_DT_S, SUBSTEPS_PER_ACTION, World
 
@@ -129,16 +130,13 @@ class MazeEnv(gymnasium.Env):
         low = np.array([0.0] * n_lidar + [-math.pi, 0.0, 0.0], dtype=np.float32)
         high = np.array([1.0] * n_lidar + [math.pi, 1.0, 1.0], dtype=np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._steps = 0
-        self._distance_m = self._goal_distance_m()
+        self._episode = Episode(self.maze.goal_xy, self.maze.goal_radius_m, self.max_steps,
+                                reward)
+        self._episode.start(*self.world.pose()[:2])
         self._last_wheels = (0.0, 0.0)
         self._path_xy: list[tuple[float, float]] = []
 
     # -- helpers ----------------------------------------------------------------------
-
-    def _goal_distance_m(self) -> float:
-        x, y, _ = self.world.pose()
-        return math.hypot(x - self.maze.goal_xy[0], y - self.maze.goal_xy[1])
 
     def _get_obs(self) -> np.ndarray:
         scan = self.world.scan(self._feature_rays)
@@ -148,9 +146,9 @@ class MazeEnv(gymnasium.Env):
                            yaw, linear_mps, angular_radps, self.features)
 
     def _get_info(self, success: bool = False, collision: bool = False) -> dict:
-        return {'success': success, 'collision': collision, 'distance_m': self._distance_m,
-                'pose': self.world.pose(), 'wheel_speeds': self._last_wheels,
-                'steps': self._steps}
+        return {'success': success, 'collision': collision,
+                'distance_m': self._episode.distance_m, 'pose': self.world.pose(),
+                'wheel_speeds': self._last_wheels, 'steps': self._episode.steps}
 
     def scan(self) -> np.ndarray:
         """Return the full LiDAR scan (float32, LaserScan layout) at the current pose."""
@@ -186,9 +184,8 @@ class MazeEnv(gymnasium.Env):
                 yaw += float(self.np_random.uniform(-self.start_noise_yaw_rad,
                                                     self.start_noise_yaw_rad))
         self.world.reset(x, y, yaw)
-        self._steps = 0
+        self._episode.start(*self.world.pose()[:2])
         self._last_wheels = (0.0, 0.0)
-        self._distance_m = self._goal_distance_m()
         self._path_xy = [(x, y)]
         return self._get_obs(), self._get_info()
 
@@ -209,18 +206,11 @@ class MazeEnv(gymnasium.Env):
         left_radps, right_radps = float(wheels[0]), float(wheels[1])
         self._last_wheels = (left_radps, right_radps)
         collided = self.world.step(left_radps, right_radps, SUBSTEPS_PER_ACTION)
-        previous_distance_m = self._distance_m
-        self._distance_m = self._goal_distance_m()
-        reached = self._distance_m <= self.maze.goal_radius_m
-        reward = step_reward(previous_distance_m, self._distance_m, reached, collided,
-                             self.reward_config)
-        self._steps += 1
-        terminated = reached or collided
-        truncated = (not terminated) and self._steps >= self.max_steps
         x, y, _ = self.world.pose()
+        outcome = self._episode.step(x, y, collided)
         self._path_xy.append((x, y))
-        info = self._get_info(success=reached, collision=collided and not reached)
-        return self._get_obs(), reward, terminated, truncated, info
+        info = self._get_info(success=outcome.success, collision=outcome.collision)
+        return self._get_obs(), outcome.reward, outcome.terminated, outcome.truncated, info
 
     def render(self):
         """Return an RGB top view of the maze and the path so far ('rgb_array' mode)."""

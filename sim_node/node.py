@@ -74,9 +74,9 @@ import time
 import numpy as np
 
 from qrl_nav import transport
-from qrl_nav.mdp.episode import Throttle, clip_wheels, declare_drive_parameters, twist_command
 from qrl_nav.mdp.features import FeatureConfig, yaw_from_quaternion
-from qrl_nav.mdp.kinematics import DiffDrive
+from qrl_nav.mdp.kinematics import DiffDrive, clip_wheels, twist_command
+from qrl_nav.nodes.common import Throttle, declare_drive_parameters
 from qrl_nav.transport import msgs
 from sim_node.mazes import load_maze
 from sim_node.world import PHYSICS_DT_S, World

@@ -94,8 +94,10 @@ def wait_for(predicate, timeout_s: float, what: str, procs: Processes) -> None:
 
 def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
     """Sim, agent and trainer in lockstep; the trainer is SIGKILLed and resumes."""
+    from env_replay import replay_in_env
+
     from qrl_nav.learner.checkpoint import CHECKPOINT_FORMAT, load_file
-    from qrl_nav.mdp.episode import replay_in_env, twist_command
+    from qrl_nav.mdp.kinematics import twist_command
 
     run = tmp_path / 'run'
     params = tmp_path / 'trainer.yaml'

@@ -11,6 +11,7 @@ import json
 import math
 import random
 
+from env_replay import replay_in_env
 import numpy as np
 import pytest
 import torch
@@ -19,17 +20,9 @@ from qrl_nav import transport
 from qrl_nav.errors import CheckpointError
 from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
 from qrl_nav.learner.trainer import TrainConfig
-from qrl_nav.mdp.episode import (
-    EpisodeTracker,
-    Observation,
-    clip_wheels,
-    observation_from_messages,
-    replay_in_env,
-    stamp_ns,
-    twist_command,
-)
-from qrl_nav.mdp.features import FeatureConfig
-from qrl_nav.mdp.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.mdp.episode import EpisodeTracker, Observation
+from qrl_nav.mdp.features import FeatureConfig, observation_from_messages
+from qrl_nav.mdp.kinematics import DiffDrive, clip_wheels, twist_command, wheels_to_twist
 from qrl_nav.nodes.agent_node import Agent, load_actor
 from qrl_nav.nodes.trainer_node import TopicTrainer
 from qrl_nav.transport import msgs
@@ -37,6 +30,11 @@ from qrl_nav.transport import msgs
 torch.set_num_threads(1)
 DRIVE = DiffDrive()
 FEATURES = FeatureConfig()
+
+
+def stamp_of(msg) -> int:
+    """Return a stamped message's header stamp in nanoseconds."""
+    return transport.time_to_ns(msg.header.stamp)
 
 
 def scan_msg(ranges, angle_min=-math.pi, stamp=1_000, increment=None):
@@ -113,14 +111,14 @@ def test_agent_lockstep_answers_each_observation_once_with_its_stamp():
     ranges = np.full(360, 2.0)
     assert agent.on_scan(scan_msg(ranges, stamp=5), 0.0, 0) is None
     command = agent.on_odom(odom_msg(stamp=5), 0.0, 0)
-    assert stamp_ns(command.header) == 5
+    assert stamp_of(command) == 5
     assert math.isfinite(command.twist.linear.x)
     # A resent observation gets the same command, the odom of it nothing.
     assert agent.on_scan(scan_msg(ranges, stamp=5), 0.1, 0) is command
     assert agent.on_odom(odom_msg(stamp=5), 0.1, 0) is None
     # Mismatched stamps wait for the pair.
     assert agent.on_odom(odom_msg(stamp=6), 0.2, 0) is None
-    assert stamp_ns(agent.on_scan(scan_msg(ranges, stamp=6), 0.2, 0).header) == 6
+    assert stamp_of(agent.on_scan(scan_msg(ranges, stamp=6), 0.2, 0)) == 6
 
 
 @pytest.mark.parametrize('ranges', [
@@ -187,15 +185,15 @@ def test_sim_lockstep_takes_one_answer_per_observation():
     sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)
     try:
         first = sim.reset(0.5, 0.5, 0.0)
-        stamp = stamp_ns(first['scan'].header)
+        stamp = stamp_of(first['scan'])
         assert stamp > 0 and set(first) == {'clock', 'collision', 'scan', 'odom', 'tf'}
         assert sim.command((5.0, 5.0), stamp + 1) == {}  # answers no observation
         after = sim.command((5.0, 5.0), stamp)
-        assert stamp_ns(after['odom'].header) == stamp + 500_000_000
+        assert stamp_of(after['odom']) == stamp + 500_000_000
         assert sim.command((5.0, 5.0), stamp) == {}  # late duplicate
         assert sim.reset(0.5, 0.5, 0.0, stamp) == {}  # a reset for an old observation
         assert 'collision' not in sim.resend()
-        fresh = sim.reset(0.5, 0.5, 0.0, stamp_ns(after['scan'].header))
+        fresh = sim.reset(0.5, 0.5, 0.0, stamp_of(after['scan']))
         assert fresh['odom'].pose.pose.position.x == 0.5 and not fresh['collision'].data
         assert sim.reset(0.5, 0.5, 0.0, 0)  # stamp zero: unconditional
         with pytest.raises(ValueError, match='wall'):
@@ -241,11 +239,11 @@ class Bus:
             self.commands.append(msg)
             twist = msg.twist
             self.post('sim', self.sim.command(twist_command(twist.linear.x, twist.angular.z),
-                                              stamp_ns(msg.header)))
+                                              stamp_of(msg)))
         elif topic == 'initialpose':
             pose = msg.pose.pose
             self.post('sim', self.sim.reset(pose.position.x, pose.position.y, 0.0,
-                                            stamp_ns(msg.header)))
+                                            stamp_of(msg)))
         elif topic == 'policy_weights':
             self.agent.on_weights(msg)
 
@@ -341,7 +339,7 @@ def test_sim_free_running_holds_the_latest_command():
         assert sim.command((4.0, 4.0), 999) == {}  # stamps do not matter either
         moved = sim.step()
         assert moved['odom'].pose.pose.position.x > start['odom'].pose.pose.position.x
-        assert stamp_ns(moved['odom'].header) - stamp_ns(start['odom'].header) == 500_000_000
+        assert stamp_of(moved['odom']) - stamp_of(start['odom']) == 500_000_000
         assert sim.resend() == {}
     finally:
         sim.close()
@@ -352,9 +350,9 @@ def test_sim_lockstep_unstamped_commands_answer_the_pending_observation():
 
     sim = Simulator('3x3', 24, 5.0, 0.5, DRIVE, lockstep=True)
     try:
-        first = stamp_ns(sim.reset(0.5, 0.5, 0.0)['scan'].header)
+        first = stamp_of(sim.reset(0.5, 0.5, 0.0)['scan'])
         second = sim.command((2.0, 2.0))
-        assert stamp_ns(second['scan'].header) == first + 500_000_000
+        assert stamp_of(second['scan']) == first + 500_000_000
         assert len(second['scan'].ranges) == 24
         assert sim.dropped == 0
     finally:
@@ -369,14 +367,14 @@ def test_trainer_resets_again_when_the_reset_gets_no_observation(tmp_path):
     trainer.on_scan(scan_msg(ranges, stamp=10), 100.0)
     assert trainer.tick(100.1) == {}  # settling
     first = trainer.tick(100.5)
-    assert stamp_ns(first['initialpose'].header) == 10 and trainer.state == 'reset'
+    assert stamp_of(first['initialpose']) == 10 and trainer.state == 'reset'
     # The sim moved on without seeing it (say another node answered): a stray observation
     # without its collision message never completes; after the timeout, reset that one.
     trainer.on_scan(scan_msg(ranges, stamp=20), 101.0)
     trainer.on_odom(odom_msg(stamp=20), 101.0)
     assert trainer.state == 'reset' and trainer.tick(102.0) == {}
     again = trainer.tick(104.0)
-    assert stamp_ns(again['initialpose'].header) == 20 and logs
+    assert stamp_of(again['initialpose']) == 20 and logs
     # The fresh observation (with its collision) starts the episode and sends the weights.
     out = trainer.on_collision(msgs.Bool(data=False), 104.1)
     assert out == {}
@@ -426,7 +424,7 @@ def test_trainer_resets_when_another_node_answers_the_sim(tmp_path):
         trainer.on_collision(msgs.Bool(data=False), 1.0)
         trainer.on_scan(scan_msg(ranges, stamp=stamp), 1.0)
         out = trainer.on_odom(odom_msg(stamp=stamp), 1.0)
-    assert stamp_ns(out['initialpose'].header) == 30 and 'another node' in logs[-1]
+    assert stamp_of(out['initialpose']) == 30 and 'another node' in logs[-1]
     assert trainer.global_step == 0 and len(trainer.buffer) == 0
 
 
@@ -443,4 +441,4 @@ def test_trainer_is_not_blocked_by_watchdog_commands(tmp_path):
     for second in range(20):  # zero commands stamped with a wall clock
         trainer.on_proposal(agent.command(0.0, 0.0, (1_700_000_000 + second) * 10**9), 1.0)
     out = trainer.on_proposal(agent.command(1.0, 1.0, 20), 1.0)
-    assert stamp_ns(out['command'].header) == 20 and trainer.state == 'step'
+    assert stamp_of(out['command']) == 20 and trainer.state == 'step'

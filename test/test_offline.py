@@ -4,13 +4,13 @@
 import json
 from pathlib import Path
 
+from env_replay import replay_in_env
 import numpy as np
 import pytest
 
 from qrl_nav.cli import main
 from qrl_nav.errors import BagError
 from qrl_nav.learner.offline import transitions_from_bag
-from qrl_nav.mdp.episode import replay_in_env
 
 EXAMPLE_BAG = Path(__file__).resolve().parent.parent / 'bags' / 'example_3x3'
 

@@ -24,16 +24,11 @@ import torch
 
 from qrl_nav.errors import BagError
 from qrl_nav.learner.replay import ReplayBuffer
-from qrl_nav.mdp.episode import (
-    EpisodeTracker,
-    Observation,
-    observation_from_messages,
-    odom_pose,
-    stamp_ns,
-    twist_command,
-)
-from qrl_nav.mdp.features import FeatureConfig
+from qrl_nav.mdp.episode import EpisodeTracker, Observation
+from qrl_nav.mdp.features import FeatureConfig, observation_from_messages, odom_pose
+from qrl_nav.mdp.kinematics import twist_command
 from qrl_nav.mdp.reward import RewardConfig
+from qrl_nav.transport.common import time_to_ns
 
 # Command topics in order of preference: trainer_node's applied command, then the agent's.
 COMMAND_TOPICS = ('/trainer/cmd_vel', '/cmd_vel')
@@ -86,7 +81,7 @@ def transitions_from_bag(path: str | Path, maze: str | None = None,
         if topic == '/collision':
             collisions.append(bool(msg.data))
         elif topic in ('/scan', '/odom'):
-            stamp = stamp_ns(msg.header)
+            stamp = time_to_ns(msg.header.stamp)
             (scans if topic == '/scan' else odoms)[stamp] = msg
             if stamp in scans and stamp in odoms and stamp not in by_stamp:
                 observation = Observation(  # collided is paired below
@@ -95,11 +90,11 @@ def transitions_from_bag(path: str | Path, maze: str | None = None,
                 by_stamp[stamp] = _Step(observation)
                 steps.append(by_stamp[stamp])
         elif topic == '/initialpose':
-            target = by_stamp.get(stamp_ns(msg.header)) or (steps[-1] if steps else None)
+            target = by_stamp.get(time_to_ns(msg.header.stamp)) or (steps[-1] if steps else None)
             if target is not None:
                 target.reset = True
         else:
-            target = by_stamp.get(stamp_ns(msg.header)) if hasattr(msg, 'header') else \
+            target = by_stamp.get(time_to_ns(msg.header.stamp)) if hasattr(msg, 'header') else \
                 (steps[-1] if steps else None)
             twist = msg.twist if hasattr(msg, 'twist') else msg
             if target is not None and not target.reset:

@@ -222,3 +222,34 @@ def observation(ranges, angle_min: float, angle_increment: float, yaw_rad: float
     obs[:lidar.shape[0]] = lidar
     obs[-3:] = (wrap_angle(yaw_rad), f5, f6)
     return obs
+
+
+def odom_pose(odom) -> tuple[float, float, float]:
+    """
+    Return (x, y, yaw) of an Odometry message's pose.
+
+    :param odom: ``nav_msgs/Odometry``
+    :return: position (m) and yaw (rad) in the odom frame
+    :raises ValueError: for a zero or non-finite orientation
+    """
+    pose = odom.pose.pose
+    q = pose.orientation
+    return float(pose.position.x), float(pose.position.y), yaw_from_quaternion(q.x, q.y, q.z,
+                                                                               q.w)
+
+
+def observation_from_messages(scan, odom, config: FeatureConfig) -> np.ndarray:
+    """
+    Compute the six features from a LaserScan and an Odometry.
+
+    :param scan: ``sensor_msgs/LaserScan`` (any layout; +inf = no return)
+    :param odom: ``nav_msgs/Odometry`` with the body-frame twist
+    :param config: feature normalisation (max range, angles, drive)
+    :return: float32 array of shape (6,)
+    :raises ValueError: for a NaN selected ray, a scan that does not cover the angles, an
+        empty scan, or a non-finite pose or twist
+    """
+    _, _, yaw = odom_pose(odom)
+    twist = odom.twist.twist
+    return observation(scan.ranges, float(scan.angle_min), float(scan.angle_increment), yaw,
+                       float(twist.linear.x), float(twist.angular.z), config)

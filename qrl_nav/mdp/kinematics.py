@@ -9,6 +9,8 @@ Conventions: x forward, y left, z up; a positive angular speed turns counter-clo
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 from qrl_nav.errors import ConfigError
 
 
@@ -88,3 +90,39 @@ def twist_to_wheels(linear_mps: float, angular_radps: float, wheel_radius_m: flo
     left_radps = (linear_mps - half_track_mps) / wheel_radius_m
     right_radps = (linear_mps + half_track_mps) / wheel_radius_m
     return float(left_radps), float(right_radps)
+
+
+_DRIVE = DiffDrive()
+
+
+def clip_wheels(left_radps: float, right_radps: float,
+                drive: DiffDrive = _DRIVE) -> tuple[float, float] | None:
+    """
+    Clip wheel speeds to the drive's bounds and round them to float32, as MazeEnv applies them.
+
+    :param left_radps: left wheel speed (rad/s)
+    :param right_radps: right wheel speed (rad/s)
+    :param drive: wheel-speed bounds
+    :return: the applied (left, right), or None if either is NaN
+    """
+    wheels = np.array([left_radps, right_radps], dtype=np.float64)
+    if np.isnan(wheels).any():
+        return None
+    wheels = np.clip(wheels, drive.wheel_speed_min_radps, drive.wheel_speed_max_radps)
+    left, right = wheels.astype(np.float32)
+    return float(left), float(right)
+
+
+def twist_command(linear_mps: float, angular_radps: float,
+                  drive: DiffDrive = _DRIVE) -> tuple[float, float] | None:
+    """
+    Wheel speeds the sim applies for a body twist (kinematics, then :func:`clip_wheels`).
+
+    :param linear_mps: forward speed (m/s)
+    :param angular_radps: yaw rate (rad/s)
+    :param drive: geometry and bounds
+    :return: (left, right) rad/s, or None for a NaN command
+    """
+    left, right = twist_to_wheels(linear_mps, angular_radps, drive.wheel_radius_m,
+                                  drive.wheel_separation_m)
+    return clip_wheels(left, right, drive)

@@ -48,14 +48,9 @@ from qrl_nav.learner.checkpoint import (
     model_options,
 )
 from qrl_nav.learner.ddpg import load_flat_parameters
-from qrl_nav.mdp.episode import (
-    Throttle,
-    declare_drive_parameters,
-    observation_from_messages,
-    stamp_ns,
-)
-from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig
+from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig, observation_from_messages
 from qrl_nav.mdp.kinematics import wheels_to_twist
+from qrl_nav.nodes.common import Throttle, declare_drive_parameters
 from qrl_nav.transport import msgs
 
 CMD_TYPES = ('twist', 'twist_stamped')
@@ -140,14 +135,14 @@ class Agent:
         self.scan, self.scan_rx_s, self.zero_sent = msg, now_s, False
         if not self.lockstep:
             return None
-        if self.answered_stamp_ns == stamp_ns(msg.header):
+        if self.answered_stamp_ns == transport.time_to_ns(msg.header.stamp):
             return self.last_command  # the sim resent an observation: same answer again
         return self._lockstep_answer(now_ns)
 
     def on_odom(self, msg, now_s: float, now_ns: int):
         """Store an odometry; in lockstep, return the command if it completes an observation."""
         self.odom, self.odom_rx_s, self.zero_sent = msg, now_s, False
-        if not self.lockstep or self.answered_stamp_ns == stamp_ns(msg.header):
+        if not self.lockstep or self.answered_stamp_ns == transport.time_to_ns(msg.header.stamp):
             return None
         return self._lockstep_answer(now_ns)
 
@@ -171,8 +166,8 @@ class Agent:
     def _lockstep_answer(self, now_ns: int):
         if self.scan is None or self.odom is None:
             return None
-        stamp = stamp_ns(self.scan.header)
-        if stamp != stamp_ns(self.odom.header):
+        stamp = transport.time_to_ns(self.scan.header.stamp)
+        if stamp != transport.time_to_ns(self.odom.header.stamp):
             return None
         self.answered_stamp_ns = stamp
         self.last_command = self.act(now_ns, stamp)

@@ -75,19 +75,11 @@ from qrl_nav.learner.checkpoint import (
 from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
 from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.learner.trainer import EPISODE_FIELDS, TrainConfig, build_learner, machine_description
-from qrl_nav.mdp.episode import (
-    EpisodeTracker,
-    Observation,
-    Throttle,
-    declare_drive_parameters,
-    observation_from_messages,
-    odom_pose,
-    stamp_ns,
-    twist_command,
-)
-from qrl_nav.mdp.features import FeatureConfig
-from qrl_nav.mdp.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.mdp.episode import EpisodeTracker, Observation
+from qrl_nav.mdp.features import FeatureConfig, observation_from_messages, odom_pose
+from qrl_nav.mdp.kinematics import DiffDrive, twist_command, wheels_to_twist
 from qrl_nav.mdp.reward import RewardConfig
+from qrl_nav.nodes.common import Throttle, declare_drive_parameters
 from qrl_nav.transport import msgs
 from sim_node.mazes import load_maze
 
@@ -156,7 +148,7 @@ class TopicTrainer:
     # -- inputs -------------------------------------------------------------------------
 
     def on_scan(self, msg, now_s: float) -> dict:
-        stamp = stamp_ns(msg.header)
+        stamp = transport.time_to_ns(msg.header.stamp)
         if stamp == self.completed_stamp_ns or stamp == self.answered_stamp_ns:
             # A resent observation: answer it again (if answered; sim_node drops repeats).
             return self.answer if stamp == self.answered_stamp_ns else {}
@@ -165,7 +157,7 @@ class TopicTrainer:
         return self._observe(stamp, now_s)
 
     def on_odom(self, msg, now_s: float) -> dict:
-        stamp = stamp_ns(msg.header)
+        stamp = transport.time_to_ns(msg.header.stamp)
         if stamp == self.completed_stamp_ns or stamp == self.answered_stamp_ns:
             return {}
         self.odoms[stamp] = msg
@@ -178,7 +170,7 @@ class TopicTrainer:
 
     def on_proposal(self, msg, now_s: float) -> dict:
         """Take agent_node's command for an observation (TwistStamped)."""
-        self.proposals[stamp_ns(msg.header)] = msg
+        self.proposals[transport.time_to_ns(msg.header.stamp)] = msg
         _trim(self.proposals)
         return self._maybe_act(now_s)
 
