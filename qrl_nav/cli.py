@@ -11,8 +11,8 @@ from qrl_nav.errors import QrlNavError
 COMMAND_MODULES = (
     'sim_node.calibrate',
     'qrl_nav.models.zoo',
-    'qrl_nav.learner.trainer',
-    'qrl_nav.bench.circuits',
+    'qrl_nav.learner.cli',
+    'qrl_nav.bench.cli',
     'qrl_nav.bag.cli',
     'qrl_nav.nodes.deploy',
     'qrl_nav.demo',

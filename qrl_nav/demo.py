@@ -19,8 +19,8 @@ DEMO_POLICY = 'q_8_5_3x3'  # the paper's 8-qubit, 5-layer circuit, 851 weights
 
 
 def step_evaluate(out: Path, policy: str, maze: str) -> dict:
-    from qrl_nav.learner.trainer import evaluate_actor, evaluation_config
-    from sim_node.calibrate import plot_trajectory
+    from qrl_nav.learner.evaluation import evaluate_actor, evaluation_config
+    from qrl_nav.render import plot_trajectory
     from sim_node.mazes import load_maze
 
     actor, metadata = load_policy(policy)

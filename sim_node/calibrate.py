@@ -10,8 +10,6 @@ whose wheel speeds stay within the action bounds: one wheel at the maximum, the 
 slowed by the amount that turns the heading onto the look-ahead point within one
 0.5 s action. Its steps and return are compared with the paper's near-optimal step
 counts and threshold t1 (acceptance: success, steps within 25 %, return within 1.0).
-
-Also here, for every plot of the project: :func:`draw_maze` and :func:`plot_trajectory`.
 """
 
 import argparse
@@ -26,7 +24,7 @@ from qrl_nav.errors import ConfigError
 from qrl_nav.mdp.features import wrap_angle
 from qrl_nav.mdp.kinematics import DiffDrive
 from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
-from sim_node.mazes import WALL_THICKNESS_M, Maze, known_mazes, load_maze
+from sim_node.mazes import Maze, known_mazes, load_maze
 
 PLAN_RESOLUTION_M = 0.02
 # Extra clearance beyond the base radius: the follower cuts corners by a few cm.
@@ -252,110 +250,6 @@ def calibrate(maze: Maze | str, drive_model: str = 'physics') -> dict:
     return result
 
 
-# -- drawing --------------------------------------------------------------------------
-
-def draw_maze(ax, maze: Maze | str) -> None:
-    """
-    Draw a maze from above on a matplotlib axes: walls, boxes, cylinders, start, goal.
-
-    :param ax: matplotlib axes
-    :param maze: maze or name
-    """
-    from matplotlib import patches
-
-    maze = load_maze(maze)
-    size_m, wall_m = maze.size, WALL_THICKNESS_M
-    for xy, width, height in (((-wall_m, -wall_m), size_m + 2 * wall_m, wall_m),
-                              ((-wall_m, size_m), size_m + 2 * wall_m, wall_m),
-                              ((-wall_m, 0.0), wall_m, size_m),
-                              ((size_m, 0.0), wall_m, size_m)):
-        ax.add_patch(patches.Rectangle(xy, width, height, color='0.4'))
-    for box in maze.boxes:
-        (cx, cy), (hx, hy) = box.center_xy, box.half_extents_xy
-        ax.add_patch(patches.Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy,
-                                       color='tab:blue', alpha=0.8))
-    for cylinder in maze.cylinders:
-        ax.add_patch(patches.Circle(cylinder.center_xy, cylinder.radius_m, color='tab:red',
-                                    alpha=0.8))
-    ax.add_patch(patches.Circle(maze.goal_xy, maze.goal_radius_m, color='tab:green',
-                                alpha=0.35, label='goal'))
-    ax.plot(*maze.start_xy, marker='o', color='k', markersize=4)
-    ax.set_xlim(-wall_m - 0.05, size_m + wall_m + 0.05)
-    ax.set_ylim(-wall_m - 0.05, size_m + wall_m + 0.05)
-    ax.set_aspect('equal')
-    ax.set_xticks(range(int(math.ceil(size_m)) + 1))
-    ax.set_yticks(range(int(math.ceil(size_m)) + 1))
-    ax.grid(True, color='0.85', linewidth=0.5)
-    ax.set_xlabel('x (m)')
-    ax.set_ylabel('y (m)')
-
-
-def plot_trajectory(maze: Maze | str, xy_path, out_png, title: str | None = None,
-                    base_radius_m: float = _DEFAULT_DRIVE.base_radius_m) -> Path:
-    """
-    Write a top view of the maze with a driven path as PNG.
-
-    :param maze: maze or name
-    :param xy_path: the robot's positions [(x, y), ...], or several such paths (episodes)
-    :param out_png: output file (parent directories are created)
-    :param title: plot title; default the maze name and step count
-    :param base_radius_m: footprint radius drawn at the last pose
-    :return: the written path
-    """
-    import matplotlib
-
-    matplotlib.use('Agg')
-    from matplotlib import patches
-    import matplotlib.pyplot as plt
-
-    maze = load_maze(maze)
-    nested = len(xy_path) > 0 and np.ndim(xy_path[0]) == 2
-    paths = [np.asarray(path, dtype=float).reshape(-1, 2)
-             for path in (xy_path if nested else [xy_path])]
-    fig, ax = plt.subplots(figsize=(4.5, 4.5), dpi=120)
-    try:
-        draw_maze(ax, maze)
-        for index, xy in enumerate(p for p in paths if len(p)):
-            ax.plot(xy[:, 0], xy[:, 1], '-o', color='tab:orange', markersize=2.5,
-                    linewidth=1.2, alpha=1.0 if len(paths) == 1 else 0.5,
-                    label='robot' if index == 0 else None)
-            ax.add_patch(patches.Circle(xy[-1], base_radius_m, fill=False,
-                                        color='tab:orange', linewidth=1.0))
-        steps = max(len(paths[0]) - 1, 0) if paths else 0
-        ax.set_title(title or f'maze {maze.name}: {steps} steps')
-        fig.tight_layout()
-        out_png = Path(out_png)
-        out_png.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out_png)
-    finally:
-        plt.close(fig)
-    return out_png
-
-
-def render_rgb(maze: Maze, xy_path, pose) -> np.ndarray:
-    """Return a top view as an RGB uint8 array (H, W, 3), for ``MazeEnv.render``."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    from matplotlib import patches
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(4, 4), dpi=80)
-    try:
-        draw_maze(ax, maze)
-        xy = np.asarray(xy_path, dtype=float).reshape(-1, 2)
-        if len(xy):
-            ax.plot(xy[:, 0], xy[:, 1], '-', color='tab:orange', linewidth=1.2)
-        x, y, yaw = pose
-        radius_m = DiffDrive().base_radius_m
-        ax.add_patch(patches.Circle((x, y), radius_m, fill=False, color='k'))
-        ax.plot([x, x + radius_m * math.cos(yaw)], [y, y + radius_m * math.sin(yaw)], 'k-')
-        fig.canvas.draw()
-        return np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
-    finally:
-        plt.close(fig)
-
-
 # -- command line ---------------------------------------------------------------------
 
 def _markdown_table(results: list[dict]) -> str:
@@ -382,6 +276,8 @@ def _run_calibrate(args: argparse.Namespace) -> int:
         elif args.plot_dir:
             out_png = Path(args.plot_dir) / f'calibration_maze_{result["maze"]}.png'
         if out_png:
+            from qrl_nav.render import plot_trajectory
+
             plot_trajectory(name, result['path'], out_png, title=(
                 f'maze {result["maze"]}: {result["steps"]} steps, return '
                 f'{result["return"]:.2f}' + (' (success)' if result['success'] else '')))

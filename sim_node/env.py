@@ -2,7 +2,6 @@
 """The paper's maze navigation MDP as a Gymnasium environment over :class:`World`."""
 
 import math
-import time
 
 import gymnasium
 from gymnasium import spaces
@@ -13,7 +12,7 @@ from qrl_nav.mdp.features import FeatureConfig, observation, scan_indices
 from qrl_nav.mdp.kinematics import DiffDrive
 from qrl_nav.mdp.reward import RewardConfig
 from sim_node.mazes import Maze, load_maze
-from sim_node.world import PHYSICS_DT_S, SUBSTEPS_PER_ACTION, World
+from sim_node.world import SUBSTEPS_PER_ACTION, World
 
 _DEFAULT_REWARD = RewardConfig()
 _DEFAULT_DRIVE = DiffDrive()
@@ -216,43 +215,9 @@ class MazeEnv(gymnasium.Env):
         """Return an RGB top view of the maze and the path so far ('rgb_array' mode)."""
         if self.render_mode != 'rgb_array':
             return None
-        from sim_node.calibrate import render_rgb  # matplotlib only when rendering
+        from qrl_nav.render import render_rgb  # matplotlib only when rendering
         return render_rgb(self.maze, self._path_xy, self.world.pose())
 
     def close(self) -> None:
         """Release the physics client."""
         self.world.close()
-
-
-def bench_env_steps(maze: str = '3x3', steps: int = 2000, seed: int = 0,
-                    drive_model: str = 'physics') -> dict:
-    """
-    Measure in-process environment steps per second with random actions and resets.
-
-    :param maze: maze name or path
-    :param steps: number of environment steps to time
-    :param seed: seed of the action sampler and the environment
-    :param drive_model: ``'physics'`` or ``'kinematic'`` (see :mod:`sim_node.world`)
-    :return: ``{'maze', 'drive_model', 'steps', 'episodes', 'seconds', 'steps_per_s',
-        'cpu_seconds', 'steps_per_cpu_s', 'physics_steps_per_action', 'physics_dt_s'}``
-    """
-    env = MazeEnv(maze, drive_model=drive_model)
-    try:
-        env.action_space.seed(seed)
-        env.reset(seed=seed)
-        episodes = 1
-        start_s, start_cpu_s = time.perf_counter(), time.process_time()
-        for _ in range(int(steps)):
-            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-            if terminated or truncated:
-                env.reset()
-                episodes += 1
-        seconds = time.perf_counter() - start_s
-        cpu_seconds = time.process_time() - start_cpu_s
-    finally:
-        env.close()
-    return {'maze': env.maze.name, 'drive_model': drive_model, 'steps': int(steps),
-            'episodes': episodes, 'seconds': seconds, 'steps_per_s': int(steps) / seconds,
-            # CPU time of this process: the rate on an idle core even when others share it.
-            'cpu_seconds': cpu_seconds, 'steps_per_cpu_s': int(steps) / max(cpu_seconds, 1e-9),
-            'physics_steps_per_action': SUBSTEPS_PER_ACTION, 'physics_dt_s': PHYSICS_DT_S}

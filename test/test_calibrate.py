@@ -9,7 +9,8 @@ import pytest
 
 from qrl_nav.mdp.kinematics import DiffDrive
 from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
-from sim_node.calibrate import add_commands, calibrate, plan_path, plot_trajectory, pursuit_action
+from qrl_nav.render import plot_trajectory
+from sim_node.calibrate import add_commands, calibrate, plan_path, pursuit_action
 from sim_node.mazes import load_maze
 
 

@@ -8,11 +8,12 @@ from gymnasium.utils.env_checker import check_env
 import numpy as np
 import pytest
 
+from qrl_nav.bench.env import bench_env_steps
 from qrl_nav.errors import ConfigError
 from qrl_nav.mdp.features import observation
 from qrl_nav.mdp.reward import RewardConfig
 import sim_node  # noqa: F401 - registers the Gymnasium ids
-from sim_node.env import MazeEnv, bench_env_steps
+from sim_node.env import MazeEnv
 from sim_node.mazes import known_mazes, load_maze
 from sim_node.world import World
 

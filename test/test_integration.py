@@ -294,7 +294,7 @@ def test_bench_lockstep_reports_a_rate(procs):
     """bench_lockstep runs (in a child: it creates a participant); not a timing check."""
     procs.start('bench', code="""
         import json
-        from qrl_nav.nodes.trainer_node import bench_lockstep
+        from qrl_nav.bench.topics import bench_lockstep
         print(json.dumps(bench_lockstep(100, scan_rays=24, timeout_s=60)))
     """)
     assert procs.wait('bench', 120) == 0, procs.logs()

@@ -18,8 +18,8 @@ import textwrap
 import pytest
 import yaml
 
+from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPGConfig
-from qrl_nav.learner.trainer import TrainConfig
 from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig
 from qrl_nav.mdp.kinematics import DiffDrive
 

@@ -242,7 +242,8 @@ def test_modules_deepcopy_for_target_networks() -> None:
 
 
 def test_bench_record_for_a_classical_model() -> None:
-    from qrl_nav.bench.circuits import bench_model, markdown
+    from qrl_nav.bench.circuits import bench_model
+    from qrl_nav.bench.cli import markdown
 
     record = bench_model('c_7_7', ('qrl_nav',), {'qrl_nav': 2}, compile=False)
     assert record['model'] == 'c_7_7'
@@ -252,7 +253,8 @@ def test_bench_record_for_a_classical_model() -> None:
 
 
 def test_bench_record_for_a_circuit_model_has_both_own_backends() -> None:
-    from qrl_nav.bench.circuits import bench_model, build_backend, markdown
+    from qrl_nav.bench.circuits import bench_model, build_backend
+    from qrl_nav.bench.cli import markdown
 
     record = bench_model('q_4_3', ('qrl_nav', 'qrl_nav_torch'),
                          {'qrl_nav': 2, 'qrl_nav_torch': 1}, compile=False)

@@ -18,8 +18,8 @@ import torch
 
 from qrl_nav import transport
 from qrl_nav.errors import CheckpointError
+from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
-from qrl_nav.learner.trainer import TrainConfig
 from qrl_nav.mdp.episode import EpisodeTracker, Observation
 from qrl_nav.mdp.features import FeatureConfig, observation_from_messages
 from qrl_nav.mdp.kinematics import DiffDrive, clip_wheels, twist_command, wheels_to_twist

@@ -108,8 +108,8 @@ def test_seeds_errors_name_the_problem(tmp_path, capsys) -> None:
 
 def test_stacked_trainer_needs_one_model(tmp_path) -> None:
     from qrl_nav.errors import ConfigError
+    from qrl_nav.learner.config import TrainConfig
     from qrl_nav.learner.stacked import StackedTrainer, seed_dirs
-    from qrl_nav.learner.trainer import TrainConfig
 
     config = TrainConfig(model='q_4_3', maze='3x3', steps=10)
     with pytest.raises(ConfigError, match='distinct'):

@@ -94,8 +94,7 @@ def _run_replay(args: argparse.Namespace) -> int:
 
 
 def _run_plot(args: argparse.Namespace) -> int:
-    # The trajectory plot is sim_node's (same look as `qrl-nav calibrate --plot`).
-    from sim_node.calibrate import plot_trajectory
+    from qrl_nav.render import plot_trajectory
 
     reader = BagReader(args.path)
     maze = args.maze or reader.info()['custom_data'].get('qrl_nav.maze')

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 """
-``qrl-nav bench``: this project's circuit simulator against PennyLane, side by side.
+Circuit and DDPG-update timings: this project's simulator against PennyLane, side by side.
 
 For each model and backend (``qrl_nav``, the default simulation method: the fused C kernel;
 ``qrl_nav_torch``, the torch simulator 'blocks', through torch.compile unless uncompiled;
@@ -13,15 +13,11 @@ the report holds medians, so a noisy shared machine slows them alike. PennyLane 
 without it only this project's backends run.
 """
 
-import argparse
 import contextlib
 import gc
-import json
 import math
-import os
 import resource
 import statistics
-import sys
 import time
 
 import torch
@@ -395,191 +391,3 @@ def scaling(qubits: tuple[int, ...], layers: tuple[int, ...], repeats: int,
                 points.append({'backend': backend, 'qubits': n_qubits, 'layers': n_layers,
                                'critic_fb_ms': round(statistics.median(times), 3)})
     return points
-
-
-def plot_scaling(points: list[dict], path: str) -> None:
-    """
-    Write the scaling plot (time against qubits, one line per backend and depth) as PNG.
-
-    :param points: records from :func:`scaling`
-    :param path: output file
-    """
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(figsize=(6.4, 4.2))
-    series = sorted({(point['backend'], point['layers']) for point in points})
-    for backend, n_layers in series:
-        chosen = [p for p in points if p['backend'] == backend and p['layers'] == n_layers]
-        axes.plot([p['qubits'] for p in chosen], [p['critic_fb_ms'] for p in chosen],
-                  marker='o', label=f'{backend}, {n_layers} layers')
-    axes.set_yscale('log')
-    axes.set_xlabel('qubits')
-    axes.set_ylabel('critic forward+backward, batch 64 (ms)')
-    axes.set_title(f'Circuit simulation cost, {torch.get_num_threads()} thread(s), uncompiled')
-    axes.grid(True, which='both', alpha=0.3)
-    axes.legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-
-
-def env_steps(steps: int) -> dict | None:
-    """Return ``sim_node.env.bench_env_steps`` on 3x3, or None where it is not importable."""
-    try:
-        from sim_node.env import bench_env_steps
-    except ImportError:
-        return None
-    return bench_env_steps('3x3', steps, 0)
-
-
-def markdown(records: list[dict]) -> str:
-    """
-    Format benchmark records as a Markdown table.
-
-    :param records: results of :func:`bench_model`
-    :return: the table
-    """
-    lines = ['| model | backend | actor fwd+bwd ms | critic fwd+bwd ms | act (batch 1) ms | '
-             'DDPG update ms | update vs default.qubit |', '|---|---|---:|---:|---:|---:|---:|']
-    for record in records:
-        reference = record['update_ms'].get('default.qubit')
-        for backend in record['update_ms']:
-            ratio = (f"{reference / record['update_ms'][backend]:.1f}x" if reference else '')
-            lines.append(f"| {record['model']} | {backend} | {record['actor_fb_ms'][backend]:.2f}"
-                         f" | {record['critic_fb_ms'][backend]:.2f} | "
-                         f"{record['act_ms'][backend]:.2f} | {record['update_ms'][backend]:.2f}"
-                         f' | {ratio} |')
-    return '\n'.join(lines)
-
-
-def _bench_command(args: argparse.Namespace) -> int:
-    torch.set_num_threads(args.threads)
-    use_compile = args.compile if args.compile is not None else not args.quick
-    models = args.models or (QUICK_MODELS if args.quick else DEFAULT_MODELS)
-    for name in models:
-        parse_model_name(name)
-    # qrl_nav always runs: the JSON's ratio_vs_default_qubit is its ratio
-    backends = ('qrl_nav', *[b for b in args.backends if b in OWN_METHODS and b != 'qrl_nav'])
-    pennylane = [b for b in args.backends if b not in OWN_METHODS]
-    if pennylane and not args.no_pennylane:
-        if pennylane_available():
-            backends += tuple(pennylane)
-        else:
-            print('qrl-nav bench: PennyLane is not installed; timing this project only',
-                  file=sys.stderr)
-    repeats = dict(QUICK_REPEATS if args.quick else REPEATS)
-    if args.repeats:
-        for backend in OWN_METHODS:
-            repeats[backend] = args.repeats
-
-    def log(line: str) -> None:
-        print(line, file=sys.stderr, flush=True)
-
-    if not kernel.available(torch.float32):
-        log("qrl-nav bench: the circuit kernel is unavailable; 'qrl_nav' runs 'blocks'")
-
-    records = [bench_model(name, backends, repeats, compile=use_compile,
-                           warm_up_pennylane=not args.quick, log=log) for name in models]
-    extra = []
-    if args.stacked > 1 and kernel.available(torch.float32):
-        extra += [bench_stacked(name, args.stacked, 10 if args.quick else 40) for name in models
-                  if parse_model_name(name).family == 'quantum']
-    environment = None if args.quick else env_steps(1000)
-    if environment:
-        extra.append({'model': 'env:3x3', 'steps_per_s': environment.get('steps_per_s')})
-    if args.plot:
-        qubits = (4, 8, 12) if args.quick else SCALING_QUBITS
-        points = scaling(qubits, SCALING_LAYERS, 3 if args.quick else 5,
-                         with_pennylane='default.qubit' in backends, log=log,
-                         own_backends=tuple(b for b in backends if b in OWN_METHODS))
-        plot_scaling(points, args.plot)
-        log(f'wrote {args.plot}')
-    if args.json:
-        print(json.dumps(records + extra))
-    else:
-        print(markdown(records))
-        for record in records:
-            for backend, value in record.get('update_ms_back_to_back', {}).items():
-                print(f"{record['model']} {backend}: {value:.2f} ms per update back to back")
-        for record in extra:
-            if record['model'].startswith('stacked:'):
-                print(f"\n{record['model'][8:]}, {record['networks']} networks stacked: "
-                      f"{record['update_ms_stacked_per_network']:.2f} ms per network's update "
-                      f"against {record['update_ms_single']:.2f} ms alone "
-                      f"({record['ratio']:.2f}x)")
-        if environment:
-            print(f"\nenvironment: {environment.get('steps_per_s', 0.0):.0f} steps/s (3x3)")
-        print(f'\nqrl_nav: {DEFAULT_METHOD!r} (C kernel); qrl_nav_torch: '
-              f"{OWN_METHODS['qrl_nav_torch']!r}, compile: {use_compile}")
-        print(f'peak memory: {_peak_rss_mb():.0f} MiB; threads: {torch.get_num_threads()}')
-    return 0
-
-
-def run_bench_topics(args: argparse.Namespace) -> int:
-    """Time nodes over topics: lockstep steps/s and the DDS round trip, on loopback."""
-    from qrl_nav.nodes.trainer_node import bench_lockstep
-    from qrl_nav.transport.dds import bench_round_trip
-
-    load_before = os.getloadavg()[0]
-    records = {'round_trip': bench_round_trip(args.round_trips),
-               'lockstep': [bench_lockstep(args.steps, scan_rays=rays) for rays in args.scan_rays],
-               'load_average_before': round(load_before, 2)}
-    if args.json:
-        print(json.dumps(records))
-        return 0
-    trip = records['round_trip']
-    print(f'DDS round trip (loopback, {trip["payload_bytes"]} B): median '
-          f'{trip["median_us"]:.0f} us, p99 {trip["p99_us"]:.0f} us')
-    for rays, lockstep in zip(args.scan_rays, records['lockstep']):
-        print(f'lockstep sim_node + agent_node, {rays} rays: {lockstep["steps_per_s"]:.0f} '
-              f'steps/s ({lockstep["steps_per_s_cpu_bound"]:.0f} if CPU-bound alone)')
-    print(f'load average before: {load_before:.2f} on {os.cpu_count()} cores')
-    return 0
-
-
-def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """
-    Register ``qrl-nav bench`` and ``qrl-nav bench-topics``.
-
-    :param subparsers: the ``qrl-nav`` subparsers
-    """
-    parser = subparsers.add_parser(
-        'bench', help='time the circuit simulators against PennyLane',
-        description=__doc__.split('\n\n')[1].replace('\n', ' '))
-    parser.add_argument('--models', nargs='+', metavar='NAME',
-                        help=f'models (default: {" ".join(DEFAULT_MODELS)})')
-    parser.add_argument('--quick', action='store_true',
-                        help=f'{" ".join(QUICK_MODELS)}, few repeats, qrl_nav_torch '
-                             'uncompiled, no PennyLane warm-up: under a minute on an idle '
-                             'machine')
-    parser.add_argument('--json', action='store_true', help='print JSON records')
-    parser.add_argument('--plot', metavar='FILE.png', help='write the scaling plot')
-    parser.add_argument('--no-pennylane', action='store_true',
-                        help='time this project only')
-    parser.add_argument('--backends', nargs='+', choices=BACKENDS, default=list(BACKENDS),
-                        help='backends to time (default: all; qrl_nav always runs)')
-    parser.add_argument('--compile', dest='compile', action='store_true', default=None,
-                        help='torch.compile the qrl_nav_torch circuits (default unless '
-                             '--quick; the C kernel of qrl_nav is compiled already)')
-    parser.add_argument('--no-compile', dest='compile', action='store_false')
-    parser.add_argument('--threads', type=int, default=1, help='torch threads (default 1)')
-    parser.add_argument('--stacked', type=int, default=4, metavar='N',
-                        help='also time N circuit networks updated as one stack against one '
-                             'alone (train --seeds; default 4, 0 to skip)')
-    parser.add_argument('--repeats', type=int, default=0,
-                        help='measurements of this project per operation')
-    parser.set_defaults(func=_bench_command)
-
-    topics = subparsers.add_parser(
-        'bench-topics', help='lockstep steps/s over topics and the DDS round trip (loopback)')
-    topics.add_argument('--steps', type=int, default=500, help='lockstep steps to time')
-    topics.add_argument('--scan-rays', type=int, nargs='+', default=[360, 24])
-    topics.add_argument('--round-trips', type=int, default=1000)
-    topics.add_argument('--json', action='store_true')
-    topics.set_defaults(func=run_bench_topics)
-
-
-__all__ = ['PennyLaneCircuit', 'add_commands', 'bench_model', 'build_backend']

@@ -15,7 +15,6 @@ same code the trainer node runs (`qrl_nav.mdp.episode`: features, reward, episod
 """
 
 from dataclasses import dataclass
-import json
 from pathlib import Path
 import time
 
@@ -132,7 +131,7 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
     """
     Learn offline: fill the replay buffer from bags, then run `config.steps` DDPG updates.
 
-    :param config: a :class:`qrl_nav.learner.trainer.TrainConfig`; ``steps`` counts updates here
+    :param config: a :class:`qrl_nav.learner.config.TrainConfig`; ``steps`` counts updates
     :param bags: bag directories
     :param out_dir: run directory (config.yaml, policy.pt, updates.csv, summary.json)
     :param progress: show a progress bar
@@ -140,10 +139,9 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
     :return: the summary
     """
     from tqdm import tqdm
-    import yaml
 
-    from qrl_nav.learner.checkpoint import model_options, save_policy
-    from qrl_nav.learner.trainer import build_learner, machine_description
+    from qrl_nav.learner.config import build_learner
+    from qrl_nav.learner.run import RunDir, policy_metadata
 
     transitions = []
     for path in bags:
@@ -155,14 +153,13 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
         raise BagError(f'no transitions in {", ".join(map(str, bags))}')
     torch.set_num_threads(config.threads)
     torch.manual_seed(config.seed)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+    run = RunDir(out_dir)
+    run.create(config)
     buffer = fill_buffer(transitions, config.ddpg.buffer_size)
     learner = build_learner(config)
     rng = np.random.default_rng(config.seed)
     started = time.perf_counter()
-    with open(out_dir / 'updates.csv', 'w') as log:
+    with open(run.path / 'updates.csv', 'w') as log:
         log.write('update,qf1_loss,actor_loss\n')
         metrics = {}
         for update in tqdm(range(1, config.steps + 1), disable=not progress, unit='update'):
@@ -171,13 +168,12 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
                 log.write(f'{update},{metrics["losses/qf1_loss"]:.6g},'
                           f'{metrics.get("losses/actor_loss", float("nan")):.6g}\n')
     wall_s = time.perf_counter() - started
-    save_policy(out_dir / 'policy.pt', learner.actor, **model_options(config.to_dict()),
-                maze=config.maze, seed=config.seed, steps=0, updates=config.steps,
-                from_bags=[str(b) for b in bags], action_low=0.0, action_high=10.0)
+    run.save_policy(learner.actor, {**policy_metadata(config, 0, learner.actor),
+                                    'updates': config.steps,
+                                    'from_bags': [str(b) for b in bags]})
     summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,
                'transitions': len(transitions), 'updates': config.steps,
                'episodes_in_bags': sum(t.terminated or t.truncated for t in transitions),
-               'wall_s': round(wall_s, 1), 'machine': machine_description(),
-               'mode': 'offline (from bags)'}
-    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+               'wall_s': round(wall_s, 1), 'mode': 'offline (from bags)'}
+    run.write_summary(summary)
     return summary

@@ -12,6 +12,9 @@ from their own buffers. The networks never mix; a stacked run follows each singl
 float rounding (the stacked fused Adam and reductions may round differently), and costs
 less CPU than the separate runs because torch's per-operation overhead, most of a circuit
 update, is paid once per step instead of once per seed.
+
+Stacked and single runs are bit-identical (tested), so a stacked seed killed mid-run is
+resumed alone (``--resume <out>_s<seed>``) and still continues exactly.
 """
 
 from dataclasses import replace
@@ -21,8 +24,9 @@ import numpy as np
 import torch
 
 from qrl_nav.errors import ConfigError
+from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPG
-from qrl_nav.learner.trainer import TrainConfig, Trainer
+from qrl_nav.learner.trainer import Trainer
 from qrl_nav.models.stacked import (
     network_optimizer_state,
     network_state,
@@ -110,9 +114,8 @@ class StackedTrainer:
             trainer.summary_extra = {'stacked_seeds': list(seeds)}
 
     def _actions(self) -> list[np.ndarray]:
-        first = self.trainers[0]
-        if first.global_step < self.config.ddpg.learning_starts:
-            return [trainer._action(trainer.obs) for trainer in self.trainers]
+        if self.trainers[0].exploring_randomly():
+            return [trainer.action(trainer.obs) for trainer in self.trainers]
         obs = torch.stack([torch.as_tensor(t.obs).unsqueeze(0) for t in self.trainers])
         actions = self.learner.act(obs, generators=[t.noise_generator for t in self.trainers])
         return [action.squeeze(0).numpy().astype(np.float32) for action in actions]
@@ -131,7 +134,7 @@ class StackedTrainer:
             while trainers[0].global_step < config.steps:
                 for trainer, action in zip(trainers, self._actions(), strict=True):
                     trainer.observe(action)
-                if trainers[0].global_step > config.ddpg.learning_starts:
+                if trainers[0].learning():
                     batches = [t.buffer.sample(config.ddpg.batch_size, t.sample_rng)
                                for t in trainers]
                     batch = {key: torch.stack([b[key] for b in batches]) for key in batches[0]}
@@ -147,6 +150,6 @@ class StackedTrainer:
         finally:
             bar.close()
             for trainer in trainers:
-                trainer.log_file.close()
+                trainer.close()
         for trainer in trainers:
             trainer.finish()

@@ -101,7 +101,7 @@ def run_dds_episodes(policy: str, maze: str, episodes: int, out_dir: str | Path,
     bag = out_dir / 'bag_0'
     summary['bag'] = str(bag)
     from qrl_nav.bag import odom_path
-    from sim_node.calibrate import plot_trajectory
+    from qrl_nav.render import plot_trajectory
     summary['plot'] = str(plot_trajectory(
         maze, split_episodes(odom_path(bag)), out_dir / 'dds_trajectory.png',
         title=f'{policy} over DDS: {summary["successes"]}/{summary["episodes"]}'))

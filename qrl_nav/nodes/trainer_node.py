@@ -49,32 +49,17 @@ itself after ``learning_starts`` depends on when agent_node receives new weights
 """
 
 import array
-import csv
-import json
 import math
-import os
 from pathlib import Path
-import subprocess
-import sys
 import time
 
 import numpy as np
-import torch
-import yaml
 
 from qrl_nav import transport
 from qrl_nav.errors import CheckpointError
-from qrl_nav.learner.checkpoint import (
-    CHECKPOINT_FORMAT,
-    FORMAT_VERSION,
-    atomic_save,
-    load_file,
-    model_options,
-    save_policy,
-)
+from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
-from qrl_nav.learner.replay import ReplayBuffer
-from qrl_nav.learner.trainer import EPISODE_FIELDS, TrainConfig, build_learner, machine_description
+from qrl_nav.learner.run import RESUME_KEYS, Learning, check_resumable, load_run_config
 from qrl_nav.mdp.episode import EpisodeTracker, Observation
 from qrl_nav.mdp.features import FeatureConfig, observation_from_messages, odom_pose
 from qrl_nav.mdp.kinematics import DiffDrive, twist_command, wheels_to_twist
@@ -92,37 +77,25 @@ class TrainingDone(Exception):
     """Raised from a callback when the step budget is spent (ends ``spin`` cleanly)."""
 
 
-class TopicTrainer:
+class TopicTrainer(Learning):
     """The trainer's learning and lockstep protocol, free of any middleware."""
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, features: FeatureConfig,
                  publish_weights_every: int = 10, answer_timeout_s: float = 3.0,
                  log=None, learn: bool = True, max_episodes: int = 0) -> None:
-        self.config = config
+        super().__init__(config, out_dir)
         self.learn = learn
         self.max_episodes = int(max_episodes)
         self.results: list[dict] = []
-        self.out_dir = Path(out_dir)
         self.features = features
         self.drive: DiffDrive = features.drive
         self.publish_weights_every = max(1, int(publish_weights_every))
         self.answer_timeout_s = answer_timeout_s
         self.log = log or (lambda message: None)
-        torch.set_num_threads(config.threads)
-        torch.manual_seed(config.seed)
         self.maze = load_maze(config.maze)
         self.tracker = EpisodeTracker(self.maze.goal_xy, self.maze.goal_radius_m,
                                       config.max_episode_steps,
                                       RewardConfig(variant=config.reward_variant))
-        self.learner = build_learner(config)
-        self.buffer = ReplayBuffer(config.ddpg.buffer_size)
-        self.sample_rng = np.random.default_rng(config.seed)
-        self.action_rng = np.random.default_rng(config.seed + 1)
-        self.global_step = 0
-        self.episode = 0
-        self.wall_s = 0.0
-        self.recent: list = []
-        self.losses: dict = {}
         self.episode_return = 0.0
         # Protocol state.
         self.state = 'start'  # 'start' | 'reset' | 'act' | 'step' | 'done'
@@ -139,11 +112,9 @@ class TopicTrainer:
         self.progress_s = time.monotonic()
         self.started_s = time.monotonic()
         self.warn_throttle = Throttle(10.0)
-        self.out_dir.mkdir(parents=True, exist_ok=True)
-        if learn and (self.out_dir / 'checkpoint.pt').exists():
+        if learn and self.run_dir.checkpoint_path.exists():
             self.load_checkpoint()
-        (self.out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(),
-                                                                sort_keys=False))
+        self.begin()
 
     # -- inputs -------------------------------------------------------------------------
 
@@ -242,9 +213,10 @@ class TopicTrainer:
         if self.state != 'act' or stamp not in self.proposals:
             return {}
         twist = self.proposals.pop(stamp).twist
-        if self.learn and self.global_step < self.config.ddpg.learning_starts:
-            low, high = self.drive.wheel_speed_min_radps, self.drive.wheel_speed_max_radps
-            left, right = self.action_rng.uniform(low, high, size=2).astype(np.float32)
+        if self.learn and self.exploring_randomly():
+            drive = self.drive
+            left, right = self.random_action(np.full(2, drive.wheel_speed_min_radps),
+                                             np.full(2, drive.wheel_speed_max_radps))
             linear_mps, angular_radps = wheels_to_twist(
                 float(left), float(right), self.drive.wheel_radius_m,
                 self.drive.wheel_separation_m)
@@ -288,18 +260,15 @@ class TopicTrainer:
     # -- learning -----------------------------------------------------------------------
 
     def _learn(self, transition, now_s: float) -> dict:
-        config = self.config
-        self.buffer.add(transition.obs, transition.next_obs, transition.action,
-                        transition.reward, transition.terminated)
-        self.global_step += 1
+        self.store(transition.obs, transition.next_obs, transition.action,
+                   transition.reward, transition.terminated)
         self.episode_return += transition.reward
         out = {}
-        if self.learn and self.global_step > config.ddpg.learning_starts:
-            batch = self.buffer.sample(config.ddpg.batch_size, self.sample_rng)
-            self.losses.update(self.learner.update(batch))
+        if self.learn and self.learning():
+            self.update()
             if self.learner.updates % self.publish_weights_every == 0:
                 out = self._weights_message()
-        done = self.global_step >= config.steps
+        done = self.global_step >= self.config.steps
         if transition.terminated or transition.truncated:
             self._end_episode(transition)
             self.state = 'reset'
@@ -309,96 +278,51 @@ class TopicTrainer:
         return out
 
     def _end_episode(self, transition) -> None:
-        self.episode += 1
-        self.wall_s += time.monotonic() - self.started_s
-        self.started_s = time.monotonic()
-        row = {'episode': self.episode, 'global_step': self.global_step,
-               'return': round(self.episode_return, 4), 'steps': self.tracker.steps,
-               'success': int(transition.success), 'collision': int(transition.collision),
-               'qf1_loss': _fmt(self.losses.get('losses/qf1_loss')),
-               'actor_loss': _fmt(self.losses.get('losses/actor_loss')),
-               'qf1_values': _fmt(self.losses.get('losses/qf1_values')),
-               'wall_s': round(self.wall_s, 2)}
-        path = self.out_dir / 'episodes.csv'
-        new = not path.exists()
-        with open(path, 'a', newline='') as handle:
-            writer = csv.DictWriter(handle, fieldnames=EPISODE_FIELDS)
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
-        self.recent = (self.recent + [(self.episode_return, bool(transition.success))])[-20:]
+        row = self.end_episode(self.episode_return, self.tracker.steps, transition.success,
+                               transition.collision)
         self.results.append({'return': row['return'], 'steps': row['steps'],
                              'success': bool(transition.success),
                              'collision': bool(transition.collision)})
         self.log(f'episode {self.episode}: return {self.episode_return:.2f}, '
                  f'{self.tracker.steps} steps, success {transition.success}, '
                  f'step {self.global_step}/{self.config.steps}')
-        every = self.config.checkpoint_every
-        if self.learn and (self.global_step // every
-                           > (self.global_step - self.tracker.steps) // every):
+        if self.learn and self.checkpoint_due():
             self.save_checkpoint()
 
     def finish(self) -> None:
         """Write the checkpoint, policy (learning) and summary; stop answering."""
         self.state = 'done'
-        self.wall_s += time.monotonic() - self.started_s
-        self.started_s = time.monotonic()
-        config = self.config
+        self.wall_s = self.elapsed_s()
+        self.close()
         if self.learn:
             self.save_checkpoint()
-            save_policy(self.out_dir / 'policy.pt', self.learner.actor,
-                        **model_options(config.to_dict()), maze=config.maze,
-                        seed=config.seed, steps=self.global_step,
-                        action_low=self.drive.wheel_speed_min_radps,
-                        action_high=self.drive.wheel_speed_max_radps)
         successes = [r for r in self.results if r['success']]
-        summary = {'model': config.model if self.learn else None, 'maze': config.maze,
-                   'seed': config.seed, 'steps': self.global_step, 'episodes': self.episode,
-                   'successes': len(successes),
-                   'reward_mean': (round(float(np.mean([r['return'] for r in self.results])),
-                                         4) if self.results else None),
-                   'steps_mean': (round(float(np.mean([r['steps'] for r in successes])), 2)
-                                  if successes else None),
-                   'wall_s': round(self.wall_s, 1),
-                   'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1),
-                   'mode': 'topics (trainer_node, ' + ('learning' if self.learn
-                                                      else 'episodes only') + ')',
-                   'machine': machine_description(), 'episodes_detail': self.results}
-        (self.out_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+        returns = [r['return'] for r in self.results]
+        super().finish({
+            'model': self.config.model if self.learn else None,
+            'successes': len(successes),
+            'reward_mean': round(float(np.mean(returns)), 4) if returns else None,
+            'steps_mean': (round(float(np.mean([r['steps'] for r in successes])), 2)
+                           if successes else None),
+            'mode': 'topics (trainer_node, ' + ('learning' if self.learn
+                                               else 'episodes only') + ')',
+            'episodes_detail': self.results}, policy=self.learn)
 
     # -- checkpoints --------------------------------------------------------------------
 
     def save_checkpoint(self) -> None:
         """Everything to resume: learner, buffer, RNGs, counters (at an episode end)."""
-        atomic_save({
-            'format': CHECKPOINT_FORMAT, 'version': FORMAT_VERSION, 'source': 'trainer_node',
-            'config': self.config.to_dict(), 'model_name': self.config.model,
-            'learner': self.learner.state_dict(), 'buffer': self.buffer.state_dict(),
-            'sample_rng': self.sample_rng.bit_generator.state,
-            'action_rng': self.action_rng.bit_generator.state,
-            'torch_rng': torch.get_rng_state(), 'global_step': self.global_step,
-            'episode': self.episode, 'wall_s': self.wall_s, 'recent': self.recent,
-        }, self.out_dir / 'checkpoint.pt')
+        super().save_checkpoint({'source': 'trainer_node'})
 
     def load_checkpoint(self) -> None:
-        path = self.out_dir / 'checkpoint.pt'
-        state = load_file(path, CHECKPOINT_FORMAT)
-        saved = TrainConfig.from_dict(state['config'])
-        for key in ('model', 'maze', 'seed', 'feature_scaling', 'circuit_actor_output'):
-            if getattr(saved, key) != getattr(self.config, key):
-                raise CheckpointError(f'{path}: run has {key}={getattr(saved, key)!r}, the '
-                                      f'node was started with {getattr(self.config, key)!r}')
+        state = self.run_dir.load_checkpoint()
+        path = str(self.run_dir.checkpoint_path)
+        wanted = {key: getattr(self.config, key) for key in RESUME_KEYS}
+        check_resumable(load_run_config(state), wanted, path)
         if state['global_step'] >= self.config.steps:
             raise CheckpointError(f'{path}: run is finished ({state["global_step"]} of '
                                   f'{self.config.steps} steps); raise the steps parameter')
-        self.learner.load_state_dict(state['learner'])
-        self.buffer.load_state_dict(state['buffer'])
-        self.sample_rng.bit_generator.state = state['sample_rng']
-        self.action_rng.bit_generator.state = state['action_rng']
-        torch.set_rng_state(state['torch_rng'])
-        self.global_step, self.episode = state['global_step'], state['episode']
-        self.wall_s, self.recent = state['wall_s'], state['recent']
-        _truncate_log(self.out_dir / 'episodes.csv', self.episode)
+        self.restore(state)
         self.log(f'resuming {self.out_dir} at step {self.global_step}, episode {self.episode}')
 
 
@@ -411,16 +335,6 @@ def _trim(by_stamp: dict) -> None:
     """
     while len(by_stamp) > _KEEP_STAMPS:
         del by_stamp[next(iter(by_stamp))]
-
-
-def _fmt(value: float | None) -> str:
-    return '' if value is None else f'{value:.6g}'
-
-
-def _truncate_log(path: Path, episodes: int) -> None:
-    if path.exists():
-        lines = path.read_text().splitlines(keepends=True)
-        path.write_text(''.join(lines[:1 + episodes]))
 
 
 def _next_bag_path(out_dir: Path) -> Path:
@@ -553,113 +467,6 @@ def main(args: list[str] | None = None) -> None:
     finally:
         node.destroy_node()
         transport.try_shutdown()
-
-
-# --------------------------------------------------------------------------- benchmark
-
-def bench_lockstep(steps: int = 1000, model: str = 'c_7_7', scan_rays: int = 360,
-                   maze: str = '3x3', max_episode_steps: int = 100,
-                   timeout_s: float = 120.0) -> dict:
-    """
-    Measure lockstep steps per second over topics: sim_node and agent_node processes.
-
-    Both run as subprocesses (started before this process creates its participant) on
-    their own ROS_DOMAIN_ID and Discovery Tag with the loopback config. This process
-    counts sim_node's ``/clock`` messages that advance by a control period (steps; resets
-    advance by one physics tick and are not counted) and ends episodes like training does,
-    with an ``initialpose`` (stamped zero) on collision or after ``max_episode_steps``, so
-    the robot is not left pushing a wall, where a step stops at the first contact.
-
-    :param steps: lockstep steps to time (after 20 warm-up steps)
-    :param model: zoo model the agent runs (fresh weights)
-    :param scan_rays: LiDAR rays per scan (sim_node casts them all every step)
-    :param maze: maze name
-    :param max_episode_steps: steps before a reset
-    :param timeout_s: give up after this long
-    :return: ``{'steps', 'resets', 'seconds', 'steps_per_s', 'cpu_ms_per_step' (per node
-        process), 'steps_per_s_cpu_bound' (1 / the nodes' summed CPU time per step: in
-        lockstep they take turns, so this is the rate on an otherwise idle machine, less
-        the DDS latency), 'load_average', 'model', 'scan_rays', 'maze', 'machine'}``
-    """
-    env = dict(os.environ)
-    env.pop('CYCLONEDDS_URI', None)
-    env['ROS_DOMAIN_ID'] = str(150 + os.getpid() % 50)
-    env['QRL_NAV_DDS_TAG'] = f'qrl_nav_bench_lockstep_{os.getpid()}'
-    env['QRL_NAV_TRANSPORT'] = 'dds'
-    os.environ.update({key: env[key] for key in ('ROS_DOMAIN_ID', 'QRL_NAV_DDS_TAG',
-                                                 'QRL_NAV_TRANSPORT')})
-    os.environ.pop('CYCLONEDDS_URI', None)
-    children = [
-        subprocess.Popen([sys.executable, '-m', 'sim_node.node', '--ros-args',
-                          '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
-                          '-p', f'scan_rays:={scan_rays}', '-p', f'maze:={maze}'], env=env),
-        subprocess.Popen([sys.executable, '-m', 'qrl_nav.nodes.agent_node', '--ros-args',
-                          '-p', f'policy:={model}', '-p', 'lockstep:=true',
-                          '-p', 'cmd_type:=twist_stamped'], env=env),
-    ]
-    transport.init([])
-    node = transport.Node('bench_lockstep')
-    reset_pub = node.create_publisher(msgs.PoseWithCovarianceStamped, 'initialpose',
-                                      transport.RELIABLE_QOS)
-    start_pose = msgs.PoseWithCovarianceStamped()
-    maze_spec = load_maze(maze)
-    start_pose.pose.pose.position.x, start_pose.pose.pose.position.y = map(
-        float, maze_spec.start_xy)
-    start_pose.pose.pose.orientation.z = math.sin(maze_spec.start_yaw / 2.0)
-    start_pose.pose.pose.orientation.w = math.cos(maze_spec.start_yaw / 2.0)
-    step_times: list[float] = []
-    counts = {'episode_steps': 0, 'resets': 0, 'last_ns': None}
-
-    def clock_callback(msg) -> None:
-        now_ns = transport.time_to_ns(msg.clock)
-        if counts['last_ns'] is not None and now_ns - counts['last_ns'] >= 100_000_000:
-            step_times.append(time.perf_counter())
-            counts['episode_steps'] += 1
-            if counts['episode_steps'] >= max_episode_steps:
-                reset()
-        counts['last_ns'] = now_ns
-
-    def reset() -> None:
-        counts['episode_steps'] = 0
-        counts['resets'] += 1
-        reset_pub.publish(start_pose)
-
-    node.create_subscription(msgs.Clock, '/clock', clock_callback, transport.RELIABLE_QOS)
-    node.create_subscription(msgs.Bool, 'collision', lambda msg: msg.data and reset(),
-                             transport.RELIABLE_QOS)
-    cpu_start = None
-    try:
-        deadline = time.monotonic() + timeout_s
-        while len(step_times) < steps + 21:
-            if time.monotonic() > deadline or any(c.poll() is not None for c in children):
-                raise RuntimeError(f'lockstep bench stalled after {len(step_times)} steps')
-            if cpu_start is None and len(step_times) >= 21:
-                cpu_start = [_cpu_seconds(child.pid) for child in children]
-            transport.spin_once(node, 0.1)
-        cpu_end = [_cpu_seconds(child.pid) for child in children]
-    finally:
-        node.destroy_node()
-        for child in children:
-            child.terminate()
-        for child in children:
-            try:
-                child.wait(10)
-            except subprocess.TimeoutExpired:
-                child.kill()
-    seconds = step_times[20 + steps] - step_times[20]
-    cpu_ms = {name: round(1e3 * (end - start) / steps, 3) for name, start, end
-              in zip(('sim_node', 'agent_node'), cpu_start, cpu_end)}
-    return {'steps': steps, 'resets': counts['resets'], 'seconds': round(seconds, 3),
-            'steps_per_s': round(steps / seconds, 1), 'cpu_ms_per_step': cpu_ms,
-            'steps_per_s_cpu_bound': round(1e3 / max(sum(cpu_ms.values()), 1e-3), 1),
-            'load_average': os.getloadavg()[0], 'model': model, 'scan_rays': scan_rays,
-            'maze': maze, 'machine': machine_description()}
-
-
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process (Linux ``/proc/<pid>/stat``)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 if __name__ == '__main__':

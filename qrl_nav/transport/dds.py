@@ -17,11 +17,9 @@ selected unless ``CYCLONEDDS_URI`` is set; SIGINT and SIGTERM end ``spin`` with
 
 from collections.abc import Callable
 import dataclasses
-import math
 import os
 from pathlib import Path
 import signal
-import statistics
 import sys
 import threading
 import time
@@ -663,88 +661,3 @@ def make_node(name: str, **kwargs) -> 'Node':
 
 
 qos_profile = common.qos_spec
-
-
-# ----------------------------------------------------------------------------- benchmark
-
-def _echo_main(domain: int, tag: str) -> None:
-    """Child process of ``bench_round_trip``: publish every /bench_ping back on /bench_pong."""
-    os.environ['ROS_DOMAIN_ID'], os.environ['QRL_NAV_DDS_TAG'] = str(domain), tag
-    init([])
-    node = Node('bench_echo')
-    pong = node.create_publisher(msgs.Float32MultiArray, '/bench_pong', common.RELIABLE_QOS)
-    node.create_subscription(msgs.Float32MultiArray, '/bench_ping', pong.publish,
-                             common.RELIABLE_QOS)
-    try:
-        spin(node)
-    except ExternalShutdownException:
-        pass
-    finally:
-        node.destroy_node()
-
-
-def bench_round_trip(n: int = 1000, payload_floats: int = 8) -> dict:
-    """
-    Measure DDS round-trip latency over loopback: ping here, echo in a spawned process.
-
-    Uses its own domain id and Discovery Tag so it never meets other traffic.
-
-    :param n: timed round trips (after 20 warm-up ones).
-    :param payload_floats: floats per ping (a Float32MultiArray, reliable QoS).
-    :return: ``{'n', 'payload_bytes', 'median_us', 'p99_us', 'mean_us', 'min_us',
-        'discovery_s'}``.
-    """
-    import multiprocessing
-
-    if _state.participant is not None:
-        raise RuntimeError('bench_round_trip needs a process without a DDS participant '
-                           '(it picks its own domain id and Discovery Tag)')
-    saved_env = {key: os.environ.get(key) for key in ('ROS_DOMAIN_ID', 'QRL_NAV_DDS_TAG')}
-    domain = 200 + os.getpid() % 30
-    tag = f'qrl_nav_bench_{os.getpid()}'
-    os.environ['ROS_DOMAIN_ID'], os.environ['QRL_NAV_DDS_TAG'] = str(domain), tag
-    select_loopback_config()
-    echo = multiprocessing.get_context('spawn').Process(target=_echo_main, args=(domain, tag))
-    echo.start()
-    init([])
-    node = Node('bench_ping')
-    replies = []
-    ping = node.create_publisher(msgs.Float32MultiArray, '/bench_ping', common.RELIABLE_QOS)
-    node.create_subscription(msgs.Float32MultiArray, '/bench_pong',
-                             replies.append, common.RELIABLE_QOS)
-    try:
-        start = time.monotonic()
-        pong = node.subscriptions[0]
-        while not (ping.get_subscription_count() and pong.get_publisher_count()):
-            if time.monotonic() - start > 20 or not echo.is_alive():
-                raise RuntimeError('bench echo process did not appear on DDS within 20 s')
-            spin_once(node, 0.01)
-        discovery_s = time.monotonic() - start
-        samples_us = []
-        for i in range(n + 20):
-            replies.clear()
-            msg = msgs.Float32MultiArray(data=[float(i)] * payload_floats)
-            sent_ns = time.perf_counter_ns()
-            ping.publish(msg)
-            while not replies:
-                spin_once(node, 1.0)
-                if time.perf_counter_ns() - sent_ns > 2e9:
-                    raise RuntimeError(f'no echo for ping {i} within 2 s')
-            if i >= 20:
-                samples_us.append((time.perf_counter_ns() - sent_ns) / 1e3)
-    finally:
-        node.destroy_node()
-        echo.terminate()
-        echo.join(5)
-        shutdown()
-        for key, value in saved_env.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-    samples_us.sort()
-    return {'n': n, 'payload_bytes': len(serialize(msg)),
-            'median_us': statistics.median(samples_us),
-            'p99_us': samples_us[min(len(samples_us) - 1, math.ceil(0.99 * len(samples_us)) - 1)],
-            'mean_us': statistics.fmean(samples_us), 'min_us': samples_us[0],
-            'discovery_s': discovery_s}

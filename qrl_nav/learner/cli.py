@@ -1,0 +1,297 @@
+# SPDX-License-Identifier: Apache-2.0
+"""``qrl-nav train``, ``evaluate``, ``plot``, ``table`` and ``policies``."""
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from qrl_nav.errors import CheckpointError, ConfigError
+from qrl_nav.learner.checkpoint import load_policy, shipped_policies
+from qrl_nav.learner.config import TrainConfig
+from qrl_nav.learner.evaluation import (
+    evaluate_actor,
+    evaluate_checkpoints,
+    evaluation_config,
+    final_evaluation,
+)
+from qrl_nav.learner.run import RESUME_KEYS, RunDir
+from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
+from qrl_nav.models.zoo import FEATURE_SCALINGS
+
+# Flags that set TrainConfig fields of the same name, and DDPGConfig fields.
+CONFIG_FLAGS = ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
+                'circuit_actor_output', 'reward_variant', 'compile')
+DDPG_FLAGS = ('learning_starts', 'exploration_noise')
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    train = subparsers.add_parser('train', help='train a DDPG agent in-process')
+    train.add_argument('--config', help='experiment YAML (TrainConfig keys); flags override')
+    train.add_argument('--model', help='zoo name, e.g. q_8_5, h_4_5, c_256_256')
+    train.add_argument('--maze', help='3x3, 4x4, 5x5 or a maze YAML')
+    train.add_argument('--seed', type=int)
+    train.add_argument('--seeds', type=int, nargs='+', metavar='SEED',
+                       help='train these seeds in one process, networks stacked; runs go to '
+                            '<out>_s<seed> (default out: runs/<model>_<maze>)')
+    train.add_argument('--steps', type=int, help='total environment steps (default 120000)')
+    train.add_argument('--checkpoint-every', type=int)
+    train.add_argument('--feature-scaling', choices=FEATURE_SCALINGS)
+    train.add_argument('--circuit-actor-output', choices=CIRCUIT_ACTOR_OUTPUTS,
+                       help="circuit actor: 'linear' w<Z> (paper) or 'tanh' tanh(w<Z>)")
+    train.add_argument('--reward-variant')
+    train.add_argument('--learning-starts', type=int)
+    train.add_argument('--exploration-noise', type=float)
+    train.add_argument('--compile', action='store_true', default=None,
+                       help='torch.compile the PyTorch circuit simulator, the fallback where '
+                            'the C kernel cannot be built (no C compiler)')
+    train.add_argument('--out', help='run directory (default runs/<model>_<maze>_s<seed>)')
+    train.add_argument('--resume', metavar='DIR', help='continue the run in DIR')
+    train.add_argument('--from-bag', nargs='+', metavar='BAG',
+                       help='learn offline from recorded lockstep bags; --steps then counts '
+                            'DDPG updates (default 10000)')
+    train.add_argument('--no-eval', action='store_true', help='skip the final evaluation')
+    train.add_argument('--quiet', action='store_true', help='no progress bar')
+    train.set_defaults(func=run_train)
+
+    evaluate = subparsers.add_parser('evaluate', help='test a trained actor deterministically')
+    source = evaluate.add_mutually_exclusive_group(required=True)
+    source.add_argument('--run', help='run directory (uses its policy.pt and config.yaml)')
+    source.add_argument('--policy', help='shipped policy name or policy file')
+    evaluate.add_argument('--maze', help='default: the maze the policy was trained on')
+    evaluate.add_argument('--episodes', type=int, default=10)
+    evaluate.add_argument('--seed', type=int,
+                          help="seed of the start noise (default: the run's, 1000)")
+    evaluate.add_argument('--json', action='store_true')
+    evaluate.add_argument('--plot', metavar='FILE.png', help='draw the test trajectories')
+    evaluate.add_argument('--checkpoints', action='store_true',
+                          help="with --run: every checkpoint's actor (policies/), written to "
+                               'checkpoint_evals.csv in the run')
+    evaluate.set_defaults(func=run_evaluate)
+
+    plot = subparsers.add_parser('plot', help='training curves of runs, with t1 and t2')
+    plot.add_argument('runs', nargs='+', metavar='DIR')
+    plot.add_argument('--out', required=True, metavar='FILE.png')
+    plot.add_argument('--window', type=int, default=20, help='smoothing window (episodes)')
+    plot.set_defaults(func=run_plot)
+
+    table = subparsers.add_parser('table', help="Table 1 of the paper from runs' eval.json")
+    table.add_argument('runs', nargs='+', metavar='DIR')
+    table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')
+    table.set_defaults(func=run_table)
+
+    policies = subparsers.add_parser('policies', help='list the shipped pretrained policies')
+    policies.add_argument('--json', action='store_true')
+    policies.set_defaults(func=run_policies)
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """Build a TrainConfig from ``--config`` and the flags that override it."""
+    values = TrainConfig.from_yaml(args.config).to_dict() if args.config else {}
+    values.update({key: getattr(args, key) for key in CONFIG_FLAGS
+                   if getattr(args, key) is not None})
+    values['ddpg'] = {**values.get('ddpg', {}),
+                      **{key: getattr(args, key) for key in DDPG_FLAGS
+                         if getattr(args, key) is not None}}
+    config = TrainConfig.from_dict(values)
+    from qrl_nav.models.zoo import parse_model_name
+    from sim_node.mazes import load_maze
+    parse_model_name(config.model)  # fail before any work on a bad name
+    load_maze(config.maze)
+    return config
+
+
+def _print_evaluation(out: Path, config: TrainConfig) -> None:
+    print(json.dumps({'run': str(out), **final_evaluation(out, config)}))
+
+
+def _refuse_existing(out: Path, hint: str) -> None:
+    if RunDir(out).checkpoint_path.exists():
+        raise CheckpointError(f'{out} already holds a run; {hint}')
+
+
+def run_train(args: argparse.Namespace) -> int:
+    if args.from_bag:
+        return run_train_from_bags(args)
+    if args.seeds:
+        return run_train_stacked(args)
+    from qrl_nav.learner.trainer import Trainer
+
+    if args.resume:
+        out = Path(args.resume)
+        expect = {key: getattr(args, key, None) for key in RESUME_KEYS}
+        trainer = Trainer.resume(out, steps=args.steps, expect=expect)
+        print(f'resuming {out} at step {trainer.global_step}')
+    else:
+        config = config_from_args(args)
+        out = Path(args.out or f'runs/{config.model}_{config.maze}_s{config.seed}')
+        _refuse_existing(out, f'use --resume {out} or another --out')
+        trainer = Trainer(config, out)
+    trainer.run(progress=not args.quiet)
+    print(f'trained {trainer.global_step} steps in {trainer.wall_s:.0f} s -> {out}')
+    if not args.no_eval:
+        _print_evaluation(out, trainer.config)
+    return 0
+
+
+def run_train_stacked(args: argparse.Namespace) -> int:
+    from qrl_nav.learner.stacked import StackedTrainer, seed_dirs
+
+    for flag in ('seed', 'resume'):
+        if getattr(args, flag) is not None:
+            raise ConfigError(f'--seeds and --{flag} exclude each other (resume a stacked '
+                              f'run seed by seed: --resume <out>_s<seed>)')
+    config = config_from_args(args)
+    dirs = seed_dirs(args.out or f'runs/{config.model}_{config.maze}', args.seeds)
+    for out in dirs:
+        _refuse_existing(out, 'use another --out')
+    stacked = StackedTrainer(config, args.seeds, dirs)
+    stacked.run(progress=not args.quiet)
+    wall_s = stacked.trainers[0].wall_s
+    print(f'trained seeds {args.seeds} for {config.steps} steps each in {wall_s:.0f} s -> '
+          f'{", ".join(str(d) for d in dirs)}')
+    if not args.no_eval:
+        for trainer in stacked.trainers:
+            _print_evaluation(trainer.out_dir, trainer.config)
+    return 0
+
+
+def run_train_from_bags(args: argparse.Namespace) -> int:
+    from qrl_nav.learner.offline import train_from_bags
+
+    if args.steps is None:
+        args.steps = 10_000
+    config = config_from_args(args)
+    out = Path(args.out or f'runs/{config.model}_from_bags_s{config.seed}')
+    summary = train_from_bags(config, args.from_bag, out, progress=not args.quiet,
+                              maze=args.maze)
+    print(f'{summary["updates"]} updates on {summary["transitions"]} transitions from '
+          f'{len(args.from_bag)} bag(s) in {summary["wall_s"]:.0f} s -> {out}')
+    if not args.no_eval:
+        _print_evaluation(out, config)
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    if args.checkpoints:
+        if not args.run:
+            raise ConfigError('--checkpoints needs --run DIR')
+        for row in evaluate_checkpoints(args.run, args.episodes, args.seed, args.maze):
+            print(json.dumps(row) if args.json else
+                  f'step {row["global_step"]:>7}: {row["successes"]}/{row["episodes"]} '
+                  f'successes, reward {row["reward_mean"]:.2f}')
+        return 0
+    actor, metadata = load_policy(args.run or args.policy)
+    config = evaluation_config(actor, metadata, args.maze, args.seed, run_dir=args.run)
+    maze = config.maze
+    result = evaluate_actor(actor, config, args.episodes, record_paths=bool(args.plot))
+    paths = result.pop('paths', None)
+    if args.plot:
+        from qrl_nav.render import plot_trajectory
+        from sim_node.mazes import load_maze
+        title = (f'{actor.model_name} on {maze}: {result["successes"]}/{args.episodes}, '
+                 f'reward {result["reward_mean"]:.2f}')
+        plot_trajectory(load_maze(maze), paths, args.plot, title=title)
+    if args.json:
+        print(json.dumps({'policy': args.run or args.policy, 'maze': maze, **result}))
+    else:
+        steps = 'nan' if result['steps_mean'] is None else \
+            f'{result["steps_mean"]:.2f} +- {result["steps_std"]:.2f}'
+        print(f'{actor.model_name} on {maze}: {result["successes"]}/{result["episodes"]} '
+              f'successes, reward {result["reward_mean"]:.2f} +- {result["reward_std"]:.2f}, '
+              f'steps {steps}')
+    return 0
+
+
+def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """Return a run's episode log as arrays: global_step, return, success."""
+    path = Path(run_dir) / 'episodes.csv'
+    if not path.is_file():
+        raise ConfigError(f'{run_dir}: no episodes.csv (not a training run directory)')
+    with open(path, newline='') as handle:
+        rows = list(csv.DictReader(handle))
+    return {key: np.array([float(row[key]) for row in rows])
+            for key in ('global_step', 'return', 'success')}
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from qrl_nav.render import plot_curves
+
+    curves = []
+    for run_dir in args.runs:
+        episodes = read_episodes(run_dir)
+        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
+        curves.append((f'{config.model} seed {config.seed}', config.maze,
+                       episodes['global_step'], episodes['return']))
+    plot_curves(curves, args.out, window=args.window)
+    print(f'wrote {args.out}')
+    return 0
+
+
+def table_rows(run_dirs: list[str]) -> list[dict]:
+    """Pool the evaluations of runs by (model, maze), as Table 1 pools seeds 1, 2, 3."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for run_dir in run_dirs:
+        eval_path = Path(run_dir) / 'eval.json'
+        if not eval_path.is_file():
+            raise ConfigError(f'{run_dir}: no eval.json (run `qrl-nav train` to the end)')
+        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
+        groups.setdefault((config.model, config.maze), []).append(
+            {'seed': config.seed, **json.loads(eval_path.read_text())})
+    rows = []
+    for (model, maze), evals in sorted(groups.items()):
+        # Pool episodes: mean and std over all test episodes of all seeds.
+        episodes = sum(e['episodes'] for e in evals)
+        successes = sum(e['successes'] for e in evals)
+        reward_mean = sum(e['reward_mean'] * e['episodes'] for e in evals) / episodes
+        reward_var = sum((e['reward_std'] ** 2 + (e['reward_mean'] - reward_mean) ** 2)
+                         * e['episodes'] for e in evals) / episodes
+        steps = [e for e in evals if e['successes']]
+        steps_mean = steps_std = None
+        if steps:
+            steps_mean = sum(e['steps_mean'] * e['successes'] for e in steps) / successes
+            steps_var = sum((e['steps_std'] ** 2 + (e['steps_mean'] - steps_mean) ** 2)
+                            * e['successes'] for e in steps) / successes
+            steps_std = steps_var ** 0.5
+        rows.append({'model': model, 'maze': maze, 'seeds': sorted(e['seed'] for e in evals),
+                     'successes': successes, 'episodes': episodes,
+                     'reward_mean': reward_mean, 'reward_std': reward_var ** 0.5,
+                     'steps_mean': steps_mean, 'steps_std': steps_std})
+    return rows
+
+
+def run_table(args: argparse.Namespace) -> int:
+    rows = table_rows(args.runs)
+    print('| model | maze | seeds | SR | reward | steps (successful) |')
+    print('|---|---|---|---|---|---|')
+    for row in rows:
+        steps = 'nan' if row['steps_mean'] is None else \
+            f'{row["steps_mean"]:.2f} +- {row["steps_std"]:.2f}'
+        print(f'| {row["model"]} | {row["maze"]} | {",".join(map(str, row["seeds"]))} | '
+              f'{row["successes"]}/{row["episodes"]} | '
+              f'{row["reward_mean"]:.2f} +- {row["reward_std"]:.2f} | {steps} |')
+    if args.csv:
+        with open(args.csv, 'w', newline='') as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows({**row, 'seeds': ' '.join(map(str, row['seeds']))}
+                             for row in rows)
+    return 0
+
+
+def run_policies(args: argparse.Namespace) -> int:
+    rows = []
+    for name in shipped_policies():
+        actor, metadata = load_policy(name)
+        rows.append({'name': name, 'model': actor.model_name, **metadata})
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    for row in rows:
+        extra = ', '.join(f'{k}={v}' for k, v in row.items() if k not in ('name', 'model'))
+        print(f'{row["name"]}: {row["model"]} ({extra})')
+    if not rows:
+        print('no shipped policies')
+    return 0

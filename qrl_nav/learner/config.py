@@ -1,0 +1,90 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The configuration of a training run, and the environment and learner it builds."""
+
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import torch
+import yaml
+
+from qrl_nav.errors import ConfigError, check_keys
+from qrl_nav.learner.checkpoint import model_options
+from qrl_nav.learner.ddpg import DDPG, DDPGConfig
+from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
+from qrl_nav.models.zoo import FEATURE_SCALINGS
+
+
+@dataclass
+class TrainConfig:
+    """One training run; every choice the paper leaves open is a named field."""
+
+    model: str = 'q_8_5'  # zoo name: q_<qubits>_<layers>, h_<qubits>_<layers>, c_<h1>_<h2>
+    maze: str = '3x3'  # maze name or YAML path
+    seed: int = 1  # seeds torch, numpy and the environment
+    steps: int = 120_000  # total environment steps (the paper's budget)
+    checkpoint_every: int = 10_000  # steps between checkpoints (taken at episode ends)
+    feature_scaling: str = 'raw'  # circuit input: 'raw' features or rescaled to [-pi, pi]
+    circuit_actor_output: str = 'linear'  # circuit actor: 'linear' w<Z> or 'tanh' tanh(w<Z>)
+    reward_variant: str = 'progress'  # see qrl_nav.mdp.reward.RewardConfig
+    max_episode_steps: int = 100  # truncation
+    eval_episodes: int = 10  # deterministic test episodes at the end
+    eval_start_noise_m: float = 0.05  # start position noise of test episodes (uniform, m)
+    eval_start_noise_yaw_rad: float = 0.05  # start yaw noise of test episodes (uniform, rad)
+    eval_seed: int = 1000  # seed of the test episodes' start noise
+    threads: int = 1  # torch threads (1 on shared machines: 2 threads can be 300x slower)
+    # torch.compile the PyTorch circuit simulator, which runs only where the C kernel cannot
+    # be built (no C compiler); the kernel itself needs no warm-up
+    compile: bool = False
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.ddpg, dict):
+            self.ddpg = DDPGConfig.from_dict(self.ddpg)
+        if self.circuit_actor_output not in CIRCUIT_ACTOR_OUTPUTS:
+            raise ConfigError(f'circuit_actor_output: {self.circuit_actor_output!r} is not one '
+                              f'of {list(CIRCUIT_ACTOR_OUTPUTS)}')
+        if self.feature_scaling not in FEATURE_SCALINGS:
+            raise ConfigError(f'feature_scaling: {self.feature_scaling!r} is not one of '
+                              f'{list(FEATURE_SCALINGS)}')
+        if self.steps < 1 or self.checkpoint_every < 1 or self.max_episode_steps < 1:
+            raise ConfigError('steps, checkpoint_every and max_episode_steps must be >= 1')
+
+    @classmethod
+    def from_dict(cls, values: dict) -> 'TrainConfig':
+        check_keys(values, [f.name for f in fields(cls)], 'config: ')
+        return cls(**values)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> 'TrainConfig':
+        try:
+            values = yaml.safe_load(Path(path).read_text()) or {}
+        except (OSError, yaml.YAMLError) as error:
+            raise ConfigError(f'{path}: cannot read config ({error})') from None
+        if not isinstance(values, dict):
+            raise ConfigError(f'{path}: expected a mapping of config keys')
+        return cls.from_dict(values)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def make_env(config: TrainConfig, evaluation: bool = False):
+    """Build the environment of a run (evaluation adds the seeded start-pose noise)."""
+    from qrl_nav.mdp.reward import RewardConfig
+    from sim_node.env import MazeEnv
+
+    noise_m = config.eval_start_noise_m if evaluation else 0.0
+    noise_yaw = config.eval_start_noise_yaw_rad if evaluation else 0.0
+    return MazeEnv(config.maze, max_steps=config.max_episode_steps,
+                   reward=RewardConfig(variant=config.reward_variant),
+                   start_noise_m=noise_m, start_noise_yaw_rad=noise_yaw)
+
+
+def build_learner(config: TrainConfig) -> DDPG:
+    """Build the run's actor and critic from its seed and model options, and their DDPG."""
+    from qrl_nav.models.zoo import build_actor_critic
+
+    generator = torch.Generator().manual_seed(config.seed)
+    actor, critic = build_actor_critic(config.model, **model_options(config.to_dict()),
+                                       generator=generator, compile=config.compile)
+    return DDPG(actor, critic, config.ddpg)

@@ -1,0 +1,342 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+A training run: its directory, and the learning state every trainer shares.
+
+A run directory holds:
+
+| file | what |
+|---|---|
+| `config.yaml` | the TrainConfig of the run (with its DDPGConfig) |
+| `episodes.csv` | one row per training episode: step, return, steps, success, losses |
+| `checkpoint.pt` | everything to resume exactly; written at episode ends every N steps |
+| `policies/policy_<step>.pt` | the actor at each checkpoint, to evaluate learning afterwards |
+| `policy.pt` | the final actor, loadable by `evaluate --run` and `agent_node` |
+| `eval.json` | the final deterministic evaluation |
+| `summary.json` | wall time, steps per second, machine, source commit |
+
+:class:`RunDir` owns these files; :class:`Learning` owns what a run learns with (DDPG, the
+replay buffer, the random streams, the counters) and writes through a :class:`RunDir`.
+The in-process trainer (:mod:`qrl_nav.learner.trainer`), the stacked trainer, the topic
+trainer (:mod:`qrl_nav.nodes.trainer_node`) and offline training all use the two, so a
+run directory means the same whoever wrote it.
+"""
+
+import csv
+import json
+import os
+from pathlib import Path
+import platform
+import subprocess
+import time
+
+import numpy as np
+import torch
+import yaml
+
+from qrl_nav.errors import CheckpointError
+from qrl_nav.learner.checkpoint import (
+    CHECKPOINT_FORMAT,
+    FORMAT_VERSION,
+    MODEL_OPTIONS,
+    atomic_save,
+    load_file,
+    model_options,
+    save_policy,
+)
+from qrl_nav.learner.config import TrainConfig, build_learner
+from qrl_nav.learner.replay import ReplayBuffer
+
+EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
+                  'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s')
+# What a resumed run must share with the command that resumes it.
+RESUME_KEYS = ('model', 'maze', 'seed', *MODEL_OPTIONS)
+RECENT_EPISODES = 20  # episodes behind the progress figures
+
+
+def machine_description() -> str:
+    return (f'{platform.processor() or platform.machine()}, {os.cpu_count()} cores, '
+            f'{platform.system()} {platform.release()}, Python {platform.python_version()}, '
+            f'torch {torch.__version__}')
+
+
+def source_commit() -> str | None:
+    """Return the git commit of the running code (``+dirty`` if edited), None outside git."""
+    package_dir = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(['git', '-C', str(package_dir), 'rev-parse', 'HEAD'],
+                                capture_output=True, text=True, timeout=10, check=True)
+        status = subprocess.run(['git', '-C', str(package_dir), 'status', '--porcelain',
+                                 '--untracked-files=no', '--', '.'],
+                                capture_output=True, text=True, timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit.stdout.strip() + ('+dirty' if status.stdout.strip() else '')
+
+
+def _fmt(value: float | None) -> str:
+    return '' if value is None else f'{value:.6g}'
+
+
+class RunDir:
+    """The files of one run directory (see the module docstring)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.checkpoint_path = self.path / 'checkpoint.pt'
+        self.log_path = self.path / 'episodes.csv'
+
+    def create(self, config: TrainConfig) -> None:
+        """Make the directory and write its ``config.yaml``."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        (self.path / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(),
+                                                             sort_keys=False))
+
+    def open_log(self, episodes: int):
+        """
+        Open ``episodes.csv`` for appending after its first ``episodes`` rows.
+
+        Rows past them were written after the checkpoint being resumed and are about to be
+        run again, so they are dropped.
+
+        :param episodes: episode rows to keep
+        :return: (file, csv.DictWriter); the header is written to a new log
+        """
+        if self.log_path.exists():
+            lines = self.log_path.read_text().splitlines(keepends=True)
+            self.log_path.write_text(''.join(lines[:1 + episodes]))
+        new = not self.log_path.exists()
+        handle = open(self.log_path, 'a', newline='')  # noqa: SIM115 (closed by the caller)
+        writer = csv.DictWriter(handle, fieldnames=EPISODE_FIELDS)
+        if new:
+            writer.writeheader()
+        return handle, writer
+
+    def save_checkpoint(self, payload: dict) -> None:
+        atomic_save({'format': CHECKPOINT_FORMAT, 'version': FORMAT_VERSION, **payload},
+                    self.checkpoint_path)
+
+    def load_checkpoint(self) -> dict:
+        return load_file(self.checkpoint_path, CHECKPOINT_FORMAT)
+
+    def save_policy(self, actor: torch.nn.Module, metadata: dict,
+                    step: int | None = None) -> None:
+        """Write ``policy.pt``, or ``policies/policy_<step>.pt`` for a checkpoint's actor."""
+        path = self.path / 'policy.pt'
+        if step is not None:
+            (self.path / 'policies').mkdir(exist_ok=True)
+            path = self.path / 'policies' / f'policy_{step:06d}.pt'
+        save_policy(path, actor, **metadata)
+
+    def write_summary(self, summary: dict) -> None:
+        """Write ``summary.json`` with the machine and the source commit added."""
+        summary = {**summary, 'machine': machine_description(), 'commit': source_commit()}
+        (self.path / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+
+
+def policy_metadata(config: TrainConfig, steps: int, actor: torch.nn.Module) -> dict:
+    """
+    Return what a policy file records of its run, so it is evaluated as the run was.
+
+    :param config: the run's configuration
+    :param steps: environment steps the actor was trained for
+    :param actor: the actor, whose ``action_bias +- action_scale`` are the action bounds
+    """
+    low = float((actor.action_bias - actor.action_scale).min())
+    high = float((actor.action_bias + actor.action_scale).max())
+    return {**model_options(config.to_dict()), 'maze': config.maze, 'seed': config.seed,
+            'steps': steps, 'action_low': low, 'action_high': high,
+            'reward_variant': config.reward_variant,
+            'max_episode_steps': config.max_episode_steps,
+            'eval_start_noise_m': config.eval_start_noise_m,
+            'eval_start_noise_yaw_rad': config.eval_start_noise_yaw_rad}
+
+
+def check_resumable(saved: TrainConfig, wanted: dict, source: str) -> None:
+    """
+    Refuse to resume a run whose identity differs from what the command asked for.
+
+    :param saved: the configuration in the checkpoint
+    :param wanted: ``{key: value}`` asked for (None: not asked); keys of RESUME_KEYS
+    :param source: the checkpoint, for the message
+    :raises CheckpointError: naming the first key that differs
+    """
+    for key, value in wanted.items():
+        if value is not None and getattr(saved, key) != value:
+            raise CheckpointError(f'{source}: run has {key}={getattr(saved, key)!r}, the '
+                                  f'command asked for {value!r}')
+
+
+class Learning:
+    """
+    What a run learns with and how far it got; each trainer is a loop around it.
+
+    The in-process :class:`~qrl_nav.learner.trainer.Trainer` and the topic trainer
+    (:class:`~qrl_nav.nodes.trainer_node.TopicTrainer`) subclass it and add where
+    transitions come from (an environment, or messages).
+
+    Construction order and random streams are fixed, so a seed gives one run: torch's
+    global seed, the networks from their own generator (``build_learner``), replay
+    sampling from ``numpy.random.default_rng(seed)`` and the random actions before
+    ``learning_starts`` from ``default_rng(seed + 1)``.
+    """
+
+    def __init__(self, config: TrainConfig, out_dir: str | Path) -> None:
+        self.config = config
+        self.run_dir = RunDir(out_dir)
+        torch.set_num_threads(config.threads)
+        torch.manual_seed(config.seed)
+        self.learner = build_learner(config)
+        self.buffer = ReplayBuffer(config.ddpg.buffer_size)
+        self.sample_rng = np.random.default_rng(config.seed)
+        self.action_rng = np.random.default_rng(config.seed + 1)
+        self.global_step = 0
+        self.episode = 0
+        self.wall_s = 0.0
+        self.recent: list[tuple[float, bool]] = []  # (return, success) of the last episodes
+        self.losses: dict = {}
+        self.checkpoint_step = 0  # global step of the last checkpoint
+        self._started_s: float | None = None
+        self._log = self._log_writer = None
+
+    @property
+    def out_dir(self) -> Path:
+        return self.run_dir.path
+
+    # -- the loop's pieces ---------------------------------------------------------------
+
+    def begin(self) -> None:
+        """Write the config, open the log after the episodes kept, start the wall clock."""
+        self.run_dir.create(self.config)
+        self._log, self._log_writer = self.run_dir.open_log(self.episode)
+        self._started_s = time.perf_counter() - self.wall_s
+
+    def close(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._log = self._log_writer = None
+
+    def elapsed_s(self) -> float:
+        """Wall time of the run so far, across resumes."""
+        return self.wall_s if self._started_s is None else time.perf_counter() - self._started_s
+
+    def random_action(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """Uniform wheel speeds within the bounds (the actions before ``learning_starts``)."""
+        return self.action_rng.uniform(low, high).astype(np.float32)
+
+    def exploring_randomly(self) -> bool:
+        return self.global_step < self.config.ddpg.learning_starts
+
+    def store(self, obs: np.ndarray, next_obs: np.ndarray, action: np.ndarray,
+              reward: float, terminated: bool) -> None:
+        """Put a transition in the replay buffer and count the step."""
+        self.buffer.add(obs, next_obs, action, reward, terminated)
+        self.global_step += 1
+
+    def learning(self) -> bool:
+        """Whether this step trains (CleanRL: after ``learning_starts`` steps)."""
+        return self.global_step > self.config.ddpg.learning_starts
+
+    def update(self) -> dict:
+        """One DDPG update on a sampled batch; the metrics are kept for the episode log."""
+        batch = self.buffer.sample(self.config.ddpg.batch_size, self.sample_rng)
+        metrics = self.learner.update(batch)
+        self.losses.update(metrics)
+        return metrics
+
+    def end_episode(self, episode_return: float, steps: int, success: bool,
+                    collision: bool) -> dict:
+        """Log an ended episode; return its row."""
+        self.episode += 1
+        self.wall_s = self.elapsed_s()
+        losses = self.losses
+        row = {'episode': self.episode, 'global_step': self.global_step,
+               'return': round(episode_return, 4), 'steps': steps,
+               'success': int(success), 'collision': int(collision),
+               'qf1_loss': _fmt(losses.get('losses/qf1_loss')),
+               'actor_loss': _fmt(losses.get('losses/actor_loss')),
+               'qf1_values': _fmt(losses.get('losses/qf1_values')),
+               'wall_s': round(self.wall_s, 2)}
+        self._log_writer.writerow(row)
+        self._log.flush()  # a killed run keeps every episode it logged
+        self.recent = (self.recent + [(episode_return, bool(success))])[-RECENT_EPISODES:]
+        return row
+
+    def checkpoint_due(self) -> bool:
+        """Whether a multiple of ``checkpoint_every`` was passed since the last checkpoint."""
+        every = self.config.checkpoint_every
+        return self.global_step // every > self.checkpoint_step // every
+
+    def progress(self) -> dict:
+        """Progress figures: the last episode's return and the recent success count."""
+        last = f'{self.recent[-1][0]:.2f}' if self.recent else '-'
+        return {'ret': last, 'success': f'{sum(s for _, s in self.recent)}/{len(self.recent)}'}
+
+    # -- files ---------------------------------------------------------------------------
+
+    def policy_metadata(self) -> dict:
+        return policy_metadata(self.config, self.global_step, self.learner.actor)
+
+    def save_checkpoint(self, extra: dict) -> None:
+        """
+        Write ``checkpoint.pt`` (atomically) and keep the actor as ``policies/``.
+
+        :param extra: the trainer's own state (environment, observation, ...)
+        """
+        if self._log is not None:
+            self._log.flush()
+        self.run_dir.save_policy(self.learner.actor, self.policy_metadata(), self.global_step)
+        self.wall_s = self.elapsed_s()
+        self.run_dir.save_checkpoint({
+            'config': self.config.to_dict(), 'model_name': self.config.model,
+            'learner': self.learner.state_dict(), 'buffer': self.buffer.state_dict(),
+            'sample_rng': self.sample_rng.bit_generator.state,
+            'action_rng': self.action_rng.bit_generator.state,
+            'torch_rng': torch.get_rng_state(),
+            'global_step': self.global_step, 'episode': self.episode,
+            'wall_s': self.wall_s, 'recent': self.recent, **extra})
+        self.checkpoint_step = self.global_step
+
+    def restore(self, state: dict) -> None:
+        """Continue from a checkpoint's state (the config must already match it)."""
+        from qrl_nav.learner.checkpoint import load_weights
+
+        source = str(self.run_dir.checkpoint_path)
+        for name, module in (('actor', self.learner.actor), ('qf1', self.learner.qf1)):
+            load_weights(module, state['learner'][name], source)
+        self.learner.load_state_dict(state['learner'])
+        self.buffer.load_state_dict(state['buffer'])
+        self.sample_rng.bit_generator.state = state['sample_rng']
+        self.action_rng.bit_generator.state = state['action_rng']
+        torch.set_rng_state(state['torch_rng'])
+        self.global_step, self.episode = state['global_step'], state['episode']
+        self.wall_s, self.recent = state['wall_s'], list(state['recent'])
+        self.checkpoint_step = self.global_step
+
+    def finish(self, summary: dict, policy: bool = True) -> None:
+        """
+        Write ``policy.pt`` and ``summary.json`` (the caller saved the last checkpoint).
+
+        :param summary: the trainer's own summary fields
+        :param policy: write the final actor (an episodes-only runner has none to keep)
+        """
+        if policy:
+            self.run_dir.save_policy(self.learner.actor, self.policy_metadata())
+        config = self.config
+        self.run_dir.write_summary({
+            'model': config.model, 'maze': config.maze, 'seed': config.seed,
+            'steps': self.global_step, 'episodes': self.episode,
+            'wall_s': round(self.wall_s, 1),
+            'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1), **summary})
+
+
+def load_run_config(state: dict) -> TrainConfig:
+    """
+    Return the TrainConfig of a checkpoint, as the run had it.
+
+    Keys a checkpoint lacks take the value runs had before the key existed, not today's
+    default: model options as :data:`~qrl_nav.learner.checkpoint.MODEL_OPTIONS` says, and
+    ``ddpg.clip_actions`` false.
+    """
+    values = {**state['config'], **model_options(state['config'])}
+    values['ddpg'] = {'clip_actions': False, **values.get('ddpg', {})}
+    return TrainConfig.from_dict(values)
