@@ -24,7 +24,7 @@ from qrl_nav.mdp.episode import EpisodeTracker, Observation
 from qrl_nav.mdp.features import FeatureConfig, observation_from_messages
 from qrl_nav.mdp.kinematics import DiffDrive, clip_wheels, twist_command, wheels_to_twist
 from qrl_nav.nodes.agent_node import Agent, load_actor
-from qrl_nav.nodes.trainer_node import TopicTrainer
+from qrl_nav.nodes.topic_trainer import TopicTrainer
 from qrl_nav.transport import msgs
 
 torch.set_num_threads(1)

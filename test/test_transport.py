@@ -19,7 +19,7 @@ from types import SimpleNamespace
 import pytest
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.transport import dds
+from qrl_nav.transport import dds, ros_args
 from qrl_nav.transport.msg_defs import type_hash
 
 REPO = Path(__file__).resolve().parent.parent
@@ -310,19 +310,19 @@ def test_samples_without_valid_data_are_skipped(dds_env):
 
 
 def test_parse_ros_args_rejects_bad_input(tmp_path):
-    assert dds.parse_ros_args(['node', '-p', 'x:=1']) == ([], {})  # not after --ros-args
-    overrides, remaps = dds.parse_ros_args(
+    assert ros_args.parse_ros_args(['node', '-p', 'x:=1']) == ([], {})  # not after --ros-args
+    overrides, remaps = ros_args.parse_ros_args(
         ['node', '--ros-args', '-p', 'x:=1', '-r', '/cmd_vel:=/robot/cmd_vel', '--', '-p'])
     assert overrides == [('**', {'x': 1})]
     assert remaps == {'/cmd_vel': '/robot/cmd_vel'}
     with pytest.raises(ConfigError, match='expected name:=value'):
-        dds.parse_ros_args(['--ros-args', '-p', 'x=1'])
+        ros_args.parse_ros_args(['--ros-args', '-p', 'x=1'])
     bad = tmp_path / 'bad.yaml'
     bad.write_text('agent_node:\n  rate: 1\n')
     with pytest.raises(ConfigError, match='no ros__parameters'):
-        dds.parse_ros_args(['--ros-args', '--params-file', str(bad)])
+        ros_args.parse_ros_args(['--ros-args', '--params-file', str(bad)])
     with pytest.raises(ConfigError, match="parameter 'rate'"):
-        dds._coerce('rate', 'fast', 1.0)
+        ros_args.coerce_parameter('rate', 'fast', 1.0)
 
 
 def test_remaps_expand_both_names_as_rcl(monkeypatch):

@@ -13,6 +13,11 @@ Process rules: one participant per process, created on first use; never fork aft
 (start children with ``spawn``); the loopback config ships in ``qrl_nav/config`` and is
 selected unless ``CYCLONEDDS_URI`` is set; SIGINT and SIGTERM end ``spin`` with
 ``ExternalShutdownException`` so ``finally`` blocks run and destroy the node.
+
+This module is longer than the others because the participant, the node's endpoints and
+the executor share one process state (``_state``); the argument parser
+(:mod:`~qrl_nav.transport.ros_args`) and the node's parameters, logger and clock
+(:mod:`~qrl_nav.transport.node_parts`) live apart.
 """
 
 from collections.abc import Callable
@@ -41,13 +46,14 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
-import yaml
 
 from qrl_nav.errors import ConfigError
 from qrl_nav.transport import common
 from qrl_nav.transport import dds_msgs as msgs
 from qrl_nav.transport.common import ExternalShutdownException
 from qrl_nav.transport.msg_defs import type_hash
+from qrl_nav.transport.node_parts import Clock, Logger, Parameter
+from qrl_nav.transport.ros_args import coerce_parameter, override_for, parse_ros_args
 
 LOOPBACK_CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'cyclonedds_loopback.xml'
 # spin waits in slices this long so that Python signal handlers get to run.
@@ -167,186 +173,7 @@ def participant() -> DomainParticipant:
     return _state.participant
 
 
-# ---------------------------------------------------------------- arguments and parameters
-
-def _flatten(params: dict, prefix: str = '') -> dict:
-    """Flatten nested YAML maps to dotted names, as rcl does (``a: {b: 1}`` -> ``a.b``)."""
-    flat = {}
-    for key, value in params.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + '.'))
-        else:
-            flat[name] = value
-    return flat
-
-
-def load_params_file(path: str) -> list[tuple[str, dict]]:
-    """
-    Read a ROS 2 parameter file (``<node_name>: ros__parameters: ...``, ``/**`` wildcard).
-
-    :param path: the YAML file.
-    :return: ``[(node name without leading '/' or '**', {param: value})]`` in file order.
-    """
-    try:
-        with open(path) as stream:
-            content = yaml.safe_load(stream) or {}
-    except OSError as error:
-        raise ConfigError(f'--params-file {path}: {error.strerror}') from error
-    except yaml.YAMLError as error:
-        raise ConfigError(f'--params-file {path}: not valid YAML ({error})') from error
-    if not isinstance(content, dict):
-        raise ConfigError(f'--params-file {path}: expected a map of node names')
-    entries = []
-    for node_key, body in content.items():
-        if not isinstance(body, dict) or 'ros__parameters' not in body:
-            raise ConfigError(
-                f'--params-file {path}: node {node_key!r} has no ros__parameters key')
-        entries.append((str(node_key).lstrip('/'), _flatten(body['ros__parameters'] or {})))
-    return entries
-
-
-def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
-    """
-    Read ``-p [node:]name:=value``, ``--params-file FILE``, ``-r from:=to`` after ``--ros-args``.
-
-    Values are YAML, as in rcl (``-p rate:=10`` is an int, ``-p maze:=maze_3x3`` a string).
-
-    :param argv: the full command line; sections end at ``--`` or the next ``--ros-args``.
-    :return: ``(overrides in order, remaps)``; overrides are ``(node or '**', {name: value})``.
-    """
-    overrides, remaps = [], {}
-    in_ros_args = False
-    words = iter(argv)
-    for word in words:
-        if word == '--ros-args':
-            in_ros_args = True
-        elif word == '--':
-            in_ros_args = False
-        elif in_ros_args and word in ('-p', '--param', '-r', '--remap', '--params-file'):
-            value = next(words, None)
-            if value is None:
-                raise ConfigError(f'--ros-args {word} needs a value')
-            if word == '--params-file':
-                overrides.extend(load_params_file(value))
-            elif ':=' not in value:
-                raise ConfigError(f'--ros-args {word} {value!r}: expected name:=value')
-            elif word in ('-p', '--param'):
-                name, text = value.split(':=', 1)
-                node_key, _, name = name.rpartition(':')  # '-p node:name:=v' is node-specific
-                overrides.append((node_key.lstrip('/') or '**',
-                                  {name: yaml.safe_load(text) if text else ''}))
-            else:
-                source, target = value.split(':=', 1)
-                remaps[source] = target
-    return overrides, remaps
-
-
-def override_for(name: str, node_name: str, overrides: list) -> tuple[bool, Any]:
-    """
-    Find a parameter's override as rclpy does: wildcard entries, then the node's own.
-
-    rcl files ``-p name:=value`` under ``/**``, so a node-specific entry in a parameter
-    file beats it; among entries of one kind the later source wins.
-
-    :return: ``(found, value)``.
-    """
-    found, value = False, None
-    for specific in (False, True):
-        for key, params in overrides:
-            is_specific = key == node_name or key.endswith('/' + node_name)
-            if name in params and (is_specific if specific else key == '**'):
-                found, value = True, params[name]
-    return found, value
-
-
-def _coerce(name: str, value: Any, default: Any) -> Any:
-    """Check an override against the declared type, as rclpy does (int widens to float)."""
-    if default is None or value is None or type(value) is type(default):
-        return value
-    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if isinstance(default, list) and isinstance(value, list):
-        return value
-    raise ConfigError(f'parameter {name!r}: got {value!r} ({type(value).__name__}), '
-                      f'expected {type(default).__name__} like its default {default!r}')
-
-
 # ---------------------------------------------------------------------------- node parts
-
-@dataclasses.dataclass
-class Parameter:
-    """A declared parameter (rclpy's ``Parameter``: ``.name``, ``.value``)."""
-
-    name: str
-    value: Any
-
-
-class Logger:
-    """
-    Print ``[LEVEL] [epoch] [node]: message`` to stderr, like rcutils' default format.
-
-    Takes rclpy's ``once`` and ``throttle_duration_sec`` keywords, keyed by call site.
-    """
-
-    def __init__(self, name: str):
-        self.name = name
-        self._last_s: dict[tuple, float] = {}
-
-    def _log(self, level: str, message: str, once: bool = False,
-             throttle_duration_sec: float | None = None) -> None:
-        if once or throttle_duration_sec:
-            caller = sys._getframe(2)
-            site = (level, caller.f_code.co_filename, caller.f_lineno)
-            now = time.monotonic()
-            if site in self._last_s and (once or now - self._last_s[site]
-                                         < throttle_duration_sec):
-                return
-            self._last_s[site] = now
-        print(f'[{level}] [{time.time():.9f}] [{self.name}]: {message}', file=sys.stderr,
-              flush=True)
-
-    def debug(self, message: str, **kwargs) -> None:
-        pass  # rcutils' default level is INFO
-
-    def info(self, message: str, **kwargs) -> None:
-        self._log('INFO', message, **kwargs)
-
-    def warn(self, message: str, **kwargs) -> None:
-        self._log('WARN', message, **kwargs)
-
-    def warning(self, message: str, **kwargs) -> None:
-        self._log('WARN', message, **kwargs)
-
-    def error(self, message: str, **kwargs) -> None:
-        self._log('ERROR', message, **kwargs)
-
-    def fatal(self, message: str, **kwargs) -> None:
-        self._log('FATAL', message, **kwargs)
-
-
-@dataclasses.dataclass(frozen=True)
-class TimePoint:
-    """A point in time (rclpy's ``Time``: ``.nanoseconds``, ``.to_msg()``)."""
-
-    nanoseconds: int
-
-    def to_msg(self):
-        return common.ns_to_time(self.nanoseconds, msgs.Time)
-
-
-class Clock:
-    """System time, or the latest ``/clock`` sample when the node has ``use_sim_time``."""
-
-    def __init__(self, use_sim_time: bool = False):
-        # rclpy's sim-time clock reads zero until the first /clock sample.
-        self.sim_time_ns: int | None = 0 if use_sim_time else None
-
-    def now(self) -> TimePoint:
-        if self.sim_time_ns is not None:
-            return TimePoint(self.sim_time_ns)
-        return TimePoint(time.time_ns())
-
 
 def _to_lists(msg: IdlStruct) -> IdlStruct:
     """Turn numpy arrays (and tuples, array.array) in ``msg`` into lists, in place."""
@@ -540,7 +367,7 @@ class Node:
             raise ConfigError(f'{self.name}: parameter {name!r} is already declared')
         found, override = override_for(name, self.name, _state.overrides)
         if found:
-            value = _coerce(name, override, value)
+            value = coerce_parameter(name, override, value)
         self.parameters[name] = Parameter(name, value)
         return self.parameters[name]
 
