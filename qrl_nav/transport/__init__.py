@@ -18,18 +18,14 @@ Node code is the same under both backends::
             transport.try_shutdown()
 
 The backend is, in order: ``init``'s ``backend`` argument, ``QRL_NAV_TRANSPORT``
-(``'rclpy'`` or ``'dds'``), else rclpy if importable, else dds. It is fixed by the first
-thing that needs it (``init``, a ``Node``, ``msgs.X``, ``serialize``); choosing another
-one later is an error, so call ``init`` first.
+(``'rclpy'`` or ``'dds'``), else rclpy if importable, else dds
+(:mod:`~qrl_nav.transport.backend`). It is fixed by the first thing that needs it
+(``init``, a ``Node``, ``msgs.X``, ``serialize``); choosing another one later is an
+error, so call ``init`` first.
 """
 
-import importlib
-import importlib.util
-import os
-from types import ModuleType
-
-from qrl_nav.errors import ConfigError
 from qrl_nav.transport import msgs
+from qrl_nav.transport.backend import BACKENDS, backend_module, backend_name
 from qrl_nav.transport.common import (
     RELIABLE_QOS,
     SENSOR_QOS,
@@ -39,50 +35,12 @@ from qrl_nav.transport.common import (
 )
 from qrl_nav.transport.common import ns_to_time as _ns_to_time
 
-BACKENDS = ('rclpy', 'dds')
-BACKEND_ENV = 'QRL_NAV_TRANSPORT'
-_BACKEND_MODULES = {'rclpy': 'qrl_nav.transport.ros', 'dds': 'qrl_nav.transport.dds'}
-_chosen: dict[str, ModuleType] = {}
-
 __all__ = [
     'BACKENDS', 'ExternalShutdownException', 'Node', 'QosSpec', 'RELIABLE_QOS', 'SENSOR_QOS',
     'backend_module', 'backend_name', 'deserialize', 'init', 'msgs', 'ns_to_time', 'ok',
     'remove_ros_args', 'ros_type_name',
     'serialize', 'shutdown', 'spin', 'spin_once', 'time_to_ns', 'try_shutdown',
 ]
-
-
-def _default_backend_module() -> str:
-    requested = os.environ.get(BACKEND_ENV, '').strip()
-    if requested:
-        if requested not in BACKENDS:
-            raise ConfigError(f'{BACKEND_ENV}={requested!r}: expected one of {BACKENDS}')
-        return requested
-    return 'rclpy' if importlib.util.find_spec('rclpy') is not None else 'dds'
-
-
-def backend_module(name: str | None = None) -> ModuleType:
-    """
-    Return the backend module (``ros`` or ``dds``), choosing it on first call.
-
-    :param name: a name from ``BACKENDS`` to require, or None for the default choice.
-    :return: the module implementing the node surface.
-    """
-    if name is not None and name not in BACKENDS:
-        raise ConfigError(f'transport backend {name!r}: expected one of {BACKENDS}')
-    if not _chosen:
-        name = name or _default_backend_module()
-        _chosen[name] = importlib.import_module(_BACKEND_MODULES[name])
-    elif name is not None and name not in _chosen:
-        raise ConfigError(f'transport backend {name!r} requested, but {backend_name()!r} is '
-                          'already in use; call transport.init() before using messages')
-    return next(iter(_chosen.values()))
-
-
-def backend_name() -> str:
-    """Return ``'rclpy'`` or ``'dds'``: the backend in use (chosen now if not yet)."""
-    backend_module()
-    return next(iter(_chosen))
 
 
 def init(args: list[str] | None = None, backend: str | None = None) -> None:

@@ -12,6 +12,7 @@ Quaternion, TFMessage, Time, Transform, TransformStamped, Twist, TwistStamped,
 TwistWithCovariance, Vector3.
 """
 
+from qrl_nav.transport.backend import backend_module
 from qrl_nav.transport.msg_defs import MSG_DEFINITIONS
 
 # Short name -> ROS type name, e.g. 'LaserScan' -> 'sensor_msgs/msg/LaserScan'.
@@ -26,11 +27,9 @@ def by_type_name(type_name: str):
     :return: the message class.
     :raises KeyError: for a type qrl_nav does not define.
     """
-    from qrl_nav import transport
-
     if type_name.count('/') == 1:
         type_name = type_name.replace('/', '/msg/')
-    return transport.backend_module().message_class(type_name)
+    return backend_module().message_class(type_name)
 
 
 def __getattr__(name: str):
