@@ -76,7 +76,7 @@ import numpy as np
 from qrl_nav import transport
 from qrl_nav.mdp.features import FeatureConfig, yaw_from_quaternion
 from qrl_nav.mdp.kinematics import DiffDrive, clip_wheels, twist_command
-from qrl_nav.nodes.common import Throttle, declare_drive_parameters
+from qrl_nav.nodes.common import Throttle, declare_drive_parameters, run_node
 from qrl_nav.transport import msgs
 from sim_node.mazes import load_maze
 from sim_node.world import PHYSICS_DT_S, World
@@ -348,15 +348,7 @@ class SimNode(transport.Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    transport.init(args)
-    node = SimNode()
-    try:
-        transport.spin(node)
-    except (KeyboardInterrupt, transport.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        transport.try_shutdown()
+    run_node(SimNode, args)
 
 
 if __name__ == '__main__':

@@ -50,7 +50,7 @@ from qrl_nav.learner.checkpoint import (
 from qrl_nav.learner.ddpg import load_flat_parameters
 from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig, observation_from_messages
 from qrl_nav.mdp.kinematics import wheels_to_twist
-from qrl_nav.nodes.common import Throttle, declare_drive_parameters
+from qrl_nav.nodes.common import Throttle, declare_drive_parameters, run_node
 from qrl_nav.transport import msgs
 
 CMD_TYPES = ('twist', 'twist_stamped')
@@ -309,15 +309,7 @@ class AgentNode(transport.Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    transport.init(args)
-    node = AgentNode()
-    try:
-        transport.spin(node)
-    except (KeyboardInterrupt, transport.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        transport.try_shutdown()
+    run_node(AgentNode, args)
 
 
 if __name__ == '__main__':

@@ -1,9 +1,11 @@
 # SPDX-License-Identifier: Apache-2.0
-"""What the node shells share: drive parameters from the same dataclass, throttled logs."""
+"""What the node shells share: their main loop, drive parameters, throttled logs."""
 
+from collections.abc import Callable
 import math
 import time
 
+from qrl_nav import transport
 from qrl_nav.mdp.kinematics import DiffDrive
 
 _DRIVE = DiffDrive()
@@ -38,3 +40,23 @@ class Throttle:
             return False
         self.last[key] = now
         return True
+
+
+def run_node(make_node: Callable[[], transport.Node], args: list[str] | None = None,
+             stop: tuple[type[BaseException], ...] = ()) -> None:
+    """
+    Run a node as Jazzy's ``main()`` does: spin until Ctrl-C or SIGTERM, then clean up.
+
+    :param make_node: builds the node (after ``transport.init``, which reads --ros-args)
+    :param args: the command line (``sys.argv`` when None)
+    :param stop: further exceptions that end spinning normally (a finished run)
+    """
+    transport.init(args)
+    node = make_node()
+    try:
+        transport.spin(node)
+    except (KeyboardInterrupt, transport.ExternalShutdownException, *stop):
+        pass
+    finally:
+        node.destroy_node()
+        transport.try_shutdown()

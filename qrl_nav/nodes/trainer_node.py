@@ -23,7 +23,7 @@ from qrl_nav import transport
 from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPGConfig
 from qrl_nav.mdp.features import FeatureConfig
-from qrl_nav.nodes.common import declare_drive_parameters
+from qrl_nav.nodes.common import declare_drive_parameters, run_node
 from qrl_nav.nodes.topic_trainer import TopicTrainer
 from qrl_nav.transport import msgs
 
@@ -155,15 +155,7 @@ class TrainerNode(transport.Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    transport.init(args)
-    node = TrainerNode()
-    try:
-        transport.spin(node)
-    except (KeyboardInterrupt, transport.ExternalShutdownException, TrainingDone):
-        pass
-    finally:
-        node.destroy_node()
-        transport.try_shutdown()
+    run_node(TrainerNode, args, stop=(TrainingDone,))
 
 
 if __name__ == '__main__':
