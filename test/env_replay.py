@@ -27,6 +27,8 @@ def replay_in_env(obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
     :return: ``{'transitions', 'episodes', 'obs_error', 'next_obs_error', 'reward_error',
         'done_mismatches'}`` (errors are maximum absolute differences)
     """
+    obs, actions, rewards, next_obs, dones = (np.asarray(values) for values in (
+        obs, actions, rewards, next_obs, dones))  # checkpoints hold tensors
     env = MazeEnv(maze, max_steps=max_steps, scan_rays=scan_rays)
     errors = {'transitions': len(actions), 'episodes': 0, 'obs_error': 0.0,
               'next_obs_error': 0.0, 'reward_error': 0.0, 'done_mismatches': 0}

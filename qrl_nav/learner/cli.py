@@ -82,6 +82,17 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')
     table.set_defaults(func=run_table)
 
+    checkpoint = subparsers.add_parser('checkpoint', help='checkpoint files')
+    checkpoint_commands = checkpoint.add_subparsers(dest='checkpoint_command', required=True,
+                                                    metavar='COMMAND')
+    upgrade = checkpoint_commands.add_parser(
+        'upgrade', help='convert a trusted checkpoint of format version 1 to version 2',
+        description='Version 1 checkpoints pickled numpy arrays, which qrl_nav no longer '
+                    'unpickles (a crafted file could run code). This loads one you trust '
+                    'with weights_only=False, once, and rewrites it in the safe format.')
+    upgrade.add_argument('path', help='checkpoint.pt or its run directory')
+    upgrade.set_defaults(func=run_checkpoint_upgrade)
+
     policies = subparsers.add_parser('policies', help='list the shipped pretrained policies')
     policies.add_argument('--json', action='store_true')
     policies.set_defaults(func=run_policies)
@@ -278,6 +289,13 @@ def run_table(args: argparse.Namespace) -> int:
             writer.writeheader()
             writer.writerows({**row, 'seeds': ' '.join(map(str, row['seeds']))}
                              for row in rows)
+    return 0
+
+
+def run_checkpoint_upgrade(args: argparse.Namespace) -> int:
+    from qrl_nav.learner.checkpoint import upgrade_file
+
+    print(upgrade_file(args.path))
     return 0
 
 

@@ -62,7 +62,7 @@ class ReplayBuffer:
                 f'obs size {self.obs.shape[1]}')
         size = len(state['obs'])
         for name in ('obs', 'next_obs', 'actions', 'rewards', 'dones'):
-            getattr(self, name)[:size] = state[name]
+            getattr(self, name)[:size] = np.asarray(state[name])  # checkpoints hold tensors
         self.position = int(state['position'])
         self.full = bool(state['full'])
 

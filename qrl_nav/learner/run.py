@@ -36,7 +36,7 @@ import yaml
 from qrl_nav.errors import CheckpointError
 from qrl_nav.learner.checkpoint import (
     CHECKPOINT_FORMAT,
-    FORMAT_VERSION,
+    FORMAT_VERSIONS,
     MODEL_OPTIONS,
     atomic_save,
     load_file,
@@ -112,7 +112,8 @@ class RunDir:
         return handle, writer
 
     def save_checkpoint(self, payload: dict) -> None:
-        atomic_save({'format': CHECKPOINT_FORMAT, 'version': FORMAT_VERSION, **payload},
+        atomic_save({'format': CHECKPOINT_FORMAT,
+                     'version': FORMAT_VERSIONS[CHECKPOINT_FORMAT], **payload},
                     self.checkpoint_path)
 
     def load_checkpoint(self) -> dict:

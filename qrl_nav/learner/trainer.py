@@ -134,7 +134,7 @@ class Trainer(Learning):
         # pose and give it the RNG state it had then, so the run continues identically.
         trainer.env.reset(seed=config.seed, options={'pose': state['pose']})
         trainer.env.unwrapped.np_random.bit_generator.state = state['env_rng']
-        trainer.obs = state['obs']
+        trainer.obs = np.asarray(state['obs'], dtype=np.float32)
         if not state['at_episode_start']:
             # Only the final checkpoint of a finished run can fall mid-episode; extending
             # such a run starts a new episode (the physics of the old one is not saved).
