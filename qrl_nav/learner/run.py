@@ -193,10 +193,12 @@ class Learning:
         self.global_step = 0
         self.episode = 0
         self.wall_s = 0.0
+        self.cpu_s = 0.0  # CPU time of the training process(es), across resumes
         self.recent: list[tuple[float, bool]] = []  # (return, success) of the last episodes
         self.losses: dict = {}
         self.checkpoint_step = 0  # global step of the last checkpoint
         self._started_s: float | None = None
+        self._started_cpu_s = 0.0
         self._log = self._log_writer = None
 
     @property
@@ -210,6 +212,7 @@ class Learning:
         self.run_dir.create(self.config)
         self._log, self._log_writer = self.run_dir.open_log(self.episode)
         self._started_s = time.perf_counter() - self.wall_s
+        self._started_cpu_s = time.process_time() - self.cpu_s
 
     def close(self) -> None:
         if self._log is not None:
@@ -219,6 +222,11 @@ class Learning:
     def elapsed_s(self) -> float:
         """Wall time of the run so far, across resumes."""
         return self.wall_s if self._started_s is None else time.perf_counter() - self._started_s
+
+    def _update_clocks(self) -> None:
+        self.wall_s = self.elapsed_s()
+        if self._started_s is not None:
+            self.cpu_s = time.process_time() - self._started_cpu_s
 
     def random_action(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
         """Uniform wheel speeds within the bounds (the actions before ``learning_starts``)."""
@@ -248,7 +256,7 @@ class Learning:
                     collision: bool) -> dict:
         """Log an ended episode; return its row."""
         self.episode += 1
-        self.wall_s = self.elapsed_s()
+        self._update_clocks()
         losses = self.losses
         row = {'episode': self.episode, 'global_step': self.global_step,
                'return': round(episode_return, 4), 'steps': steps,
@@ -286,7 +294,7 @@ class Learning:
         if self._log is not None:
             self._log.flush()
         self.run_dir.save_policy(self.learner.actor, self.policy_metadata(), self.global_step)
-        self.wall_s = self.elapsed_s()
+        self._update_clocks()
         self.run_dir.save_checkpoint({
             'config': self.config.to_dict(), 'model_name': self.config.model,
             'learner': self.learner.state_dict(), 'buffer': self.buffer.state_dict(),
@@ -294,7 +302,7 @@ class Learning:
             'action_rng': self.action_rng.bit_generator.state,
             'torch_rng': torch.get_rng_state(),
             'global_step': self.global_step, 'episode': self.episode,
-            'wall_s': self.wall_s, 'recent': self.recent, **extra})
+            'wall_s': self.wall_s, 'cpu_s': self.cpu_s, 'recent': self.recent, **extra})
         self.checkpoint_step = self.global_step
 
     def restore(self, state: dict) -> None:
@@ -311,6 +319,7 @@ class Learning:
         torch.set_rng_state(state['torch_rng'])
         self.global_step, self.episode = state['global_step'], state['episode']
         self.wall_s, self.recent = state['wall_s'], list(state['recent'])
+        self.cpu_s = state.get('cpu_s', 0.0)  # checkpoints before cpu_s existed: from now
         self.checkpoint_step = self.global_step
 
     def finish(self, summary: dict, policy: bool = True) -> None:
@@ -326,7 +335,7 @@ class Learning:
         self.run_dir.write_summary({
             'model': config.model, 'maze': config.maze, 'seed': config.seed,
             'steps': self.global_step, 'episodes': self.episode,
-            'wall_s': round(self.wall_s, 1),
+            'wall_s': round(self.wall_s, 1), 'cpu_s': round(self.cpu_s, 1),
             'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1), **summary})
 
 

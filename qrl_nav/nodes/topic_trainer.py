@@ -290,7 +290,7 @@ class TopicTrainer(Learning):
     def finish(self) -> None:
         """Write the checkpoint, policy (learning) and summary; stop answering."""
         self.state = 'done'
-        self.wall_s = self.elapsed_s()
+        self._update_clocks()
         self.close()
         if self.learn:
             self.save_checkpoint()
