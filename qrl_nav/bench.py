@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from qrl_nav.models import kernel
-from qrl_nav.models.quantum import DEFAULT_METHOD, ENCODING_AXES, ReuploadingCircuit
+from qrl_nav.models.circuit import DEFAULT_METHOD, ENCODING_AXES, ReuploadingCircuit
 from qrl_nav.models.zoo import build_actor_critic, parse_model_name
 
 DEFAULT_MODELS = ('q_4_3', 'q_4_5', 'q_8_3', 'q_8_5', 'q_12_5', 'h_4_3', 'h_8_5', 'c_16_16',
@@ -58,7 +58,7 @@ def pennylane_available() -> bool:
 
 
 def _qnode(device_name: str, circuit: ReuploadingCircuit):
-    """Build (once per shape) a PennyLane QNode of the circuit of :mod:`quantum`."""
+    """Build (once per shape) a PennyLane QNode of the circuit of :mod:`qrl_nav.models.circuit`."""
     key = (device_name, circuit.n_qubits, circuit.n_layers, circuit.n_features,
            circuit.measured)
     if key in _QNODES:

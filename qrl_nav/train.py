@@ -43,7 +43,7 @@ from qrl_nav.checkpoint import (
 )
 from qrl_nav.ddpg import DDPG, DDPGConfig
 from qrl_nav.errors import CheckpointError, ConfigError, check_keys
-from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
+from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.replay import ReplayBuffer
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from qrl_nav.models import kernel
-from qrl_nav.models.quantum import ReuploadingCircuit
+from qrl_nav.models.circuit import ReuploadingCircuit
 from qrl_nav.models.zoo import build_actor_critic
 
 F32, F64 = torch.float32, torch.float64
@@ -180,7 +180,7 @@ FALLBACK = """
     import json, warnings
     import torch
     from qrl_nav.models import kernel
-    from qrl_nav.models.quantum import ReuploadingCircuit
+    from qrl_nav.models.circuit import ReuploadingCircuit
 
     def run(method):
         circuit = ReuploadingCircuit(4, 3, 5, (0, 1), dtype=torch.float64, method=method,
@@ -218,7 +218,7 @@ BUILD = """
     import json, sys
     import torch
     from qrl_nav.models import kernel
-    from qrl_nav.models.quantum import ReuploadingCircuit
+    from qrl_nav.models.circuit import ReuploadingCircuit
 
     values = []
     for dtype in [getattr(torch, name) for name in sys.argv[1:]]:

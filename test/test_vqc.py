@@ -7,8 +7,9 @@ import math
 import pytest
 import torch
 
-from qrl_nav.models import kernel, quantum
-from qrl_nav.models.quantum import ENCODING_AXES, ReuploadingCircuit
+from qrl_nav.models import circuit as circuit_module
+from qrl_nav.models import gates, kernel, torch_sim
+from qrl_nav.models.circuit import ENCODING_AXES, ReuploadingCircuit
 from qrl_nav.models.zoo import build_actor_critic
 
 TOLERANCE = 1e-10
@@ -87,21 +88,21 @@ def random_quaternions(shape: tuple[int, ...], seed: int) -> torch.Tensor:
 
 def quaternion_matrix(quaternions: torch.Tensor) -> torch.Tensor:
     """Complex 2x2 matrices of quaternions through the simulator's matrix map."""
-    return matrix_from_parts(quantum.quaternion_to_matrix(quaternions))
+    return matrix_from_parts(gates.quaternion_to_matrix(quaternions))
 
 
 def test_rotation_xyz_matches_matrices() -> None:
     angles = torch.randn(6, 3, dtype=F64, generator=torch.Generator().manual_seed(0))
-    got = quaternion_matrix(quantum.rotation_xyz(angles))
+    got = quaternion_matrix(gates.rotation_xyz(angles))
     want = torch.stack([rotation_matrix('Z', float(z)) @ rotation_matrix('Y', float(y))
                         @ rotation_matrix('X', float(x)) for x, y, z in angles])
     assert torch.allclose(got, want, atol=TOLERANCE)
-    assert quantum.ENCODING_AXES == quantum.GROUP_AXES == quantum.VARIATIONAL_AXES
+    assert circuit_module.ENCODING_AXES == gates.GROUP_AXES == circuit_module.VARIATIONAL_AXES
 
 
 def test_hamilton_product_is_matrix_product() -> None:
     left, right = random_quaternions((7,), 1), random_quaternions((7,), 2)
-    got = quaternion_matrix(quantum.hamilton_product(left, right))
+    got = quaternion_matrix(gates.hamilton_product(left, right))
     want = quaternion_matrix(left) @ quaternion_matrix(right)
     assert torch.allclose(got, want, atol=TOLERANCE)
 
@@ -109,7 +110,7 @@ def test_hamilton_product_is_matrix_product() -> None:
 @pytest.mark.parametrize('count', [1, 2, 3, 5, 6, 8, 11])
 def test_chain_product_order(count: int) -> None:
     quaternions = random_quaternions((3, count), count)
-    got = quaternion_matrix(quantum.chain_product(quaternions))
+    got = quaternion_matrix(gates.chain_product(quaternions))
     matrices = quaternion_matrix(quaternions)
     want = matrices[:, 0]
     for position in range(1, count):
@@ -119,13 +120,13 @@ def test_chain_product_order(count: int) -> None:
 
 def test_complex_kron_and_real_representation() -> None:
     first, second = random_quaternions((4,), 3), random_quaternions((4,), 4)
-    first_parts = quantum.quaternion_to_matrix(first)
-    second_parts = quantum.quaternion_to_matrix(second)
-    kron = quantum.complex_kron(first_parts, second_parts)
+    first_parts = gates.quaternion_to_matrix(first)
+    second_parts = gates.quaternion_to_matrix(second)
+    kron = gates.complex_kron(first_parts, second_parts)
     want = torch.stack([torch.kron(a, b) for a, b in zip(matrix_from_parts(first_parts),
                                                         matrix_from_parts(second_parts))])
     assert torch.allclose(matrix_from_parts(kron), want, atol=TOLERANCE)
-    real = quantum.real_representation(kron)
+    real = gates.real_representation(kron)
     vector = torch.randn(4, 4, dtype=torch.complex128)
     stacked = torch.cat([vector.real, vector.imag], dim=1).unsqueeze(-1)  # (4, 8, 1)
     product = (real @ stacked).squeeze(-1)
@@ -134,13 +135,13 @@ def test_complex_kron_and_real_representation() -> None:
 
 
 def test_half_matrices_act_on_rows_and_columns() -> None:
-    rows = quantum.kron_matrices(quantum.quaternion_to_matrix(random_quaternions((3, 2), 9)))
-    cols = quantum.kron_matrices(quantum.quaternion_to_matrix(random_quaternions((3, 3), 10)))
+    rows = gates.kron_matrices(gates.quaternion_to_matrix(random_quaternions((3, 2), 9)))
+    cols = gates.kron_matrices(gates.quaternion_to_matrix(random_quaternions((3, 3), 10)))
     psi = torch.randn(3, 4, 8, dtype=torch.complex128)
     want = matrix_from_parts(rows) @ psi @ matrix_from_parts(cols).transpose(-1, -2)
     state = torch.stack([psi.real, psi.imag], dim=2)  # (B, R, 2, C)
-    state = torch.bmm(quantum.left_real_matrix(rows), state.reshape(3, 8, 8))
-    state = torch.bmm(state.reshape(3, 4, 16), quantum.right_real_matrix(cols))
+    state = torch.bmm(gates.left_real_matrix(rows), state.reshape(3, 8, 8))
+    state = torch.bmm(state.reshape(3, 4, 16), gates.right_real_matrix(cols))
     state = state.reshape(3, 4, 2, 8)
     assert torch.allclose(torch.complex(state[:, :, 0], state[:, :, 1]), want, atol=TOLERANCE)
 
@@ -150,8 +151,8 @@ def test_cyclic_windows_are_the_shifted_features(n_qubits: int, n_features: int)
     x = torch.randn(3, n_features, dtype=F64)
     index = torch.tensor([[(j + k) % n_features for k in range(n_features)]
                           for j in range(n_qubits)])
-    assert torch.equal(quantum.cyclic_windows(x, n_qubits), x[:, index])
-    assert torch.equal(quantum.cyclic_windows_batch_last(x, n_qubits),
+    assert torch.equal(torch_sim.cyclic_windows(x, n_qubits), x[:, index])
+    assert torch.equal(torch_sim.cyclic_windows_batch_last(x, n_qubits),
                        x[:, index].permute(1, 2, 0))
 
 
@@ -188,14 +189,14 @@ def apply_block_plain(state: torch.Tensor, matrix: torch.Tensor,
 def random_block_matrix(batch: int, block_size: int, seed: int) -> torch.Tensor:
     """Real representation of random per-sample block gates (products of single qubits)."""
     quaternions = random_quaternions((batch, block_size), seed)
-    parts = quantum.quaternion_to_matrix(quaternions)
+    parts = gates.quaternion_to_matrix(quaternions)
     kron = parts[:, 0]
     for member in range(1, block_size):
-        kron = quantum.complex_kron(kron, parts[:, member])
-    return quantum.real_representation(kron)
+        kron = gates.complex_kron(kron, parts[:, member])
+    return gates.real_representation(kron)
 
 
-BLOCK_IMPLEMENTATIONS = {'bmm': quantum.apply_block, 'plain': apply_block_plain}
+BLOCK_IMPLEMENTATIONS = {'bmm': torch_sim.apply_block, 'plain': apply_block_plain}
 
 
 @pytest.mark.parametrize('implementation', sorted(BLOCK_IMPLEMENTATIONS))
@@ -211,7 +212,7 @@ def test_apply_block(implementation: str, n_qubits: int, block_size: int) -> Non
 @pytest.mark.parametrize('shift', [0, 1, 3])
 def test_roll_qubits_is_axis_rotation(shift: int) -> None:
     state = random_state(2, 5, 7)
-    got = quantum.roll_qubits(state, shift, 5)
+    got = torch_sim.roll_qubits(state, shift, 5)
     axes = state.reshape(2, 2, *([2] * 5))
     order = [0, 1, *range(2 + shift, 7), *range(2, 2 + shift)]
     assert torch.equal(got, axes.permute(order).reshape(2, 2, 32))
@@ -226,18 +227,18 @@ def test_cz_ring_signs_match_cz_products(n_qubits: int) -> None:
                                  and ((i >> (n_qubits - 1 - other)) & 1) else 1.0
                                  for i in range(2 ** n_qubits)], dtype=F64)
         dense = torch.diag(diagonal) @ dense
-    assert torch.equal(quantum.cz_ring_signs(n_qubits), torch.diagonal(dense))
+    assert torch.equal(circuit_module.cz_ring_signs(n_qubits), torch.diagonal(dense))
     # invariant under a cyclic relabelling of the qubits, which the simulator relies on
-    rolled = quantum.roll_qubits(quantum.cz_ring_signs(n_qubits).view(1, 1, -1).expand(1, 2, -1),
-                                 1, n_qubits)
-    assert torch.equal(rolled[0, 0], quantum.cz_ring_signs(n_qubits))
+    signs = circuit_module.cz_ring_signs(n_qubits)
+    rolled = torch_sim.roll_qubits(signs.view(1, 1, -1).expand(1, 2, -1), 1, n_qubits)
+    assert torch.equal(rolled[0, 0], signs)
 
 
 def test_product_state_is_kron() -> None:
     quaternions = random_quaternions((2, 3), 8)
-    parts = quantum.quaternion_to_matrix(quaternions)
+    parts = gates.quaternion_to_matrix(quaternions)
     columns = parts[..., 0]  # (B, q, 2, 2): U|0>
-    got = to_complex_state(quantum.product_state(columns))
+    got = to_complex_state(gates.product_state(columns))
     vectors = matrix_from_parts(parts)[..., 0]  # (B, q, 2)
     want = torch.stack([kron_all(list(vectors[b])) for b in range(2)])
     assert torch.allclose(got, want, atol=TOLERANCE)
@@ -407,7 +408,7 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
         forwards = (critic, lambda o, a: pennylane_critic(critic, o, a))
         weights = torch.tensor([[1.0]], dtype=F64)
     # ours is the default method, the C kernel: check that it is what ran, in float64
-    assert module.circuit.method == quantum.DEFAULT_METHOD == 'kernel'
+    assert module.circuit.method == circuit_module.DEFAULT_METHOD == 'kernel'
     assert_kernel_builds(F64)
     ran = []
     hook = module.circuit.register_forward_hook(

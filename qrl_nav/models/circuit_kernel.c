@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 /*
  * Fused forward pass and adjoint backward pass of the re-uploading circuit of
- * qrl_nav/models/quantum.py, for one whole batch in one call.
+ * qrl_nav/models/circuit.py, for one whole batch in one call.
  *
  * Samples are vectorised, not amplitudes: LANES samples go through every operation
  * together, one SIMD lane each (GCC/Clang vector extensions, so no loop has to be
@@ -9,7 +9,7 @@
  * vector FMAs, whatever the qubit. A state is an array of vectors: amplitude a's real parts
  * of the LANES samples at [2 a], their imaginary parts at [2 a + 1].
  *
- * Conventions (the same as quantum.py): wire 0 is the most significant amplitude bit; a
+ * Conventions (the same as circuit.py and gates.py): wire 0 is the most significant amplitude bit; a
  * single-qubit unitary is a quaternion a = (a0, a1, a2, a3) with
  * U = a0 I - i (a1 X + a2 Y + a3 Z); a rotation R_axis(t) is (cos t/2, sin t/2 e_axis);
  * the quaternion of U_p U_q is the Hamilton product p q. The encoding angle of layer l,

@@ -10,8 +10,9 @@ sees f features; its weights train at the circuit's learning rate (the 'body' gr
 import torch
 from torch import nn
 
+from qrl_nav.models.circuit import ReuploadingCircuit
 from qrl_nav.models.classical import init_linear
-from qrl_nav.models.quantum import QuantumActor, QuantumCritic, ReuploadingCircuit
+from qrl_nav.models.heads import QuantumActor, QuantumCritic
 
 
 def pre_layer(n_features: int, *, dtype: torch.dtype,

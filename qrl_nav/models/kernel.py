@@ -181,7 +181,7 @@ def _check(status: int, what: str) -> None:
 
 class KernelCircuitFunction(torch.autograd.Function):
     """
-    ``<Z>`` of a :class:`~qrl_nav.models.quantum.ReuploadingCircuit` as one autograd node.
+    ``<Z>`` of a :class:`~qrl_nav.models.circuit.ReuploadingCircuit` as one autograd node.
 
     Forward in C, backward by the adjoint method in C; first-order gradients only.
     """

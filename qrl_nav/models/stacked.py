@@ -21,8 +21,9 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from qrl_nav.models.circuit import ReuploadingCircuit
+from qrl_nav.models.heads import QuantumActor, QuantumCritic
 from qrl_nav.models.kernel import simulate_kernel
-from qrl_nav.models.quantum import QuantumActor, QuantumCritic, ReuploadingCircuit
 
 CIRCUIT_BUFFERS = ('cz_signs', 'kernel_cones', 'kernel_measured')
 

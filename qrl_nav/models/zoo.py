@@ -17,7 +17,7 @@ Choices the paper leaves open, made here and named:
 - Circuit weights and encoding lambdas ~ N(0, 1) (paper sec. 4: "the same N(0, 1)
   distribution is also used for the weight initialization"); output scaling weights
   start at ``OUTPUT_INIT`` = 1, so an untrained circuit's actions span the full range.
-- Encoding axes X, Y, Z, X, ... by position (``quantum.ENCODING_AXES``).
+- Encoding axes X, Y, Z, X, ... by position (``circuit.ENCODING_AXES``).
 - ``feature_scaling``: 'raw' feeds the features as they are (LiDAR and speeds in [0, 1],
   yaw in [-pi, pi], normalised actions in [-1, 1]), which learned in FINDINGS; 'pi' maps
   every input linearly from its known bounds to [-pi, pi], which did not.
@@ -33,14 +33,11 @@ import torch
 from torch import nn
 
 from qrl_nav.errors import ConfigError
+from qrl_nav.models.circuit import ReuploadingCircuit
 from qrl_nav.models.classical import ClassicalActor, ClassicalCritic
+from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
+from qrl_nav.models.heads import QuantumActor, QuantumCritic
 from qrl_nav.models.hybrid import hybrid_actor, hybrid_critic
-from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
-from qrl_nav.models.quantum import (
-    QuantumActor,
-    QuantumCritic,
-    ReuploadingCircuit,
-)
 
 PAPER_MODELS = ('q_4_3', 'q_4_5', 'q_8_3', 'q_8_5', 'h_4_3', 'h_4_5', 'h_8_3', 'h_8_5',
                 'c_7_7', 'c_10_10', 'c_12_12', 'c_16_16', 'c_256_256')
