@@ -323,12 +323,17 @@ def test_bad_shapes_name_the_value() -> None:
 
 # ----------------------------------------------------------------------------- PennyLane
 
-qml = pytest.importorskip('pennylane')
+@pytest.fixture
+def qml():
+    """PennyLane, for the tests that compare with it (skipped where it is not installed)."""
+    return pytest.importorskip('pennylane')
+
 
 ROTATIONS = {'X': 'RX', 'Y': 'RY', 'Z': 'RZ'}
 
 
-def pennylane_expectations(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
+def pennylane_expectations(qml, circuit: ReuploadingCircuit,
+                           x: torch.Tensor) -> torch.Tensor:
     """Run the same circuit, written independently in PennyLane (default.qubit, backprop)."""
     q, layers, f = circuit.n_qubits, circuit.n_layers, circuit.n_features
     device = qml.device('default.qubit', wires=q)
@@ -356,19 +361,19 @@ def pennylane_expectations(circuit: ReuploadingCircuit, x: torch.Tensor) -> torc
     return torch.stack(list(values), dim=1)
 
 
-def pennylane_actor(actor: torch.nn.Module, obs: torch.Tensor) -> torch.Tensor:
+def pennylane_actor(qml, actor: torch.nn.Module, obs: torch.Tensor) -> torch.Tensor:
     """Run the actor with its circuit through PennyLane (same pre-layer and head)."""
     features = actor.pre_layer(actor.input_scaling(obs))
-    expectations = pennylane_expectations(actor.circuit, features)
+    expectations = pennylane_expectations(qml, actor.circuit, features)
     return actor.action_bias + actor.action_scale * expectations * actor.output_weights
 
 
-def pennylane_critic(critic: torch.nn.Module, obs: torch.Tensor,
+def pennylane_critic(qml, critic: torch.nn.Module, obs: torch.Tensor,
                      action: torch.Tensor) -> torch.Tensor:
     """Run the critic with its circuit through PennyLane (same normalisation and head)."""
     normalised = (action - critic.action_bias) / critic.action_scale
     features = critic.pre_layer(critic.input_scaling(torch.cat([obs, normalised], dim=1)))
-    return pennylane_expectations(critic.circuit, features) * critic.output_weights
+    return pennylane_expectations(qml, critic.circuit, features) * critic.output_weights
 
 
 def outputs_and_gradients(module: torch.nn.Module, inputs: list[torch.Tensor], forward,
@@ -392,7 +397,7 @@ def random_batch(batch: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
 
 @pytest.mark.parametrize('name', ['q_4_3', 'q_8_5', 'h_4_3'])
 @pytest.mark.parametrize('role', ['actor', 'critic'])
-def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
+def test_matches_pennylane_default_qubit(qml, name: str, role: str) -> None:
     actor, critic = build_actor_critic(name, dtype=F64,
                                        generator=torch.Generator().manual_seed(5))
     obs, action = random_batch(4, 6)
@@ -401,11 +406,11 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
             module.output_weights.copy_(torch.linspace(0.7, 1.3, module.output_weights.numel()))
     if role == 'actor':
         module, inputs = actor, [obs]
-        forwards = (actor, lambda o: pennylane_actor(actor, o))
+        forwards = (actor, lambda o: pennylane_actor(qml, actor, o))
         weights = torch.tensor([[0.3, -0.8]], dtype=F64)
     else:
         module, inputs = critic, [obs, action]
-        forwards = (critic, lambda o, a: pennylane_critic(critic, o, a))
+        forwards = (critic, lambda o, a: pennylane_critic(qml, critic, o, a))
         weights = torch.tensor([[1.0]], dtype=F64)
     # ours is the default method, the C kernel: check that it is what ran, in float64
     assert module.circuit.method == circuit_module.DEFAULT_METHOD == 'kernel'
@@ -429,7 +434,8 @@ def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
 
 @pytest.mark.parametrize('device_name', ['default.qubit', 'lightning.qubit'])
 @pytest.mark.parametrize('own,method', [('qrl_nav', 'kernel'), ('qrl_nav_torch', 'blocks')])
-def test_bench_pennylane_circuit_matches_ours(device_name: str, own: str, method: str) -> None:
+def test_bench_pennylane_circuit_matches_ours(qml, device_name: str, own: str,
+                                              method: str) -> None:
     from qrl_nav.bench import build_backend
 
     ours, _ = build_backend('q_4_3', own, compile=False)
