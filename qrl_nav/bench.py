@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from qrl_nav.models import kernel
-from qrl_nav.models.circuit import DEFAULT_METHOD, ENCODING_AXES, ReuploadingCircuit
+from qrl_nav.models.circuit import DEFAULT_METHOD, ReuploadingCircuit
 from qrl_nav.models.zoo import build_actor_critic, parse_model_name
 
 DEFAULT_MODELS = ('q_4_3', 'q_4_5', 'q_8_3', 'q_8_5', 'q_12_5', 'h_4_3', 'h_8_5', 'c_16_16',
@@ -60,14 +60,14 @@ def pennylane_available() -> bool:
 def _qnode(device_name: str, circuit: ReuploadingCircuit):
     """Build (once per shape) a PennyLane QNode of the circuit of :mod:`qrl_nav.models.circuit`."""
     key = (device_name, circuit.n_qubits, circuit.n_layers, circuit.n_features,
-           circuit.measured)
+           circuit.measured, circuit.layer0, circuit.encoding)
     if key in _QNODES:
         return _QNODES[key]
     import pennylane as qml
 
     q, layers, f = circuit.n_qubits, circuit.n_layers, circuit.n_features
     rotations = {'X': qml.RX, 'Y': qml.RY, 'Z': qml.RZ}
-    measured = circuit.measured
+    measured, axes = circuit.measured, circuit.encoding_axes
 
     @qml.qnode(qml.device(device_name, wires=q), interface='torch',
                diff_method=PENNYLANE_DIFF_METHODS[device_name])
@@ -76,10 +76,13 @@ def _qnode(device_name: str, circuit: ReuploadingCircuit):
             qml.RX(initial_weights[wire, 0], wires=wire)
             qml.RY(initial_weights[wire, 1], wires=wire)
             qml.RZ(initial_weights[wire, 2], wires=wire)
+        if circuit.layer0 == 'entangled':
+            for wire in range(q):
+                qml.CZ(wires=[wire, (wire + 1) % q])
         for layer in range(layers):
             for wire in range(q):
                 for k in range(f):
-                    rotations[ENCODING_AXES[k % 3]](
+                    rotations[axes[k]](
                         lambdas[layer, wire, k] * inputs[:, (wire + k) % f], wires=wire)
             for wire in range(q):
                 qml.RX(weights[layer, wire, 0], wires=wire)

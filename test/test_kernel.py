@@ -31,11 +31,18 @@ def kernel_builds() -> None:
 
 
 def circuit(method: str, *, dtype: torch.dtype = F64, n_qubits: int = 3, n_layers: int = 2,
-            n_features: int = 4, measured: tuple[int, ...] = (0, 1),
-            seed: int = 3) -> ReuploadingCircuit:
-    """Build a seeded circuit (its weights do not depend on the method)."""
+            n_features: int = 4, measured: tuple[int, ...] = (0, 1), seed: int = 3,
+            **options: str) -> ReuploadingCircuit:
+    """Build a seeded circuit (its weights do not depend on the method or the options)."""
     return ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=dtype,
-                              method=method, generator=torch.Generator().manual_seed(seed))
+                              method=method, generator=torch.Generator().manual_seed(seed),
+                              **options)
+
+
+GATE_OPTIONS = [{'layer0': 'entangled', 'encoding': 'xyz'},
+                {'layer0': 'rotations', 'encoding': 'x'},
+                {'layer0': 'entangled', 'encoding': 'z'}]
+"""The default and two others; the PennyLane reference covers every pair."""
 
 
 def inputs(batch: int, n_features: int, *, dtype: torch.dtype = F64, seed: int = 4):
@@ -68,10 +75,11 @@ def assert_all_close(got: list[torch.Tensor], want: list[torch.Tensor], **tolera
 
 # ----------------------------------------------------------------------------- gradients
 
+@pytest.mark.parametrize('options', GATE_OPTIONS)
 @pytest.mark.parametrize('batch', [1, 5, 17])
-def test_gradcheck(batch: int) -> None:
+def test_gradcheck(batch: int, options: dict) -> None:
     """Adjoint gradients w.r.t. inputs and all parameters against finite differences."""
-    module = circuit('kernel')
+    module = circuit('kernel', **options)
     lanes = kernel.library(F64).qrl_lanes()
     assert batch == 1 or batch % lanes, 'the batch should leave a partial chunk of lanes'
 
@@ -96,20 +104,22 @@ def test_no_grad_forward_matches_grad_forward() -> None:
     assert torch.equal(plain, module(x).detach())
 
 
+@pytest.mark.parametrize('options', GATE_OPTIONS)
 @pytest.mark.parametrize('n_qubits,n_layers,n_features,measured', [
     (12, 3, 8, (0, 1)), (12, 3, 6, (5,)), (7, 4, 9, (3, 0, 6))])
 def test_bigger_circuits_match_blocks(n_qubits: int, n_layers: int, n_features: int,
-                                      measured: tuple[int, ...]) -> None:
+                                      measured: tuple[int, ...], options: dict) -> None:
     shape = {'n_qubits': n_qubits, 'n_layers': n_layers, 'n_features': n_features,
-             'measured': measured}
+             'measured': measured, **options}
     x = inputs(11, n_features)
     assert_all_close(values_and_gradients(circuit('kernel', **shape), x),
                      values_and_gradients(circuit('blocks', **shape), x), atol=TOLERANCE,
                      rtol=0.0)
 
 
-def test_float32_kernel_matches_float64_blocks() -> None:
-    shape = {'n_qubits': 8, 'n_layers': 4, 'n_features': 8, 'measured': (0, 1)}
+@pytest.mark.parametrize('options', GATE_OPTIONS)
+def test_float32_kernel_matches_float64_blocks(options: dict) -> None:
+    shape = {'n_qubits': 8, 'n_layers': 4, 'n_features': 8, 'measured': (0, 1), **options}
     single = circuit('kernel', dtype=F32, **shape)
     double = circuit('blocks', **shape)
     # the same float32-representable weights and inputs: only the arithmetic differs
@@ -121,10 +131,12 @@ def test_float32_kernel_matches_float64_blocks() -> None:
     assert_all_close([tensor.double() for tensor in got], want, atol=1e-5, rtol=1e-5)
 
 
+@pytest.mark.parametrize('layer0', ['entangled', 'rotations'])
 @pytest.mark.parametrize('dtype', [F32, F64])
-def test_samples_do_not_depend_on_the_batch(dtype: torch.dtype) -> None:
+def test_samples_do_not_depend_on_the_batch(dtype: torch.dtype, layer0: str) -> None:
     """Sample i gives the same value and input gradient alone as in a batch of 37."""
-    module = circuit('kernel', dtype=dtype, n_qubits=5, n_layers=3, measured=(2, 0))
+    module = circuit('kernel', dtype=dtype, n_qubits=5, n_layers=3, measured=(2, 0),
+                     layer0=layer0)
     x = inputs(37, 4, dtype=dtype)
     batched = values_and_gradients(module, x)[:2]
     alone = [values_and_gradients(module, x[i:i + 1])[:2] for i in range(37)]

@@ -148,6 +148,28 @@ def test_unknown_circuit_actor_output_is_refused() -> None:
         build_actor_critic('q_4_3', circuit_actor_output='relu')
 
 
+def test_unknown_circuit_layer0_and_encoding_are_refused() -> None:
+    with pytest.raises(ConfigError, match=r"circuit_layer0: 'cz'.*'entangled', 'rotations'"):
+        build_actor_critic('q_4_3', circuit_layer0='cz')
+    with pytest.raises(ConfigError, match=r"circuit_encoding: 'zyx'.*'xyz', 'x', 'y', 'z'"):
+        build_actor_critic('h_4_3', circuit_encoding='zyx')
+    with pytest.raises(ConfigError, match='circuit_layer0'):
+        build_actor_critic('q_4_3', layer0='rotations')
+
+
+@pytest.mark.parametrize('name', ['q_4_3', 'q_8_5', 'h_4_5'])
+@pytest.mark.parametrize('layer0', ['entangled', 'rotations'])
+@pytest.mark.parametrize('encoding', ['xyz', 'x'])
+def test_circuit_options_reach_both_circuits_and_keep_the_weights(name: str, layer0: str,
+                                                                  encoding: str) -> None:
+    """The options change the gates of actor and critic, never the number of weights."""
+    actor, critic = build_actor_critic(name, circuit_layer0=layer0, circuit_encoding=encoding)
+    for module in (actor, critic):
+        assert (module.circuit.layer0, module.circuit.encoding) == (layer0, encoding)
+    total = sum(zoo.count_weights(module) for module in (actor, critic))
+    assert total == TABLE_1_TOTALS[name]
+
+
 @pytest.mark.parametrize('name', ['q_4_3', 'h_4_3', 'c_7_7'])
 def test_critic_normalises_action_to_unit_range(name: str) -> None:
     _, critic = build_actor_critic(name, dtype=torch.float64, generator=seeded())

@@ -27,12 +27,18 @@ def random_batch(generator: torch.Generator, batch: int = 64) -> dict[str, torch
             'dones': (torch.rand(batch, generator=generator) < 0.1).float()}
 
 
-@pytest.mark.parametrize('model,output', [('q_8_5', 'linear'), ('q_4_3', 'tanh'),
-                                          ('q_4_3', 'linear'), ('q_8_5', 'tanh')])
-def test_stacked_update_is_each_network_own_update(model: str, output: str) -> None:
+OLD_CIRCUIT = {'circuit_layer0': 'rotations', 'circuit_encoding': 'xyz'}
+OTHER_CIRCUIT = {'circuit_layer0': 'entangled', 'circuit_encoding': 'x'}
+
+
+@pytest.mark.parametrize('model,output,options', [
+    ('q_8_5', 'linear', {}), ('q_4_3', 'tanh', {}), ('q_4_3', 'linear', OLD_CIRCUIT),
+    ('q_8_5', 'tanh', OLD_CIRCUIT), ('q_4_3', 'linear', OTHER_CIRCUIT)])
+def test_stacked_update_is_each_network_own_update(model: str, output: str,
+                                                   options: dict) -> None:
     """Three networks updated as a stack end where three separate learners end, bit for bit."""
     config = DDPGConfig(policy_frequency=1)
-    singles = [DDPG(*build_actor_critic(model, circuit_actor_output=output,
+    singles = [DDPG(*build_actor_critic(model, circuit_actor_output=output, **options,
                                         generator=torch.Generator().manual_seed(seed)), config)
                for seed in (1, 2, 3)]
     stacked = DDPG(stack_actors([copy.deepcopy(s.actor) for s in singles]),
@@ -62,6 +68,11 @@ def test_only_circuit_models_stack() -> None:
     mixed = [build_actor_critic('q_4_3')[0], build_actor_critic('q_4_5')[0]]
     with pytest.raises(ValueError, match='one model'):
         stack_actors(mixed)
+    for option, values in (('circuit_layer0', ('entangled', 'rotations')),
+                           ('circuit_encoding', ('xyz', 'y'))):
+        mixed = [build_actor_critic('q_4_3', **{option: value})[0] for value in values]
+        with pytest.raises(ValueError, match='circuits to stack differ'):
+            stack_actors(mixed)
 
 
 def read_rows(path) -> list[dict]:

@@ -1,5 +1,10 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The circuit simulator against plain matrix products and PennyLane's default.qubit."""
+"""The circuit simulators' parts and whole against plain dense matrix products.
+
+The whole circuit's reference here (:func:`reference_expectations`) and the PennyLane one
+of ``test_paper_circuit.py`` are written from the paper's description, gate by gate; they
+take only the weights from the module under test.
+"""
 
 import functools
 import math
@@ -9,8 +14,7 @@ import torch
 
 from qrl_nav.models import circuit as circuit_module
 from qrl_nav.models import gates, kernel, torch_sim
-from qrl_nav.models.circuit import ENCODING_AXES, ReuploadingCircuit
-from qrl_nav.models.zoo import build_actor_critic
+from qrl_nav.models.circuit import ReuploadingCircuit
 
 TOLERANCE = 1e-10
 F64 = torch.float64
@@ -45,8 +49,32 @@ def operator_on(gate: torch.Tensor, qubit: int, n_qubits: int) -> torch.Tensor:
     return kron_all(factors)
 
 
-def reference_expectations(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
-    """Gate-by-gate dense complex simulation of one input, plain matrix products only."""
+ENCODING_ROTATIONS = {'xyz': 'XYZ', 'x': 'X', 'y': 'Y', 'z': 'Z'}
+"""Per encoding option the rotation axes that encoding positions k = 0, 1, ... cycle through."""
+
+
+def cz_ring_diagonal(n_qubits: int) -> torch.Tensor:
+    """Diagonal of CZ(0, 1) CZ(1, 2) ... CZ(q - 1, 0), qubit 0 most significant."""
+    diagonal = torch.ones(2 ** n_qubits, dtype=torch.complex128)
+    for qubit in range(n_qubits):
+        other = (qubit + 1) % n_qubits
+        for index in range(2 ** n_qubits):
+            bits = [(index >> (n_qubits - 1 - j)) & 1 for j in range(n_qubits)]
+            if bits[qubit] and bits[other]:
+                diagonal[index] *= -1
+    return diagonal
+
+
+def reference_expectations(circuit: ReuploadingCircuit, x: torch.Tensor, layer0: str,
+                           encoding: str) -> torch.Tensor:
+    """
+    Gate-by-gate dense complex simulation of one input, plain matrix products only.
+
+    Layer 0 is RX, RY, RZ on every qubit, then (``layer0='entangled'``) the CZ ring; each
+    of the L layers encodes feature ``x[(j + k) mod f]`` at position k of qubit j as the
+    angle ``lambda * x`` about the k-th axis of ``ENCODING_ROTATIONS[encoding]`` (cyclic),
+    then RX, RY, RZ, then the CZ ring. Only the weights come from ``circuit``.
+    """
     q, layers, f = circuit.n_qubits, circuit.n_layers, circuit.n_features
     state = torch.zeros(2 ** q, dtype=torch.complex128)
     state[0] = 1.0
@@ -55,18 +83,15 @@ def reference_expectations(circuit: ReuploadingCircuit, x: torch.Tensor) -> torc
     for qubit in range(q):
         for axis, angle in zip('XYZ', weights0[qubit]):
             state = operator_on(rotation_matrix(axis, float(angle)), qubit, q) @ state
-    cz_ring = torch.ones(2 ** q, dtype=torch.complex128)
-    for qubit in range(q):
-        other = (qubit + 1) % q
-        for index in range(2 ** q):
-            bits = [(index >> (q - 1 - j)) & 1 for j in range(q)]
-            if bits[qubit] and bits[other]:
-                cz_ring[index] *= -1
+    cz_ring = cz_ring_diagonal(q)
+    if layer0 == 'entangled':
+        state = cz_ring * state
+    axes = ENCODING_ROTATIONS[encoding]
     for layer in range(layers):
         for qubit in range(q):
             for k in range(f):
                 angle = float(lambdas[layer, qubit, k] * x[(qubit + k) % f])
-                gate = rotation_matrix(ENCODING_AXES[k % 3], angle)
+                gate = rotation_matrix(axes[k % len(axes)], angle)
                 state = operator_on(gate, qubit, q) @ state
         for qubit in range(q):
             for axis, angle in zip('XYZ', weights[layer, qubit]):
@@ -97,7 +122,7 @@ def test_rotation_xyz_matches_matrices() -> None:
     want = torch.stack([rotation_matrix('Z', float(z)) @ rotation_matrix('Y', float(y))
                         @ rotation_matrix('X', float(x)) for x, y, z in angles])
     assert torch.allclose(got, want, atol=TOLERANCE)
-    assert circuit_module.ENCODING_AXES == gates.GROUP_AXES == circuit_module.VARIATIONAL_AXES
+    assert gates.GROUP_AXES == circuit_module.VARIATIONAL_AXES == ('X', 'Y', 'Z')
 
 
 def test_hamilton_product_is_matrix_product() -> None:
@@ -253,12 +278,18 @@ CIRCUIT_OPTIONS = {
 }
 
 
+GATE_OPTIONS = [('entangled', 'xyz'), ('rotations', 'xyz'), ('entangled', 'x'),
+                ('rotations', 'y'), ('entangled', 'z')]
+"""(layer0, encoding) pairs: every value of each option at least once."""
+
+
+@pytest.mark.parametrize('layer0,encoding', GATE_OPTIONS)
 @pytest.mark.parametrize('implementation', sorted(CIRCUIT_OPTIONS))
 @pytest.mark.parametrize('use_light_cone', [True, False])
 @pytest.mark.parametrize('n_qubits,n_layers,measured,n_features', [
     (4, 1, (0, 1), 6), (4, 3, (0,), 7), (8, 4, (0, 1), 6), (5, 2, (0,), 4)])
-def test_simulator_matches_dense_reference(implementation: str, use_light_cone: bool,
-                                           n_qubits: int, n_layers: int,
+def test_simulator_matches_dense_reference(layer0: str, encoding: str, implementation: str,
+                                           use_light_cone: bool, n_qubits: int, n_layers: int,
                                            measured: tuple[int, ...], n_features: int) -> None:
     options = CIRCUIT_OPTIONS[implementation]
     if n_qubits % options.get('block_size', 1):
@@ -267,11 +298,12 @@ def test_simulator_matches_dense_reference(implementation: str, use_light_cone: 
         assert_kernel_builds(F64)
     generator = torch.Generator().manual_seed(11)
     circuit = ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=F64,
-                                 generator=generator, use_light_cone=use_light_cone, **options)
+                                 generator=generator, use_light_cone=use_light_cone,
+                                 layer0=layer0, encoding=encoding, **options)
     x = torch.randn(2, n_features, dtype=F64, generator=generator)
     got = circuit(x)
-    want = cached_reference(n_qubits, n_layers, measured, n_features)
-    assert torch.allclose(got, want, atol=TOLERANCE)
+    want = cached_reference(n_qubits, n_layers, measured, n_features, layer0, encoding)
+    assert torch.allclose(got, want, atol=TOLERANCE, rtol=0.0)
 
 
 def assert_kernel_builds(dtype: torch.dtype) -> None:
@@ -281,17 +313,19 @@ def assert_kernel_builds(dtype: torch.dtype) -> None:
 
 
 @functools.cache
-def cached_reference(n_qubits: int, n_layers: int, measured: tuple[int, ...],
-                     n_features: int) -> torch.Tensor:
+def cached_reference(n_qubits: int, n_layers: int, measured: tuple[int, ...], n_features: int,
+                     layer0: str, encoding: str) -> torch.Tensor:
     """Dense reference of the seeded circuit above (its weights do not depend on options)."""
     generator = torch.Generator().manual_seed(11)
     circuit = ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=F64,
                                  generator=generator)
     x = torch.randn(2, n_features, dtype=F64, generator=generator)
-    return torch.stack([reference_expectations(circuit, sample) for sample in x])
+    return torch.stack([reference_expectations(circuit, sample, layer0, encoding)
+                        for sample in x])
 
 
-def test_light_cone_and_blocks_agree_in_gradient() -> None:
+@pytest.mark.parametrize('layer0', ['entangled', 'rotations'])
+def test_light_cone_and_blocks_agree_in_gradient(layer0: str) -> None:
     x = torch.randn(3, 8, dtype=F64, generator=torch.Generator().manual_seed(2))
     assert_kernel_builds(F64)
     results = []
@@ -299,7 +333,7 @@ def test_light_cone_and_blocks_agree_in_gradient() -> None:
                                      ('blocks', 4, True), ('halves', None, True),
                                      ('kernel', None, True), ('kernel', None, False)):
         circuit = ReuploadingCircuit(8, 4, 8, (0,), dtype=F64, block_size=block_size,
-                                     use_light_cone=cone, method=method,
+                                     use_light_cone=cone, method=method, layer0=layer0,
                                      generator=torch.Generator().manual_seed(3))
         inputs = x.clone().requires_grad_(True)
         circuit(inputs).sum().backward()
@@ -319,131 +353,33 @@ def test_bad_shapes_name_the_value() -> None:
         ReuploadingCircuit(4, 2, 6, (0,), block_size=3)
     with pytest.raises(ValueError, match="'fast'"):
         ReuploadingCircuit(4, 2, 6, (0,), method='fast')
+    with pytest.raises(ValueError, match=r"layer0 must be one of \('entangled', 'rotations'\), "
+                                         r"got 'cz'"):
+        ReuploadingCircuit(4, 2, 6, (0,), layer0='cz')
+    with pytest.raises(ValueError, match=r"encoding must be one of .*'xyz'.*got 'xy'"):
+        ReuploadingCircuit(4, 2, 6, (0,), encoding='xy')
 
 
-# ----------------------------------------------------------------------------- PennyLane
+@pytest.mark.parametrize('axes,runs', [
+    ('XYZXYZ', [(0, 3), (3, 6)]), ('XYZXYZX', [(0, 3), (3, 6), (6, 7)]),
+    ('XXX', [(0, 1), (1, 2), (2, 3)]), ('YY', [(0, 1), (1, 2)]), ('XYY', [(0, 2), (2, 3)]),
+    ('ZXY', [(0, 1), (1, 3)])])
+def test_rotation_runs_multiply_to_the_rotations(axes: str, runs: list) -> None:
+    """Runs of fused rotations: their closed forms times each other give the plain product."""
+    assert gates.fusable_runs(tuple(axes)) == runs
+    angles = torch.randn(len(axes), dtype=F64, generator=torch.Generator().manual_seed(4))
+    cos_half, sin_half = torch.cos(0.5 * angles), torch.sin(0.5 * angles)
+    product = None
+    for start, stop in runs:
+        parts = gates.run_parts(tuple(cos_half[start:stop]), tuple(sin_half[start:stop]),
+                                tuple(axes[start:stop]))
+        product = parts if product is None else gates.hamilton_parts(parts, product)
+    want = PAULI['I']
+    for axis, angle in zip(axes, angles):
+        want = rotation_matrix(axis, float(angle)) @ want
+    got = matrix_from_parts(gates.parts_to_matrix(tuple(torch.as_tensor(p) for p in product)))
+    assert torch.allclose(got, want, atol=TOLERANCE)
 
-@pytest.fixture
-def qml():
-    """PennyLane, for the tests that compare with it (skipped where it is not installed)."""
-    return pytest.importorskip('pennylane')
-
-
-ROTATIONS = {'X': 'RX', 'Y': 'RY', 'Z': 'RZ'}
-
-
-def pennylane_expectations(qml, circuit: ReuploadingCircuit,
-                           x: torch.Tensor) -> torch.Tensor:
-    """Run the same circuit, written independently in PennyLane (default.qubit, backprop)."""
-    q, layers, f = circuit.n_qubits, circuit.n_layers, circuit.n_features
-    device = qml.device('default.qubit', wires=q)
-
-    @qml.qnode(device, interface='torch', diff_method='backprop')
-    def run(inputs, initial_weights, weights, lambdas):
-        for wire in range(q):
-            qml.RX(initial_weights[wire, 0], wires=wire)
-            qml.RY(initial_weights[wire, 1], wires=wire)
-            qml.RZ(initial_weights[wire, 2], wires=wire)
-        for layer in range(layers):
-            for wire in range(q):
-                for k in range(f):
-                    gate = getattr(qml, ROTATIONS[ENCODING_AXES[k % 3]])
-                    gate(lambdas[layer, wire, k] * inputs[:, (wire + k) % f], wires=wire)
-            for wire in range(q):
-                qml.RX(weights[layer, wire, 0], wires=wire)
-                qml.RY(weights[layer, wire, 1], wires=wire)
-                qml.RZ(weights[layer, wire, 2], wires=wire)
-            for wire in range(q):
-                qml.CZ(wires=[wire, (wire + 1) % q])
-        return [qml.expval(qml.PauliZ(wire)) for wire in circuit.measured]
-
-    values = run(x, circuit.initial_weights, circuit.weights, circuit.lambdas)
-    return torch.stack(list(values), dim=1)
-
-
-def pennylane_actor(qml, actor: torch.nn.Module, obs: torch.Tensor) -> torch.Tensor:
-    """Run the actor with its circuit through PennyLane (same pre-layer and head)."""
-    features = actor.pre_layer(actor.input_scaling(obs))
-    expectations = pennylane_expectations(qml, actor.circuit, features)
-    return actor.action_bias + actor.action_scale * expectations * actor.output_weights
-
-
-def pennylane_critic(qml, critic: torch.nn.Module, obs: torch.Tensor,
-                     action: torch.Tensor) -> torch.Tensor:
-    """Run the critic with its circuit through PennyLane (same normalisation and head)."""
-    normalised = (action - critic.action_bias) / critic.action_scale
-    features = critic.pre_layer(critic.input_scaling(torch.cat([obs, normalised], dim=1)))
-    return pennylane_expectations(qml, critic.circuit, features) * critic.output_weights
-
-
-def outputs_and_gradients(module: torch.nn.Module, inputs: list[torch.Tensor], forward,
-                          weights: torch.Tensor) -> list[torch.Tensor]:
-    """Output, then gradients of a weighted sum w.r.t. inputs and every parameter."""
-    leaves = [tensor.clone().requires_grad_(True) for tensor in inputs]
-    module.zero_grad()
-    output = forward(*leaves)
-    (output * weights).sum().backward()
-    return [output.detach(), *[leaf.grad for leaf in leaves],
-            *[parameter.grad.clone() for parameter in module.parameters()]]
-
-
-def random_batch(batch: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Observations within the feature ranges and actions in [0, 10]."""
-    generator = torch.Generator().manual_seed(seed)
-    obs = torch.rand(batch, 6, dtype=F64, generator=generator)
-    obs[:, 3] = (obs[:, 3] * 2 - 1) * math.pi
-    return obs, 10.0 * torch.rand(batch, 2, dtype=F64, generator=generator)
-
-
-@pytest.mark.parametrize('name', ['q_4_3', 'q_8_5', 'h_4_3'])
-@pytest.mark.parametrize('role', ['actor', 'critic'])
-def test_matches_pennylane_default_qubit(qml, name: str, role: str) -> None:
-    actor, critic = build_actor_critic(name, dtype=F64,
-                                       generator=torch.Generator().manual_seed(5))
-    obs, action = random_batch(4, 6)
-    with torch.no_grad():  # non-trivial output weights so that their gradient is tested too
-        for module in (actor, critic):
-            module.output_weights.copy_(torch.linspace(0.7, 1.3, module.output_weights.numel()))
-    if role == 'actor':
-        module, inputs = actor, [obs]
-        forwards = (actor, lambda o: pennylane_actor(qml, actor, o))
-        weights = torch.tensor([[0.3, -0.8]], dtype=F64)
-    else:
-        module, inputs = critic, [obs, action]
-        forwards = (critic, lambda o, a: pennylane_critic(qml, critic, o, a))
-        weights = torch.tensor([[1.0]], dtype=F64)
-    # ours is the default method, the C kernel: check that it is what ran, in float64
-    assert module.circuit.method == circuit_module.DEFAULT_METHOD == 'kernel'
-    assert_kernel_builds(F64)
-    ran = []
-    hook = module.circuit.register_forward_hook(
-        lambda _module, _inputs, output: ran.append((type(output.grad_fn).__name__,
-                                                     output.dtype)))
-    ours = outputs_and_gradients(module, inputs, forwards[0], weights)
-    hook.remove()
-    if kernel.compiler() is not None:
-        assert ran == [('KernelCircuitFunctionBackward', F64)], ran
-    theirs = outputs_and_gradients(module, inputs, forwards[1], weights)
-    assert len(ours) == len(theirs)
-    for index, (got, want) in enumerate(zip(ours, theirs)):
-        assert got.shape == want.shape, index
-        assert torch.allclose(got, want, atol=TOLERANCE, rtol=0.0), (
-            index, (got - want).abs().max().item())
-
-
-
-@pytest.mark.parametrize('device_name', ['default.qubit', 'lightning.qubit'])
-@pytest.mark.parametrize('own,method', [('qrl_nav', 'kernel'), ('qrl_nav_torch', 'blocks')])
-def test_bench_pennylane_circuit_matches_ours(qml, device_name: str, own: str,
-                                              method: str) -> None:
-    from qrl_nav.bench import build_backend
-
-    ours, _ = build_backend('q_4_3', own, compile=False)
-    assert ours.circuit.method == method and not ours.circuit.compile
-    theirs, _ = build_backend('q_4_3', device_name, compile=False)
-    obs, _ = random_batch(3, 4)
-    obs = obs.float()
-    assert torch.allclose(ours(obs), theirs(obs), atol=1e-4)
 
 @pytest.mark.slow
 def test_compiled_circuit_matches_eager() -> None:

@@ -4,22 +4,43 @@ The paper's re-uploading circuit (section 4.1, Fig. 2): its parameters, options 
 
 On q qubits with L layers and f input features:
 
-1. initial variational block: RX, RY, RZ on every qubit;
-2. L times: encoding (qubit j embeds every feature, position k = 0..f-1 holding feature
-   ``x[(j + k) mod f]`` as the angle ``lambda[l, j, k] * x[...]`` about the axis
-   ``ENCODING_AXES[k % 3]``, i.e. X, Y, Z, X, ... so that neighbouring rotations never
-   share an axis and collapse), variational block (RX, RY, RZ on every qubit), CZ ring on
-   the pairs (j, j + 1 mod q);
+1. layer 0, which "has no data encoding part": RX, RY, RZ on every qubit (the initial
+   block, the 3q of the weight count), then the CZ ring on the pairs (j, j + 1 mod q);
+2. L re-uploading layers: encoding (qubit j embeds every feature, position k = 0..f-1
+   holding feature ``x[(j + k) mod f]`` as the angle ``lambda[l, j, k] * x[...]``),
+   variational block (RX, RY, RZ on every qubit), CZ ring;
 3. Pauli-Z expectation values of the measured qubits.
 
 Wire 0 is the most significant amplitude bit (PennyLane's order).
 
+Options the paper's text leaves open or that changed, one name each (the zoo, configs and
+policy files call them ``circuit_layer0`` and ``circuit_encoding``):
+
+- ``layer0``: 'entangled' is the reading above: "L layers, each with an angular
+  data embedding block, a variational block ... and a CZ circular entanglement block. The
+  first layer has no data encoding part", so layer 0 keeps its CZ ring. 'rotations'
+  (default) omits that ring: the initial block acts right before layer 1's encoding, the
+  circuit this project has run so far.
+- ``encoding``: the axis of encoding position k is ``encoding[k % len(encoding)]``. 'xyz'
+  (default; the paper names no axis) rotates about X, Y, Z, X, ... so that neighbouring
+  rotations never share an axis and collapse into one; 'x' is all RX, the "angular
+  embedding" of PennyLane's AngleEmbedding and of the re-uploading circuits the paper
+  builds on; 'y' and 'z' are all RY, all RZ.
+
+Fused layers
+------------
+Between two CZ rings every qubit's rotations fuse into one single-qubit unitary: a fused
+layer. There are ``n_fused`` = G = L + 1 of them with ``layer0='entangled'`` (the
+initial block alone, then one per re-uploading layer) and G = L with 'rotations' (the
+initial block joins layer 1's rotations). Before the first CZ ring the state is a product
+state.
+
 Light cone
 ----------
 The CZ ring of the last layer is diagonal and commutes with Z, and a gate on a qubit that
-the measured observable cannot reach cancels with its adjoint: in layer l (of L, counted
-from 0) only qubits within ``L - 1 - l`` ring steps of a measured qubit matter, and the
-simulators apply only those gates.
+the measured observable cannot reach cancels with its adjoint: in fused layer g (of G,
+counted from 0) only qubits within ``G - 1 - g`` ring steps of a measured qubit matter, and
+the simulators apply only those gates.
 
 Simulation
 ----------
@@ -42,8 +63,13 @@ from qrl_nav.models.torch_sim import (
     simulate_torch,
 )
 
-ENCODING_AXES = ('X', 'Y', 'Z')
-"""Rotation axis of encoding position k is ``ENCODING_AXES[k % 3]``."""
+LAYER0_CHOICES = ('entangled', 'rotations')
+DEFAULT_LAYER0 = 'rotations'
+"""Layer 0 is RX, RY, RZ without the CZ ring, the circuit run so far (module docstring)."""
+
+ENCODING_CHOICES = ('xyz', 'x', 'y', 'z')
+DEFAULT_ENCODING = 'xyz'
+"""Encoding position k rotates about X, Y, Z, X, ... (k mod 3)."""
 
 VARIATIONAL_AXES = ('X', 'Y', 'Z')
 """A variational block is RX, then RY, then RZ on each qubit."""
@@ -84,12 +110,12 @@ def z_signs(n_qubits: int, positions: tuple[int, ...],
 
 def light_cone(n_qubits: int, n_layers: int, measured: tuple[int, ...]) -> list[set[int]]:
     """
-    Qubits whose gates in each layer can change the measured expectation values.
+    Qubits whose gates in each fused layer can change the measured expectation values.
 
     :param n_qubits: q
-    :param n_layers: L
+    :param n_layers: G, the number of fused layers (gates between two CZ rings)
     :param measured: measured qubits
-    :return: per layer l = 0..L-1 the set of qubits within ``L - 1 - l`` ring steps
+    :return: per fused layer g = 0..G-1 the set of qubits within ``G - 1 - g`` ring steps
     """
     cones = []
     for layer in range(n_layers):
@@ -97,6 +123,31 @@ def light_cone(n_qubits: int, n_layers: int, measured: tuple[int, ...]) -> list[
         cones.append({(qubit + step) % n_qubits for qubit in measured
                       for step in range(-radius, radius + 1)})
     return cones
+
+
+def encoding_axes(encoding: str, n_features: int) -> tuple[str, ...]:
+    """
+    Rotation axis of each encoding position k: ``encoding[k % len(encoding)]``.
+
+    :param encoding: one of :data:`ENCODING_CHOICES`
+    :param n_features: f
+    :return: f axes, each 'X', 'Y' or 'Z'
+    """
+    check_choice('encoding', encoding, ENCODING_CHOICES)
+    return tuple(encoding[k % len(encoding)].upper() for k in range(n_features))
+
+
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    """
+    Refuse a value that is not among the choices, naming both.
+
+    :param name: the option's name
+    :param value: its value
+    :param choices: the allowed values
+    :raises ValueError: for any other value
+    """
+    if value not in choices:
+        raise ValueError(f'{name} must be one of {choices}, got {value!r}')
 
 
 SIMULATION_METHODS = ('kernel', 'halves', 'blocks')
@@ -120,15 +171,17 @@ class ReuploadingCircuit(nn.Module):
     The horizontally shifting re-uploading ansatz; ``forward(x) -> <Z>`` of measured qubits.
 
     Parameters (all N(0, 1) at initialisation, as the paper's weight initialisation):
-    ``initial_weights`` (q, 3), ``weights`` (L, q, 3) for RX, RY, RZ, ``lambdas`` (L, q, f)
-    for the encoding position k of qubit j in layer l.
+    ``initial_weights`` (q, 3) of layer 0, ``weights`` (L, q, 3) for RX, RY, RZ,
+    ``lambdas`` (L, q, f) for the encoding position k of qubit j in layer l. The options
+    ``layer0`` and ``encoding`` change the gates, never the parameters.
     """
 
     def __init__(self, n_qubits: int, n_layers: int, n_features: int,
                  measured: tuple[int, ...], *, dtype: torch.dtype = torch.float32,
                  generator: torch.Generator | None = None, method: str | None = None,
                  block_size: int | None = None, use_light_cone: bool = True,
-                 compile: bool = False) -> None:
+                 compile: bool = False, layer0: str = DEFAULT_LAYER0,
+                 encoding: str = DEFAULT_ENCODING) -> None:
         """
         Create the circuit parameters.
 
@@ -144,6 +197,8 @@ class ReuploadingCircuit(nn.Module):
         :param use_light_cone: skip gates that cannot reach the measured qubits
         :param compile: run the simulation through ``torch.compile`` (seconds to minutes of
             warm-up per input shape and grad mode, then several times faster)
+        :param layer0: one of :data:`LAYER0_CHOICES` (module docstring)
+        :param encoding: one of :data:`ENCODING_CHOICES` (module docstring)
         """
         super().__init__()
         if n_qubits < 2:
@@ -159,8 +214,11 @@ class ReuploadingCircuit(nn.Module):
         self.measured = tuple(measured)
         if method is None:
             method = DEFAULT_METHOD
-        if method not in SIMULATION_METHODS:
-            raise ValueError(f'method must be one of {SIMULATION_METHODS}, got {method!r}')
+        check_choice('method', method, SIMULATION_METHODS)
+        check_choice('layer0', layer0, LAYER0_CHOICES)
+        self.layer0, self.encoding = layer0, encoding
+        self.encoding_axes = encoding_axes(encoding, n_features)  # (f,) 'X', 'Y' or 'Z'
+        self.n_fused = n_layers + (layer0 == 'entangled')  # fused layers (module docstring)
         if method == 'halves' and n_qubits > 2 * MAX_HALF_QUBITS:
             raise ValueError(f"method 'halves' handles up to {2 * MAX_HALF_QUBITS} qubits, "
                              f'got {n_qubits}')
@@ -182,8 +240,8 @@ class ReuploadingCircuit(nn.Module):
 
         self.register_buffer('cz_signs', cz_ring_signs(n_qubits, dtype),
                              persistent=False)  # (2**q,)
-        self._cones = (light_cone(n_qubits, n_layers, self.measured) if use_light_cone
-                       else [set(range(n_qubits))] * n_layers)
+        self._cones = (light_cone(n_qubits, self.n_fused, self.measured) if use_light_cone
+                       else [set(range(n_qubits))] * self.n_fused)
         self._schedule = block_schedule(n_qubits, self.block_size, self._cones)
         rows = n_qubits // 2
         self._halves = (rows, n_qubits - rows)
@@ -191,9 +249,12 @@ class ReuploadingCircuit(nn.Module):
         self._final_offset = self._schedule[1] if method != 'halves' else 0
         # int32 bit masks; past MAX_QUBITS the kernel refuses the circuit and 'blocks' runs
         cone_masks = ([sum(1 << qubit for qubit in cone) for cone in self._cones]
-                      if n_qubits <= MAX_QUBITS else [0] * n_layers)
+                      if n_qubits <= MAX_QUBITS else [0] * self.n_fused)
         self.register_buffer('kernel_cones', torch.tensor(cone_masks, dtype=torch.int32),
-                             persistent=False)  # (L,) bit j: qubit j's gate is applied
+                             persistent=False)  # (G,) bit j: qubit j's gate is applied
+        axes = ['XYZ'.index(axis) for axis in self.encoding_axes]  # the kernel's AXIS_X, ...
+        self.register_buffer('kernel_axes', torch.tensor(axes, dtype=torch.int32),
+                             persistent=False)  # (f,)
         self.register_buffer('kernel_measured', torch.tensor(self.measured, dtype=torch.int32),
                              persistent=False)
         positions = tuple((qubit - self._final_offset) % n_qubits for qubit in self.measured)
@@ -203,7 +264,8 @@ class ReuploadingCircuit(nn.Module):
     def extra_repr(self) -> str:
         """Summarise the circuit's shape."""
         return (f'qubits={self.n_qubits}, layers={self.n_layers}, '
-                f'features={self.n_features}, measured={self.measured}, method={self.method}')
+                f'features={self.n_features}, measured={self.measured}, method={self.method}, '
+                f'layer0={self.layer0}, encoding={self.encoding}')
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """

@@ -13,7 +13,12 @@
  * single-qubit unitary is a quaternion a = (a0, a1, a2, a3) with
  * U = a0 I - i (a1 X + a2 Y + a3 Z); a rotation R_axis(t) is (cos t/2, sin t/2 e_axis);
  * the quaternion of U_p U_q is the Hamilton product p q. The encoding angle of layer l,
- * qubit j, position k is lambda[l, j, k] x[b, (j + k) mod f] about axis k mod 3.
+ * qubit j, position k is lambda[l, j, k] x[b, (j + k) mod f] about the caller's axes[k].
+ *
+ * Fused layers: between two CZ rings each qubit's rotations fuse into one quaternion.
+ * With layer0_ring (the paper's layer 0, RX RY RZ then the CZ ring) there are
+ * n_fused = L + 1: fused layer 0 is the initial block alone and fused layer g >= 1 is
+ * re-uploading layer g - 1; without it n_fused = L and the initial block joins layer 0.
  *
  * Backward is the adjoint method: with the cotangents g of the outputs, O = sum_m g_m Z_m
  * and E = <psi|O|psi>, dE = 2 Re <phi|d psi> for phi = O psi. Walking the gates in reverse,
@@ -23,8 +28,8 @@
  * through prefix products (dR/dt = R (0, e/2)).
  *
  * Only gates in the light cone of the measured qubits are applied (the caller passes one
- * bit mask per layer); the CZ ring of a layer is folded into the first gate pass of the
- * next. Compiled twice, for float (REAL_IS_DOUBLE undefined) and for double.
+ * bit mask per fused layer); the CZ ring of a fused layer is folded into the first gate
+ * pass of the next. Compiled twice, for float (REAL_IS_DOUBLE undefined) and for double.
  */
 
 #include <math.h>
@@ -276,15 +281,18 @@ static inline real z_sign(int64_t amplitude, int n_qubits, int wire) {
 
 typedef struct {
   int batch, n_qubits, n_layers, n_features, n_measured;
+  int layer0_ring;          /* 1: a CZ ring follows the initial block */
+  int n_fused;              /* fused layers, n_layers + layer0_ring */
   const int32_t *measured;  /* n_measured wires */
-  const int32_t *cones;     /* per layer, bit j set where qubit j's gate is applied */
+  const int32_t *cones;     /* per fused layer, bit j set where qubit j's gate is applied */
+  const int32_t *axes;      /* (f,): AXIS_X, AXIS_Y or AXIS_Z of each encoding position */
   const real *x, *lambdas;  /* (B, f), (L, q, f) */
   const real *weights, *initial;  /* (L, q, 3), (q, 3) */
   const real *signs;              /* (2**q,) CZ ring diagonal */
 } circuit;
 
-static inline int in_cone(const circuit *c, int layer, int qubit) {
-  return c->cones[layer] >> qubit & 1;
+static inline int in_cone(const circuit *c, int fused, int qubit) {
+  return c->cones[fused] >> qubit & 1;
 }
 
 /* Per-call and per-chunk scratch memory. */
@@ -292,10 +300,10 @@ typedef struct {
   real *fixed_cos, *fixed_sin;  /* (L + 1, q, 3): variational blocks, then the initial one */
   vec *state;                   /* psi (and phi after it, for the adjoint pass) */
   vec *features;                /* (f,): this chunk's x, one lane per sample */
-  quat *quaternions;            /* (L, q) */
-  vec *rot_cos, *rot_sin;       /* (L, q, f + 6): each (layer, qubit)'s rotations in order */
-  int *rot_axis;                /* (L, q, f + 6) */
-  int *rot_count;               /* (L, q) */
+  quat *quaternions;            /* (G, q), G = n_fused */
+  vec *rot_cos, *rot_sin;       /* (G, q, f + 6): each (fused, qubit)'s rotations in order */
+  int *rot_axis;                /* (G, q, f + 6) */
+  int *rot_count;               /* (G, q) */
   quat *prefix;                 /* (f + 7,) */
   vec *left, *trailing;         /* (2**q,) complex each: layer 0's contractions */
 } workspace;
@@ -320,12 +328,12 @@ static int workspace_init(workspace *w, const circuit *c, int with_adjoint) {
   w->fixed_sin = malloc(fixed * sizeof(real));
   w->state = vectors(((size_t)2 << q) * (with_adjoint ? 2 : 1), sizeof(vec));
   w->features = vectors(f, sizeof(vec));
-  w->quaternions = vectors((size_t)c->n_layers * q, sizeof(quat));
-  const size_t rotations = (size_t)c->n_layers * q * (f + 6);
+  w->quaternions = vectors((size_t)c->n_fused * q, sizeof(quat));
+  const size_t rotations = (size_t)c->n_fused * q * (f + 6);
   w->rot_cos = vectors(rotations, sizeof(vec));
   w->rot_sin = vectors(rotations, sizeof(vec));
   w->rot_axis = malloc(rotations * sizeof(int));
-  w->rot_count = malloc((size_t)c->n_layers * q * sizeof(int));
+  w->rot_count = malloc((size_t)c->n_fused * q * sizeof(int));
   w->prefix = vectors(f + 7, sizeof(quat));
   w->left = vectors((size_t)2 << q, sizeof(vec));
   w->trailing = vectors((size_t)2 << q, sizeof(vec));
@@ -352,14 +360,15 @@ static void load_features(const circuit *c, int start, int count, vec *features)
   }
 }
 
-/* The rotations of (layer, qubit) in the order they act, into the workspace's cache. */
-static void layer_rotations(const circuit *c, workspace *w, int layer, int qubit) {
+/* The rotations of (fused, qubit) in the order they act, into the workspace's cache. */
+static void layer_rotations(const circuit *c, workspace *w, int fused, int qubit) {
   const int q = c->n_qubits, f = c->n_features;
-  const size_t offset = ((size_t)layer * q + qubit) * (f + 6);
+  const int layer = fused - c->layer0_ring;  /* re-uploading layer; -1: the initial block */
+  const size_t offset = ((size_t)fused * q + qubit) * (f + 6);
   vec *cos_half = w->rot_cos + offset, *sin_half = w->rot_sin + offset;
   int *axis = w->rot_axis + offset;
   int n = 0;
-  if (layer == 0) {
+  if (fused == 0) {
     for (int t = 0; t < 3; ++t, ++n) {
       const size_t i = ((size_t)c->n_layers * q + qubit) * 3 + t;
       cos_half[n] = splat(w->fixed_cos[i]);
@@ -367,29 +376,31 @@ static void layer_rotations(const circuit *c, workspace *w, int layer, int qubit
       axis[n] = t;
     }
   }
-  for (int k = 0; k < f; ++k, ++n) {
-    const real lambda = c->lambdas[((size_t)layer * q + qubit) * f + k];
-    sincos_vec((real)0.5 * lambda * w->features[(qubit + k) % f], &sin_half[n], &cos_half[n]);
-    axis[n] = k % 3;
+  if (layer >= 0) {
+    for (int k = 0; k < f; ++k, ++n) {
+      const real lambda = c->lambdas[((size_t)layer * q + qubit) * f + k];
+      sincos_vec((real)0.5 * lambda * w->features[(qubit + k) % f], &sin_half[n], &cos_half[n]);
+      axis[n] = c->axes[k];
+    }
+    for (int t = 0; t < 3; ++t, ++n) {
+      const size_t i = ((size_t)layer * q + qubit) * 3 + t;
+      cos_half[n] = splat(w->fixed_cos[i]);
+      sin_half[n] = splat(w->fixed_sin[i]);
+      axis[n] = t;
+    }
   }
-  for (int t = 0; t < 3; ++t, ++n) {
-    const size_t i = ((size_t)layer * q + qubit) * 3 + t;
-    cos_half[n] = splat(w->fixed_cos[i]);
-    sin_half[n] = splat(w->fixed_sin[i]);
-    axis[n] = t;
-  }
-  w->rot_count[(size_t)layer * q + qubit] = n;
+  w->rot_count[(size_t)fused * q + qubit] = n;
 }
 
-/* Quaternions of every (layer, qubit) in the light cone (identity elsewhere). */
+/* Quaternions of every (fused layer, qubit) in the light cone (identity elsewhere). */
 static void layer_quaternions(const circuit *c, workspace *w) {
   const int q = c->n_qubits, f = c->n_features;
-  for (int layer = 0; layer < c->n_layers; ++layer) {
+  for (int fused = 0; fused < c->n_fused; ++fused) {
     for (int qubit = 0; qubit < q; ++qubit) {
-      const size_t i = (size_t)layer * q + qubit;
+      const size_t i = (size_t)fused * q + qubit;
       quat p = identity();
-      if (in_cone(c, layer, qubit)) {
-        layer_rotations(c, w, layer, qubit);
+      if (in_cone(c, fused, qubit)) {
+        layer_rotations(c, w, fused, qubit);
         const vec *cos_half = w->rot_cos + i * (f + 6), *sin_half = w->rot_sin + i * (f + 6);
         const int *axis = w->rot_axis + i * (f + 6);
         for (int t = 0; t < w->rot_count[i]; ++t) {
@@ -405,11 +416,11 @@ static void layer_quaternions(const circuit *c, workspace *w) {
 static void simulate(const circuit *c, const quat *quaternions, vec *state) {
   const int q = c->n_qubits;
   product_state(state, q, quaternions);
-  for (int layer = 1; layer < c->n_layers; ++layer) {
-    const real *signs = c->signs;  /* the previous layer's CZ ring, with the first gate */
+  for (int fused = 1; fused < c->n_fused; ++fused) {
+    const real *signs = c->signs;  /* the previous fused layer's CZ ring, with the first gate */
     for (int qubit = 0; qubit < q; ++qubit) {
-      if (in_cone(c, layer, qubit)) {
-        apply_gate(state, q, qubit, quaternions[(size_t)layer * q + qubit], signs);
+      if (in_cone(c, fused, qubit)) {
+        apply_gate(state, q, qubit, quaternions[(size_t)fused * q + qubit], signs);
         signs = NULL;
       }
     }
@@ -419,11 +430,12 @@ static void simulate(const circuit *c, const quat *quaternions, vec *state) {
 
 /* One network's forward (see qrl_forward). */
 static int forward_network(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
-                const int32_t *measured, const int32_t *cones, const real *x,
-                const real *lambdas, const real *weights, const real *initial,
-                const real *signs, real *out, real *saved) {
-  const circuit c = {batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
-                     x, lambdas, weights, initial, signs};
+                int layer0_ring, const int32_t *measured, const int32_t *cones,
+                const int32_t *axes, const real *x, const real *lambdas, const real *weights,
+                const real *initial, const real *signs, real *out, real *saved) {
+  const circuit c = {batch, n_qubits, n_layers, n_features, n_measured, layer0_ring,
+                     n_layers + layer0_ring, measured, cones, axes, x, lambdas, weights,
+                     initial, signs};
   const int64_t size = (int64_t)1 << n_qubits;
   workspace w;
   if (workspace_init(&w, &c, 0)) return -1;
@@ -449,20 +461,21 @@ static int forward_network(int batch, int n_qubits, int n_layers, int n_features
   return 0;
 }
 
-/* Gradient of one (layer, qubit)'s quaternion, grad_q, back to its angles. */
-static void rotations_backward(const circuit *c, workspace *w, int layer, int qubit, int start,
+/* Gradient of one (fused layer, qubit)'s quaternion, grad_q, back to its angles. */
+static void rotations_backward(const circuit *c, workspace *w, int fused, int qubit, int start,
                                int count, quat grad_q, real *grad_x, real *grad_lambdas,
                                real *grad_weights, real *grad_initial) {
   const int q = c->n_qubits, f = c->n_features;
-  const size_t offset = ((size_t)layer * q + qubit) * (f + 6);
+  const int layer = fused - c->layer0_ring;  /* re-uploading layer; -1: the initial block */
+  const size_t offset = ((size_t)fused * q + qubit) * (f + 6);
   const vec *cos_half = w->rot_cos + offset, *sin_half = w->rot_sin + offset;
   const int *axis = w->rot_axis + offset;
-  const int n = w->rot_count[(size_t)layer * q + qubit];
+  const int n = w->rot_count[(size_t)fused * q + qubit];
   w->prefix[0] = identity();
   for (int t = 0; t < n; ++t) {
     w->prefix[t + 1] = rotate_left(w->prefix[t], cos_half[t], sin_half[t], axis[t]);
   }
-  const int encoding_start = layer == 0 ? 3 : 0;
+  const int encoding_start = fused == 0 ? 3 : 0;  /* past the initial block's 3 */
   quat h = grad_q;  /* the cotangent pulled back through the rotations after t */
   for (int t = n - 1; t >= 0; --t) {
     h = rotate_left(h, cos_half[t], -sin_half[t], axis[t]);  /* R^T h */
@@ -546,12 +559,14 @@ static void product_state_backward(const circuit *c, workspace *w, const vec *ph
 
 /* One network's backward (see qrl_backward). */
 static int backward_network(int batch, int n_qubits, int n_layers, int n_features, int n_measured,
-                 const int32_t *measured, const int32_t *cones, const real *x,
-                 const real *lambdas, const real *weights, const real *initial,
-                 const real *signs, const real *saved, const real *grad_out, real *grad_x,
-                 real *grad_lambdas, real *grad_weights, real *grad_initial) {
-  const circuit c = {batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
-                     x, lambdas, weights, initial, signs};
+                 int layer0_ring, const int32_t *measured, const int32_t *cones,
+                 const int32_t *axes, const real *x, const real *lambdas, const real *weights,
+                 const real *initial, const real *signs, const real *saved,
+                 const real *grad_out, real *grad_x, real *grad_lambdas, real *grad_weights,
+                 real *grad_initial) {
+  const circuit c = {batch, n_qubits, n_layers, n_features, n_measured, layer0_ring,
+                     n_layers + layer0_ring, measured, cones, axes, x, lambdas, weights,
+                     initial, signs};
   const int q = n_qubits;
   const int64_t size = (int64_t)1 << q;
   workspace w;
@@ -574,25 +589,25 @@ static int backward_network(int batch, int n_qubits, int n_layers, int n_feature
       phi[2 * a] = weight * psi[2 * a];
       phi[2 * a + 1] = weight * psi[2 * a + 1];
     }
-    for (int layer = n_layers - 1; layer >= 1; --layer) {
-      int first = -1;  /* the gate that carries the previous layer's CZ ring */
+    for (int fused = c.n_fused - 1; fused >= 1; --fused) {
+      int first = -1;  /* the gate that carries the previous fused layer's CZ ring */
       for (int qubit = 0; qubit < q; ++qubit) {
-        if (in_cone(&c, layer, qubit)) { first = qubit; break; }
+        if (in_cone(&c, fused, qubit)) { first = qubit; break; }
       }
       if (first < 0) {
         apply_signs(psi, q, signs);
         apply_signs(phi, q, signs);
       }
       for (int qubit = q - 1; qubit >= 0; --qubit) {
-        if (!in_cone(&c, layer, qubit)) continue;
-        const size_t i = (size_t)layer * q + qubit;
+        if (!in_cone(&c, fused, qubit)) continue;
+        const size_t i = (size_t)fused * q + qubit;
         const quat grad_q = adjoint_gate(psi, phi, q, qubit, w.quaternions[i],
                                          qubit == first ? signs : NULL);
-        rotations_backward(&c, &w, layer, qubit, start, count, grad_q, grad_x, grad_lambdas,
+        rotations_backward(&c, &w, fused, qubit, start, count, grad_q, grad_x, grad_lambdas,
                            grad_weights, grad_initial);
       }
     }
-    /* layer 0: phi is now the cotangent of the product state */
+    /* fused layer 0: phi is now the cotangent of the product state */
     quat grad_layer0[q];
     product_state_backward(&c, &w, phi, grad_layer0);
     for (int qubit = 0; qubit < q; ++qubit) {
@@ -621,17 +636,18 @@ static strides network_strides(int batch, int n_qubits, int n_layers, int n_feat
  * Forward of n_networks circuits of one shape, each with its own weights and batch: arrays
  * are stacked on a leading network axis, x (N, B, f), lambdas (N, L, q, f), weights
  * (N, L, q, 3), initial (N, q, 3), out (N, B, m) the expectation values of the measured
- * wires. When saved is not NULL it receives each chunk's final state,
+ * wires. layer0_ring (0 or 1), cones (n_layers + layer0_ring masks) and axes (f) are shared.
+ * When saved is not NULL it receives each chunk's final state,
  * (N, ceil(B / LANES), 2**q, 2, LANES), for the backward. Returns 0, or -1 out of memory.
  */
 int qrl_forward(int n_networks, int batch, int n_qubits, int n_layers, int n_features,
-                int n_measured, const int32_t *measured, const int32_t *cones, const real *x,
-                const real *lambdas, const real *weights, const real *initial,
-                const real *signs, real *out, real *saved) {
+                int n_measured, int layer0_ring, const int32_t *measured, const int32_t *cones,
+                const int32_t *axes, const real *x, const real *lambdas, const real *weights,
+                const real *initial, const real *signs, real *out, real *saved) {
   const strides s = network_strides(batch, n_qubits, n_layers, n_features, n_measured);
   for (int n = 0; n < n_networks; ++n) {
-    if (forward_network(batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
-                        x + n * s.x, lambdas + n * s.lambdas, weights + n * s.weights,
+    if (forward_network(batch, n_qubits, n_layers, n_features, n_measured, layer0_ring,
+                        measured, cones, axes, x + n * s.x, lambdas + n * s.lambdas, weights + n * s.weights,
                         initial + n * s.initial, signs, out + n * s.out,
                         saved ? saved + n * s.saved : NULL)) {
       return -1;
@@ -647,14 +663,15 @@ int qrl_forward(int n_networks, int batch, int n_qubits, int n_layers, int n_fea
  * memory.
  */
 int qrl_backward(int n_networks, int batch, int n_qubits, int n_layers, int n_features,
-                 int n_measured, const int32_t *measured, const int32_t *cones, const real *x,
+                 int n_measured, int layer0_ring, const int32_t *measured,
+                 const int32_t *cones, const int32_t *axes, const real *x,
                  const real *lambdas, const real *weights, const real *initial,
                  const real *signs, const real *saved, const real *grad_out, real *grad_x,
                  real *grad_lambdas, real *grad_weights, real *grad_initial) {
   const strides s = network_strides(batch, n_qubits, n_layers, n_features, n_measured);
   for (int n = 0; n < n_networks; ++n) {
-    if (backward_network(batch, n_qubits, n_layers, n_features, n_measured, measured, cones,
-                         x + n * s.x, lambdas + n * s.lambdas, weights + n * s.weights,
+    if (backward_network(batch, n_qubits, n_layers, n_features, n_measured, layer0_ring,
+                         measured, cones, axes, x + n * s.x, lambdas + n * s.lambdas, weights + n * s.weights,
                          initial + n * s.initial, signs, saved + n * s.saved,
                          grad_out + n * s.out, grad_x ? grad_x + n * s.x : NULL,
                          grad_lambdas + n * s.lambdas, grad_weights + n * s.weights,

@@ -51,6 +51,56 @@ def rotation_parts_trig(cos_half: tuple[torch.Tensor, ...],
             sin_z * cos_y * cos_x - cos_z * sin_y * sin_x)
 
 
+def axis_rotation_parts(cos_half: torch.Tensor, sin_half: torch.Tensor,
+                        axis: str) -> Quaternion:
+    """
+    Components of one rotation ``R_axis(t) = (cos t/2, sin t/2 e_axis)``.
+
+    :param cos_half: cos(t/2)
+    :param sin_half: sin(t/2)
+    :param axis: 'X', 'Y' or 'Z'
+    :return: four tensors of the angle's shape
+    """
+    zero = torch.zeros_like(cos_half)
+    return (cos_half, *(sin_half if name == axis else zero for name in GROUP_AXES))
+
+
+def fusable_runs(axes: tuple[str, ...]) -> list[tuple[int, int]]:
+    """
+    Split a sequence of rotations into runs with a closed form: X, X Y and X Y Z.
+
+    A rotation that starts no such run (Y or Z after a full or broken run) is a run alone.
+
+    :param axes: the axis of each rotation, in the order they act
+    :return: (start, stop) of each run, in order
+    """
+    runs, start = [], 0
+    while start < len(axes):
+        stop = start + 1
+        if axes[start] == GROUP_AXES[0]:
+            while (stop < len(axes) and stop - start < len(GROUP_AXES)
+                   and axes[stop] == GROUP_AXES[stop - start]):
+                stop += 1
+        runs.append((start, stop))
+        start = stop
+    return runs
+
+
+def run_parts(cos_half: tuple[torch.Tensor, ...], sin_half: tuple[torch.Tensor, ...],
+              axes: tuple[str, ...]) -> Quaternion:
+    """
+    Components of the product of one run of :func:`fusable_runs`.
+
+    :param cos_half: cos(t/2) of the run's rotations, in the order they act
+    :param sin_half: sin(t/2), the same order
+    :param axes: their axes: a prefix of X, Y, Z, or one axis alone
+    :return: four tensors of the angles' shape
+    """
+    if axes[0] == GROUP_AXES[0]:
+        return rotation_parts_trig(cos_half, sin_half)
+    return axis_rotation_parts(cos_half[0], sin_half[0], axes[0])
+
+
 def rotation_parts(*angles: torch.Tensor) -> Quaternion:
     """
     Components of ``RZ(t3) RY(t2) RX(t1)`` in closed form, shorter where angles are missing.

@@ -111,8 +111,9 @@ def _build(dtype: torch.dtype) -> ctypes.CDLL:
     else:
         raise KernelUnavailable(f'{cc} failed to build {SOURCE.name}:\n{errors[0]}')
     library = ctypes.CDLL(str(path))
-    # six sizes, then data pointers: measured, cones, x, lambdas, weights, initial, signs, ...
-    header = [ctypes.c_int] * 6 + [ctypes.c_void_p] * 7
+    # six sizes and layer0_ring, then pointers: measured, cones, axes, x, lambdas, weights,
+    # initial, signs, ...
+    header = [ctypes.c_int] * 7 + [ctypes.c_void_p] * 8
     library.qrl_forward.argtypes = header + [ctypes.c_void_p] * 2
     library.qrl_backward.argtypes = header + [ctypes.c_void_p] * 6
     library.qrl_forward.restype = library.qrl_backward.restype = ctypes.c_int
@@ -169,8 +170,9 @@ def _header(circuit, tensors: list[torch.Tensor]) -> list:
     x = tensors[0]
     networks = x.shape[0] if x.dim() == 3 else 1
     return [networks, x.shape[-2], circuit.n_qubits, circuit.n_layers, circuit.n_features,
-            len(circuit.measured), _pointer(circuit.kernel_measured),
-            _pointer(circuit.kernel_cones), *[_pointer(t) for t in tensors],
+            len(circuit.measured), int(circuit.layer0 == 'entangled'),
+            _pointer(circuit.kernel_measured), _pointer(circuit.kernel_cones),
+            _pointer(circuit.kernel_axes), *[_pointer(t) for t in tensors],
             _pointer(circuit.cz_signs)]
 
 

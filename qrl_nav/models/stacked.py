@@ -25,13 +25,14 @@ from qrl_nav.models.circuit import ReuploadingCircuit
 from qrl_nav.models.heads import QuantumActor, QuantumCritic
 from qrl_nav.models.kernel import simulate_kernel
 
-CIRCUIT_BUFFERS = ('cz_signs', 'kernel_cones', 'kernel_measured')
+CIRCUIT_BUFFERS = ('cz_signs', 'kernel_cones', 'kernel_measured', 'kernel_axes')
 
 
 def _shape(circuit: ReuploadingCircuit) -> tuple:
-    """Return what circuits must share to stack: sizes, measured, light cone, dtype."""
+    """Return what circuits must share to stack: sizes, measured, options, cone, dtype."""
     return (circuit.n_qubits, circuit.n_layers, circuit.n_features, circuit.measured,
-            tuple(circuit.kernel_cones.tolist()), circuit.lambdas.dtype)
+            circuit.layer0, circuit.encoding, tuple(circuit.kernel_cones.tolist()),
+            circuit.lambdas.dtype)
 
 
 class StackedCircuit(nn.Module):
@@ -60,6 +61,7 @@ class StackedCircuit(nn.Module):
         self.n_qubits, self.n_layers, self.n_features = first.n_qubits, first.n_layers, \
             first.n_features
         self.measured = first.measured
+        self.layer0, self.encoding = first.layer0, first.encoding
         self.networks = len(circuits)
         for name in ('initial_weights', 'weights', 'lambdas'):
             setattr(self, name, nn.Parameter(torch.stack([getattr(c, name).detach()
@@ -70,7 +72,8 @@ class StackedCircuit(nn.Module):
     def extra_repr(self) -> str:
         """Summarise the stack's shape."""
         return (f'networks={self.networks}, qubits={self.n_qubits}, layers={self.n_layers}, '
-                f'features={self.n_features}, measured={self.measured}')
+                f'features={self.n_features}, measured={self.measured}, layer0={self.layer0}, '
+                f'encoding={self.encoding}')
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """

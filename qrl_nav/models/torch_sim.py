@@ -37,8 +37,8 @@ import warnings
 import torch
 
 from qrl_nav.models.gates import (
-    GROUP_AXES,
     Quaternion,
+    fusable_runs,
     hamilton_parts,
     kron_matrices,
     kron_vectors,
@@ -48,7 +48,7 @@ from qrl_nav.models.gates import (
     real_representation,
     right_real_matrix,
     rotation_parts,
-    rotation_parts_trig,
+    run_parts,
 )
 
 if TYPE_CHECKING:
@@ -74,13 +74,13 @@ def default_block_size(n_qubits: int) -> int:
 def block_schedule(n_qubits: int, block_size: int,
                    cones: list[set[int]]) -> tuple[list[list[int]], int]:
     """
-    Blocks that 'blocks' applies per layer 1..L-1 (in cyclic order), and the final offset.
+    Blocks that 'blocks' applies per fused layer 1..G-1 (cyclic order), and the final offset.
 
     :param n_qubits: q
     :param block_size: qubits per block, a divisor of q
-    :param cones: per layer the qubits in the light cone
+    :param cones: per fused layer the qubits in the light cone
         (:func:`~qrl_nav.models.circuit.light_cone`)
-    :return: (blocks per layer, offset of the axis order after the last layer)
+    :return: (blocks per fused layer, offset of the axis order after the last one)
     """
     count = n_qubits // block_size
     offset, schedule = 0, []
@@ -183,27 +183,32 @@ def encoding_trig(circuit: 'ReuploadingCircuit',
 def layer_quaternions(circuit: 'ReuploadingCircuit', encoding: tuple[torch.Tensor, torch.Tensor]
                       ) -> tuple[Quaternion, Quaternion]:
     """
-    One fused unitary per sample, layer and qubit, with the batch axis last.
+    One fused unitary per sample, fused layer and qubit, with the batch axis last.
 
-    The f encoding rotations fuse in X, Y, Z triples (the last one shorter where 3 does
-    not divide f); the variational and initial blocks are one triple each and do not
-    depend on the sample.
+    A fused layer is what lies between two CZ rings (:attr:`ReuploadingCircuit.n_fused`).
+    The f encoding rotations fuse in runs with a closed form (X, Y, Z triples for the
+    'xyz' encoding, the last one shorter where 3 does not divide f); the variational and
+    initial blocks are one triple each and do not depend on the sample.
 
     :param circuit: the circuit and its parameters
     :param encoding: from :func:`encoding_trig`
-    :return: layer 0 with the initial block folded in, components (q, B); layers
-        1..L-1, components (L-1, q, B)
+    :return: fused layer 0 (the initial block, and with ``layer0='rotations'`` layer 0's
+        encoding and variational block), components (q, B); fused layers 1..G-1,
+        components (G-1, q, B)
     """
     cos_half, sin_half = encoding  # (L, q, f, B)
-    group = len(GROUP_AXES)
+    axes = circuit.encoding_axes
     layer = None
-    for start in range(0, circuit.n_features, group):
-        triple = rotation_parts_trig(cos_half[:, :, start:start + group].unbind(2),
-                                     sin_half[:, :, start:start + group].unbind(2))
-        layer = triple if layer is None else hamilton_parts(triple, layer)
+    for start, stop in fusable_runs(axes):
+        run = run_parts(cos_half[:, :, start:stop].unbind(2), sin_half[:, :, start:stop].unbind(2),
+                        axes[start:stop])
+        layer = run if layer is None else hamilton_parts(run, layer)
     # variational block: (L, q, 3) -> three (L, q, 1) angles, broadcast over the batch
     layer = hamilton_parts(rotation_parts(*circuit.weights.unsqueeze(-1).unbind(-2)), layer)
     initial = rotation_parts(*circuit.initial_weights.unsqueeze(-1).unbind(-2))  # (q, 1)
+    if circuit.layer0 == 'entangled':  # a CZ ring between the initial block and layer 0
+        shape = layer[0].shape[1:]  # (q, B)
+        return tuple(part.expand(shape) for part in initial), layer
     first = hamilton_parts(tuple(part[0] for part in layer), initial)  # (q, B)
     return first, tuple(part[1:] for part in layer)
 
@@ -215,10 +220,10 @@ def layer_matrices(circuit: 'ReuploadingCircuit', encoding: tuple[torch.Tensor, 
 
     :param circuit: the circuit and its parameters
     :param encoding: from :func:`encoding_trig`
-    :return: layer 0 (B, q, 2, 2, 2) and layers 1..L-1 (B, L-1, q, 2, 2, 2)
+    :return: fused layer 0 (B, q, 2, 2, 2) and fused layers 1..G-1 (B, G-1, q, 2, 2, 2)
     """
     first, later = layer_quaternions(circuit, encoding)
-    # (q, B, 2, 2, 2) -> (B, q, 2, 2, 2); (L-1, q, B, ...) -> (B, L-1, q, ...)
+    # (q, B, 2, 2, 2) -> (B, q, 2, 2, 2); (G-1, q, B, ...) -> (B, G-1, q, ...)
     return (parts_to_matrix(first).movedim(1, 0),
             parts_to_matrix(later).movedim(2, 0))
 
@@ -234,18 +239,18 @@ def simulate_blocks(circuit: 'ReuploadingCircuit',
     :return: (B, len(measured)) expectation values
     """
     q, block = circuit.n_qubits, circuit.block_size
-    first, later = layer_matrices(circuit, encoding)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
-    # first column U|0> of each layer-0 unitary: (B, q, 2 [part], 2 [amplitude])
+    first, later = layer_matrices(circuit, encoding)  # (B, q, 2, 2, 2), (B, G-1, q, 2, 2, 2)
+    # first column U|0> of each fused layer-0 unitary: (B, q, 2 [part], 2 [amplitude])
     state = product_state(first[..., 0])
-    schedule, final_offset = circuit._schedule
-    if circuit.n_layers > 1:
+    schedule, _ = circuit._schedule
+    if circuit.n_fused > 1:
         state = state * circuit.cz_signs
-        blocks = later  # (B, L-1, q, 2, 2, 2)
+        blocks = later  # (B, G-1, q, 2, 2, 2)
         if block > 1:
-            # (B, L-1, q, ...) -> (B, L-1, q / k, k, ...): group neighbouring qubits
+            # (B, G-1, q, ...) -> (B, G-1, q / k, k, ...): group neighbouring qubits
             blocks = kron_matrices(blocks.unflatten(2, (q // block, block)))
-            # -> (B, L-1, q / k, 2, 2**k, 2**k)
-        real_blocks = real_representation(blocks)  # (B, L-1, q/k, 2d, 2d)
+            # -> (B, G-1, q / k, 2, 2**k, 2**k)
+        real_blocks = real_representation(blocks)  # (B, G-1, q/k, 2d, 2d)
         offset = 0
         for layer, order in enumerate(schedule):
             for index in order:
@@ -275,7 +280,7 @@ def simulate_halves(circuit: 'ReuploadingCircuit',
     batch = encoding[0].shape[-1]
     rows_q, cols_q = circuit._halves
     rows, cols = 2 ** rows_q, 2 ** cols_q
-    first, later = layer_matrices(circuit, encoding)  # (B, q, 2, 2, 2), (B, L-1, q, 2, 2, 2)
+    first, later = layer_matrices(circuit, encoding)  # (B, q, 2, 2, 2), (B, G-1, q, 2, 2, 2)
     columns = first[..., 0]  # first column U|0>: (B, q, 2 [part], 2 [amplitude])
     left = kron_vectors(columns[:, :rows_q])  # (B, 2, R)
     right = kron_vectors(columns[:, rows_q:])  # (B, 2, C)
@@ -285,9 +290,9 @@ def simulate_halves(circuit: 'ReuploadingCircuit',
     state = torch.stack([left_re * right_re - left_im * right_im,
                          left_re * right_im + left_im * right_re], dim=2)
     signs = circuit.cz_signs.view(rows, 1, cols)  # (2**q,) -> (R, 1, C)
-    left_gates = left_real_matrix(kron_matrices(later[:, :, :rows_q]))  # (B, L-1, 2R, 2R)
-    right_gates = right_real_matrix(kron_matrices(later[:, :, rows_q:]))  # (B, L-1, 2C, 2C)
-    for layer in range(1, circuit.n_layers):
+    left_gates = left_real_matrix(kron_matrices(later[:, :, :rows_q]))  # (B, G-1, 2R, 2R)
+    right_gates = right_real_matrix(kron_matrices(later[:, :, rows_q:]))  # (B, G-1, 2C, 2C)
+    for layer in range(1, circuit.n_fused):
         state = state * signs  # CZ ring of the previous layer
         cone = circuit._cones[layer]
         if any(qubit < rows_q for qubit in cone):

@@ -17,7 +17,12 @@ Choices the paper leaves open, made here and named:
 - Circuit weights and encoding lambdas ~ N(0, 1) (paper sec. 4: "the same N(0, 1)
   distribution is also used for the weight initialization"); output scaling weights
   start at ``OUTPUT_INIT`` = 1, so an untrained circuit's actions span the full range.
-- Encoding axes X, Y, Z, X, ... by position (``circuit.ENCODING_AXES``).
+- ``circuit_layer0``: 'entangled' ends layer 0, RX RY RZ on every qubit, with the CZ ring
+  as every layer (the paper's text); 'rotations' (default) omits that ring, the circuit
+  run so far.
+- ``circuit_encoding``: encoding position k rotates about X, Y, Z, X, ... ('xyz', default:
+  neighbouring rotations never collapse), or about one axis ('x': angle embedding with RX,
+  'y', 'z'). Both options change the gates, not the weights (:mod:`qrl_nav.models.circuit`).
 - ``feature_scaling``: 'raw' feeds the features as they are (LiDAR and speeds in [0, 1],
   yaw in [-pi, pi], normalised actions in [-1, 1]), which learned in FINDINGS; 'pi' maps
   every input linearly from its known bounds to [-pi, pi], which did not.
@@ -33,7 +38,13 @@ import torch
 from torch import nn
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.models.circuit import ReuploadingCircuit
+from qrl_nav.models.circuit import (
+    DEFAULT_ENCODING,
+    DEFAULT_LAYER0,
+    ENCODING_CHOICES,
+    LAYER0_CHOICES,
+    ReuploadingCircuit,
+)
 from qrl_nav.models.classical import ClassicalActor, ClassicalCritic
 from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.models.heads import QuantumActor, QuantumCritic
@@ -52,6 +63,9 @@ MAX_QUBITS = 20
 
 FEATURE_SCALINGS = ('raw', 'pi')
 OUTPUT_INIT = 1.0
+CIRCUIT_CHOICES = {'circuit_actor_output': CIRCUIT_ACTOR_OUTPUTS,
+                   'circuit_layer0': LAYER0_CHOICES, 'circuit_encoding': ENCODING_CHOICES}
+"""The named circuit options of :func:`build_actor_critic` and their allowed values."""
 """Initial value of the circuits' output scaling weights."""
 
 OBS_LOW = (0.0, 0.0, 0.0, -math.pi, 0.0, 0.0)
@@ -149,11 +163,25 @@ def _scalings(feature_scaling: str, obs_dim: int, action_dim: int,
     return actor_scaling, critic_scaling
 
 
+def check_circuit_choices(values: dict[str, object]) -> None:
+    """
+    Refuse named circuit options with values outside :data:`CIRCUIT_CHOICES`.
+
+    :param values: option name -> value
+    :raises ConfigError: naming the option, its value and the allowed ones
+    """
+    for key, value in values.items():
+        if value not in CIRCUIT_CHOICES[key]:
+            raise ConfigError(f'{key}: {value!r} is not one of {list(CIRCUIT_CHOICES[key])}')
+
+
 def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
                        action_low: float = 0.0, action_high: float = 10.0,
                        dtype: torch.dtype = torch.float32, feature_scaling: str = 'raw',
                        generator: torch.Generator | None = None, compile: bool = False,
                        circuit_actor_output: str = 'linear',
+                       circuit_layer0: str = DEFAULT_LAYER0,
+                       circuit_encoding: str = DEFAULT_ENCODING,
                        **circuit_options: object) -> tuple[nn.Module, nn.Module]:
     """
     Build the actor and critic of a named architecture.
@@ -170,6 +198,8 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
         runs (circuits with ``method='blocks'`` or ``'halves'``, or where the C kernel cannot
         be built); ignored by the kernel and by MLPs
     :param circuit_actor_output: 'linear' or 'tanh' (module docstring); circuits only
+    :param circuit_layer0: 'entangled' or 'rotations' (module docstring); circuits only
+    :param circuit_encoding: 'xyz', 'x', 'y' or 'z' (module docstring); circuits only
     :param circuit_options: for circuits, passed to :class:`ReuploadingCircuit`
         (``method``, ``block_size``, ``use_light_cone``)
     :return: (actor, critic); ``actor(obs)`` -> (B, action_dim) actions,
@@ -182,9 +212,9 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
     if obs_dim < 1 or action_dim < 1:
         raise ConfigError(f'obs_dim and action_dim must be >= 1, got {obs_dim}, {action_dim}')
     actor_scaling, critic_scaling = _scalings(feature_scaling, obs_dim, action_dim, dtype)
-    if circuit_actor_output not in CIRCUIT_ACTOR_OUTPUTS:
-        raise ConfigError(f'circuit_actor_output: {circuit_actor_output!r} is not one of '
-                          f'{list(CIRCUIT_ACTOR_OUTPUTS)}')
+    check_circuit_choices({'circuit_actor_output': circuit_actor_output,
+                           'circuit_layer0': circuit_layer0,
+                           'circuit_encoding': circuit_encoding})
     bounds = {'action_low': action_low, 'action_high': action_high}
     common = {'dtype': dtype, 'generator': generator, 'model_name': name, **bounds}
     if spec.family == 'classical':
@@ -196,7 +226,10 @@ def build_actor_critic(name: str, *, obs_dim: int = 6, action_dim: int = 2,
         critic = ClassicalCritic(obs_dim, action_dim, spec.hidden,
                                  input_scaling=critic_scaling, **common)
         return actor, critic
-    circuit_options['compile'] = compile
+    if {'layer0', 'encoding'} & circuit_options.keys():
+        raise ConfigError('give the circuit options layer0 and encoding as circuit_layer0 and '
+                          'circuit_encoding')
+    circuit_options.update(compile=compile, layer0=circuit_layer0, encoding=circuit_encoding)
     if spec.qubits < action_dim:
         raise ConfigError(f'model {name!r}: the actor measures {action_dim} qubits, '
                           f'it has {spec.qubits}')
