@@ -21,6 +21,13 @@ CHECKPOINT_FORMAT = 'qrl_nav.checkpoint'
 FORMAT_VERSION = 1
 POLICY_DIR = Path(__file__).parent / 'policies'
 
+MODEL_OPTIONS = {'feature_scaling': 'raw', 'circuit_actor_output': 'linear',
+                 'circuit_layer0': 'rotations', 'circuit_encoding': 'xyz'}
+"""Choices that change what an architecture computes, with the value files without them had.
+
+These are not the defaults of new runs (``TrainConfig``'s): ``circuit_layer0`` is
+'entangled' there, while every file written before the option existed ran 'rotations'."""
+
 
 def atomic_save(payload: dict, path: str | Path) -> None:
     """Write with torch.save to a temporary file and rename, so a kill never leaves half a file."""
@@ -46,6 +53,10 @@ def load_file(path: str | Path, expected_format: str) -> dict:
     if payload.get('version') != FORMAT_VERSION:
         raise CheckpointError(f'{path}: format version {payload.get("version")} is not '
                               f'{FORMAT_VERSION}')
+    # a file from before a model option existed ran that option's MODEL_OPTIONS value
+    section = 'config' if expected_format == CHECKPOINT_FORMAT else 'metadata'
+    if isinstance(payload.get(section), dict):
+        payload[section] = {**MODEL_OPTIONS, **payload[section]}
     return payload
 
 
@@ -57,10 +68,6 @@ def load_weights(module: nn.Module, state_dict: dict, source: str) -> None:
         first = str(error).strip().splitlines()[0]
         raise CheckpointError(f'{source}: weights do not fit {module.model_name}: {first}') \
             from None
-
-
-MODEL_OPTIONS = {'feature_scaling': 'raw', 'circuit_actor_output': 'linear'}
-"""Choices that change what an architecture computes, with the value files without them had."""
 
 
 def model_options(values: dict) -> dict:

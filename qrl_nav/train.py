@@ -43,6 +43,7 @@ from qrl_nav.checkpoint import (
 )
 from qrl_nav.ddpg import DDPG, DDPGConfig
 from qrl_nav.errors import CheckpointError, ConfigError, check_keys
+from qrl_nav.models.circuit import ENCODING_CHOICES, LAYER0_CHOICES
 from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.replay import ReplayBuffer
 
@@ -62,6 +63,8 @@ class TrainConfig:
     checkpoint_every: int = 10_000  # steps between checkpoints (taken at episode ends)
     feature_scaling: str = 'raw'  # circuit input: 'raw' features or rescaled to [-pi, pi]
     circuit_actor_output: str = 'linear'  # circuit actor: 'linear' w<Z> or 'tanh' tanh(w<Z>)
+    circuit_layer0: str = 'entangled'  # layer 0: RX RY RZ + CZ ring (paper) or 'rotations'
+    circuit_encoding: str = 'xyz'  # encoding axes by position: X, Y, Z, X, ... or 'x', 'y', 'z'
     reward_variant: str = 'progress'  # see qrl_nav.reward.RewardConfig
     max_episode_steps: int = 100  # truncation
     eval_episodes: int = 10  # deterministic test episodes at the end
@@ -80,6 +83,10 @@ class TrainConfig:
         if self.circuit_actor_output not in CIRCUIT_ACTOR_OUTPUTS:
             raise ConfigError(f'circuit_actor_output: {self.circuit_actor_output!r} is not one '
                               f'of {list(CIRCUIT_ACTOR_OUTPUTS)}')
+        for key, choices in (('circuit_layer0', LAYER0_CHOICES),
+                             ('circuit_encoding', ENCODING_CHOICES)):
+            if getattr(self, key) not in choices:
+                raise ConfigError(f'{key}: {getattr(self, key)!r} is not one of {list(choices)}')
         if self.feature_scaling not in FEATURE_SCALINGS:
             raise ConfigError(f'feature_scaling: {self.feature_scaling!r} is not one of '
                               f'{list(FEATURE_SCALINGS)}')
@@ -396,6 +403,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--feature-scaling', choices=FEATURE_SCALINGS)
     train.add_argument('--circuit-actor-output', choices=CIRCUIT_ACTOR_OUTPUTS,
                        help="circuit actor: 'linear' w<Z> (paper) or 'tanh' tanh(w<Z>)")
+    train.add_argument('--circuit-layer0', choices=LAYER0_CHOICES,
+                       help="circuit layer 0: 'entangled' RX RY RZ + CZ ring (paper, default) "
+                            "or 'rotations' RX RY RZ only")
+    train.add_argument('--circuit-encoding', choices=ENCODING_CHOICES,
+                       help="encoding axis of position k: 'xyz' X, Y, Z, X, ... (default), "
+                            "'x', 'y' or 'z' one axis")
     train.add_argument('--reward-variant')
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)
@@ -444,7 +457,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 def _config_from_args(args: argparse.Namespace) -> TrainConfig:
     values = TrainConfig.from_yaml(args.config).to_dict() if args.config else {}
     for key in ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
-                'circuit_actor_output', 'reward_variant', 'compile'):
+                'circuit_actor_output', 'circuit_layer0', 'circuit_encoding', 'reward_variant',
+                'compile'):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)
     ddpg = dict(values.get('ddpg', {}))
@@ -467,7 +481,8 @@ def run_train(args: argparse.Namespace) -> int:
         return run_train_stacked(args)
     if args.resume:
         expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed', 'feature_scaling',
-                                                      'circuit_actor_output')}
+                                                      'circuit_actor_output', 'circuit_layer0',
+                                                      'circuit_encoding')}
         trainer = Trainer.resume(args.resume, steps=args.steps, expect=expect)
         print(f'resuming {args.resume} at step {trainer.global_step}')
     else:

@@ -170,6 +170,22 @@ def test_circuit_options_reach_both_circuits_and_keep_the_weights(name: str, lay
     assert total == TABLE_1_TOTALS[name]
 
 
+def test_default_circuit_is_the_papers_and_options_change_it() -> None:
+    actor, _ = build_actor_critic('q_4_3', generator=seeded())
+    assert (actor.circuit.layer0, actor.circuit.encoding) == ('entangled', 'xyz')
+    obs = observations(5)
+    outputs = {}
+    for layer0 in ('entangled', 'rotations'):
+        for encoding in ('xyz', 'x'):
+            other, _ = build_actor_critic('q_4_3', circuit_layer0=layer0,
+                                          circuit_encoding=encoding, generator=seeded())
+            other.load_state_dict(actor.state_dict())
+            outputs[layer0, encoding] = other(obs).detach()
+    assert torch.equal(outputs['entangled', 'xyz'], actor(obs).detach())
+    values = list(outputs.values())
+    assert all(not torch.allclose(a, b) for i, a in enumerate(values) for b in values[i + 1:])
+
+
 @pytest.mark.parametrize('name', ['q_4_3', 'h_4_3', 'c_7_7'])
 def test_critic_normalises_action_to_unit_range(name: str) -> None:
     _, critic = build_actor_critic(name, dtype=torch.float64, generator=seeded())

@@ -191,6 +191,15 @@ def test_every_simulator_matches_the_paper_circuit(qml, name: str, role: str, la
                 method, index, (ours - theirs).abs().max().item())
 
 
+def test_the_defaults_are_the_papers_circuit(qml) -> None:
+    """A model built without circuit options is the 'entangled', 'xyz' circuit."""
+    actor, _ = build_actor_critic('q_4_3', dtype=F64, generator=torch.Generator().manual_seed(5))
+    inputs, _, measured = role_inputs('actor')
+    forward = paper_module(qml, actor, 'entangled', 'xyz', measured)
+    with torch.no_grad():
+        assert torch.allclose(actor(*inputs), forward(*inputs), atol=TOLERANCE, rtol=0.0)
+
+
 @pytest.mark.parametrize('device_name', ['default.qubit', 'lightning.qubit'])
 @pytest.mark.parametrize('own,method', [('qrl_nav', 'kernel'), ('qrl_nav_torch', 'blocks')])
 def test_bench_pennylane_circuit_matches_ours(qml, device_name: str, own: str,

@@ -143,11 +143,45 @@ def test_circuit_actor_output_travels_with_the_run_and_the_policy(tmp_path):
     assert actor.output == 'tanh' and metadata['circuit_actor_output'] == 'tanh'
     # A file without the key was written before the option existed: the paper's map.
     from qrl_nav.checkpoint import model_options
-    assert model_options({}) == {'feature_scaling': 'raw', 'circuit_actor_output': 'linear'}
+    assert model_options({}) == {'feature_scaling': 'raw', 'circuit_actor_output': 'linear',
+                                 'circuit_layer0': 'rotations', 'circuit_encoding': 'xyz'}
     # Resuming with another output map is another architecture.
     resume = main(['train', '--resume', str(out), '--steps', '240', '--quiet', '--no-eval',
                    '--circuit-actor-output', 'linear'])
     assert resume != 0
+
+
+def test_circuit_options_travel_and_old_files_keep_their_circuit(tmp_path):
+    """New runs default to the paper's layer 0; files without the keys stay 'rotations'."""
+    from qrl_nav.checkpoint import CHECKPOINT_FORMAT, POLICY_FORMAT, atomic_save, load_file
+    from qrl_nav.errors import ConfigError
+    from qrl_nav.train import TrainConfig, Trainer
+
+    out = tmp_path / 'run'
+    assert main(['train', '--model', 'q_4_3', '--maze', '3x3', '--steps', '120',
+                 '--learning-starts', '60', '--checkpoint-every', '60', '--quiet', '--no-eval',
+                 '--circuit-encoding', 'x', '--out', str(out)]) == 0
+    actor, metadata = load_policy(str(out))
+    assert (actor.circuit.layer0, actor.circuit.encoding) == ('entangled', 'x')
+    assert (metadata['circuit_layer0'], metadata['circuit_encoding']) == ('entangled', 'x')
+    assert main(['train', '--resume', str(out), '--steps', '240', '--quiet', '--no-eval',
+                 '--circuit-layer0', 'rotations']) != 0
+    # the same run as if written before the options existed: keys removed from both files
+    for name, section, fmt in (('policy.pt', 'metadata', POLICY_FORMAT),
+                               ('checkpoint.pt', 'config', CHECKPOINT_FORMAT)):
+        payload = torch.load(out / name, weights_only=False)
+        for key in ('circuit_layer0', 'circuit_encoding'):
+            del payload[section][key]
+        atomic_save(payload, out / name)
+        assert load_file(out / name, fmt)[section]['circuit_layer0'] == 'rotations'
+    old_actor, _ = load_policy(str(out))
+    assert (old_actor.circuit.layer0, old_actor.circuit.encoding) == ('rotations', 'xyz')
+    trainer = Trainer.resume(out, steps=240)
+    assert (trainer.config.circuit_layer0, trainer.config.circuit_encoding) == \
+        ('rotations', 'xyz')
+    assert trainer.learner.actor.circuit.layer0 == 'rotations'
+    with pytest.raises(ConfigError, match=r"circuit_layer0: 'ring'.*'entangled', 'rotations'"):
+        TrainConfig(circuit_layer0='ring')
 
 
 def test_evaluate_checkpoints_scores_every_kept_actor(tmp_path, capsys):

@@ -16,11 +16,11 @@ Wire 0 is the most significant amplitude bit (PennyLane's order).
 Options the paper's text leaves open or that changed, one name each (the zoo, configs and
 policy files call them ``circuit_layer0`` and ``circuit_encoding``):
 
-- ``layer0``: 'entangled' is the reading above: "L layers, each with an angular
+- ``layer0``: 'entangled' (default) is the reading above: "L layers, each with an angular
   data embedding block, a variational block ... and a CZ circular entanglement block. The
-  first layer has no data encoding part", so layer 0 keeps its CZ ring. 'rotations'
-  (default) omits that ring: the initial block acts right before layer 1's encoding, the
-  circuit this project has run so far.
+  first layer has no data encoding part", so layer 0 keeps its CZ ring. 'rotations' omits
+  that ring: the initial block acts right before layer 1's encoding, the circuit this
+  project ran before the Table 1 sweep (files without the option load as 'rotations').
 - ``encoding``: the axis of encoding position k is ``encoding[k % len(encoding)]``. 'xyz'
   (default; the paper names no axis) rotates about X, Y, Z, X, ... so that neighbouring
   rotations never share an axis and collapse into one; 'x' is all RX, the "angular
@@ -64,8 +64,8 @@ from qrl_nav.models.torch_sim import (
 )
 
 LAYER0_CHOICES = ('entangled', 'rotations')
-DEFAULT_LAYER0 = 'rotations'
-"""Layer 0 is RX, RY, RZ without the CZ ring, the circuit run so far (module docstring)."""
+DEFAULT_LAYER0 = 'entangled'
+"""Layer 0 is RX, RY, RZ and the CZ ring, as every layer (module docstring)."""
 
 ENCODING_CHOICES = ('xyz', 'x', 'y', 'z')
 DEFAULT_ENCODING = 'xyz'

@@ -17,9 +17,10 @@ Choices the paper leaves open, made here and named:
 - Circuit weights and encoding lambdas ~ N(0, 1) (paper sec. 4: "the same N(0, 1)
   distribution is also used for the weight initialization"); output scaling weights
   start at ``OUTPUT_INIT`` = 1, so an untrained circuit's actions span the full range.
-- ``circuit_layer0``: 'entangled' ends layer 0, RX RY RZ on every qubit, with the CZ ring
-  as every layer (the paper's text); 'rotations' (default) omits that ring, the circuit
-  run so far.
+- ``circuit_layer0``: 'entangled' (default) ends layer 0, RX RY RZ on every qubit, with the
+  CZ ring as every layer (the paper's text); 'rotations' omits that ring, the circuit run
+  before the Table 1 sweep. Files written before the option existed load as 'rotations'
+  (``qrl_nav.checkpoint.MODEL_OPTIONS``).
 - ``circuit_encoding``: encoding position k rotates about X, Y, Z, X, ... ('xyz', default:
   neighbouring rotations never collapse), or about one axis ('x': angle embedding with RX,
   'y', 'z'). Both options change the gates, not the weights (:mod:`qrl_nav.models.circuit`).
