@@ -1,13 +1,14 @@
 # SPDX-License-Identifier: Apache-2.0
-# agent_node: policy inference for a differential-drive robot (see qrl_nav/agent_node.py).
+# agent_node: policy inference for a differential-drive robot (see qrl_nav/nodes/agent_node.py).
 #   ros2 run qrl_nav agent_node --ros-args --params-file config/agent_node.yaml \
 #     -p policy:=<shipped name | policy.pt | run dir | checkpoint.pt | model name>
 # On another robot: remap scan, odom and cmd_vel, and set the LiDAR range the policy was
 # trained with; the wheel values convert the policy's wheel speeds into a body twist.
 # policy has no entry here: rcl lets a node's entry in a parameter file beat -p, so it
-# would shadow -p policy:=... on the command line. The same holds for feature_scaling
-# ('raw') and circuit_actor_output ('linear'), which apply to a bare model name only and
-# must match trainer_node's.
+# would shadow -p policy:=... on the command line. The same holds for the model options
+# feature_scaling ('raw'), circuit_actor_output ('linear'), circuit_layer0 ('entangled')
+# and circuit_encoding ('xyz'), which apply to a bare model name only and must match
+# trainer_node's.
 agent_node:
   ros__parameters:
     lidar_angles_rad: [-0.7853981633974483, 0.0, 0.7853981633974483]  # f1..f3 directions

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
-# trainer_node: DDPG over topics (see qrl_nav/trainer_node.py); defaults are TrainConfig's
-# and DDPGConfig's (qrl_nav/train.py, qrl_nav/ddpg.py), the paper's settings.
+# trainer_node: DDPG over topics (see qrl_nav/nodes/trainer_node.py); defaults are
+# TrainConfig's and DDPGConfig's (qrl_nav/learner/config.py, qrl_nav/learner/ddpg.py),
+# the paper's settings.
 #   ros2 run qrl_nav trainer_node --ros-args --params-file config/trainer_node.yaml
 trainer_node:
   ros__parameters:
@@ -11,6 +12,8 @@ trainer_node:
     checkpoint_every: 10000    # steps between checkpoints (at episode ends)
     feature_scaling: 'raw'     # 'raw' or 'pi'
     circuit_actor_output: 'linear'  # 'linear' w<Z> (paper) or 'tanh' tanh(w<Z>)
+    circuit_layer0: 'entangled'  # 'entangled' RX RY RZ + CZ ring (paper) or 'rotations'
+    circuit_encoding: 'xyz'    # encoding axes by position: 'xyz', 'x', 'y' or 'z'
     reward_variant: 'progress'
     max_episode_steps: 100
     threads: 1

@@ -19,6 +19,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
+MODEL_OPTIONS = ('feature_scaling', 'circuit_actor_output', 'circuit_layer0', 'circuit_encoding')
 ARGUMENTS = {
     'model': ('q_8_5', 'zoo model name, e.g. q_8_5, h_4_5, c_256_256'),
     'maze': ('3x3', 'maze name or maze YAML path'),
@@ -27,6 +28,8 @@ ARGUMENTS = {
     'exploration_noise': ('1.0', 'agent_node Gaussian noise std, rad/s per wheel'),
     'feature_scaling': ('raw', "circuit input: 'raw' or 'pi'"),
     'circuit_actor_output': ('linear', "circuit actor: 'linear' (paper) or 'tanh'"),
+    'circuit_layer0': ('entangled', "circuit layer 0: 'entangled' (paper) or 'rotations'"),
+    'circuit_encoding': ('xyz', "encoding axes: 'xyz' (X, Y, Z, X, ...), 'x', 'y' or 'z'"),
     'output_dir': ('runs/trainer_node', 'run directory: checkpoint, policy, log, bags'),
 }
 
@@ -34,6 +37,8 @@ ARGUMENTS = {
 def generate_launch_description() -> LaunchDescription:
     config = PathJoinSubstitution([FindPackageShare('qrl_nav'), 'config'])
     arg = {name: LaunchConfiguration(name) for name in ARGUMENTS}
+    # The circuit options, given alike to the agent and the trainer (one circuit for both).
+    model_options = {name: arg[name] for name in MODEL_OPTIONS}
     sim = Node(
         package='qrl_nav', executable='sim_node', name='sim_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'sim_node.yaml']),
@@ -44,15 +49,13 @@ def generate_launch_description() -> LaunchDescription:
         parameters=[PathJoinSubstitution([config, 'agent_node.yaml']),
                     {'policy': arg['model'], 'lockstep': True, 'cmd_type': 'twist_stamped',
                      'exploration_noise': arg['exploration_noise'], 'seed': arg['seed'],
-                     'feature_scaling': arg['feature_scaling'],
-                     'circuit_actor_output': arg['circuit_actor_output']}])
+                     **model_options}])
     trainer = Node(
         package='qrl_nav', executable='trainer_node', name='trainer_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'trainer_node.yaml']),
                     {'model': arg['model'], 'maze': arg['maze'], 'seed': arg['seed'],
                      'steps': arg['steps'], 'output_dir': arg['output_dir'],
-                     'feature_scaling': arg['feature_scaling'],
-                     'circuit_actor_output': arg['circuit_actor_output']}])
+                     **model_options}])
     return LaunchDescription([
         *(DeclareLaunchArgument(name, default_value=default, description=description)
           for name, (default, description) in ARGUMENTS.items()),

@@ -3,7 +3,8 @@
 The layering rules of ``docs/architecture.md``, read from the code's import statements.
 
 Every ``import`` and ``from ... import`` of the two packages counts, at module level or
-inside a function (a lazy import is still a dependency), so the graph is the code's. The
+inside a function (a lazy import is still a dependency), so the graph is the code's; only
+imports under ``if TYPE_CHECKING:`` (type hints, never run) do not. The
 test fails when a module imports a layer its own may not, and when modules import each
 other in a cycle.
 """
@@ -70,7 +71,14 @@ def imports_of(path: Path, modules: set[str]) -> set[str]:
     """Return the project modules that a file imports (absolute imports, any depth)."""
     found = set()
     package = module_name(path) if path.name == '__init__.py' else module_name(path.parent)
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    # Imports under `if TYPE_CHECKING:` exist for type hints only, never at run time.
+    typing_only = {id(inner) for node in ast.walk(tree) if isinstance(node, ast.If)
+                   and 'TYPE_CHECKING' in ast.unparse(node.test)
+                   for statement in node.body for inner in ast.walk(statement)}
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names if alias.name in modules)
         elif isinstance(node, ast.ImportFrom):

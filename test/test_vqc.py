@@ -1,5 +1,10 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The circuit simulator against plain matrix products and PennyLane's default.qubit."""
+"""The circuit simulators' parts and whole against plain dense matrix products.
+
+The whole circuit's reference here (:func:`reference_expectations`) and the PennyLane one
+of ``test_paper_circuit.py`` are written from the paper's description, gate by gate; they
+take only the weights from the module under test.
+"""
 
 import functools
 import math
@@ -7,9 +12,9 @@ import math
 import pytest
 import torch
 
-from qrl_nav.models import kernel, quantum
-from qrl_nav.models.quantum import ENCODING_AXES, ReuploadingCircuit
-from qrl_nav.models.zoo import build_actor_critic
+from qrl_nav.models import circuit as circuit_module
+from qrl_nav.models import gates, kernel, torch_sim
+from qrl_nav.models.circuit import ReuploadingCircuit
 
 TOLERANCE = 1e-10
 F64 = torch.float64
@@ -44,8 +49,32 @@ def operator_on(gate: torch.Tensor, qubit: int, n_qubits: int) -> torch.Tensor:
     return kron_all(factors)
 
 
-def reference_expectations(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
-    """Gate-by-gate dense complex simulation of one input, plain matrix products only."""
+ENCODING_ROTATIONS = {'xyz': 'XYZ', 'x': 'X', 'y': 'Y', 'z': 'Z'}
+"""Per encoding option the rotation axes that encoding positions k = 0, 1, ... cycle through."""
+
+
+def cz_ring_diagonal(n_qubits: int) -> torch.Tensor:
+    """Diagonal of CZ(0, 1) CZ(1, 2) ... CZ(q - 1, 0), qubit 0 most significant."""
+    diagonal = torch.ones(2 ** n_qubits, dtype=torch.complex128)
+    for qubit in range(n_qubits):
+        other = (qubit + 1) % n_qubits
+        for index in range(2 ** n_qubits):
+            bits = [(index >> (n_qubits - 1 - j)) & 1 for j in range(n_qubits)]
+            if bits[qubit] and bits[other]:
+                diagonal[index] *= -1
+    return diagonal
+
+
+def reference_expectations(circuit: ReuploadingCircuit, x: torch.Tensor, layer0: str,
+                           encoding: str) -> torch.Tensor:
+    """
+    Gate-by-gate dense complex simulation of one input, plain matrix products only.
+
+    Layer 0 is RX, RY, RZ on every qubit, then (``layer0='entangled'``) the CZ ring; each
+    of the L layers encodes feature ``x[(j + k) mod f]`` at position k of qubit j as the
+    angle ``lambda * x`` about the k-th axis of ``ENCODING_ROTATIONS[encoding]`` (cyclic),
+    then RX, RY, RZ, then the CZ ring. Only the weights come from ``circuit``.
+    """
     q, layers, f = circuit.n_qubits, circuit.n_layers, circuit.n_features
     state = torch.zeros(2 ** q, dtype=torch.complex128)
     state[0] = 1.0
@@ -54,18 +83,15 @@ def reference_expectations(circuit: ReuploadingCircuit, x: torch.Tensor) -> torc
     for qubit in range(q):
         for axis, angle in zip('XYZ', weights0[qubit]):
             state = operator_on(rotation_matrix(axis, float(angle)), qubit, q) @ state
-    cz_ring = torch.ones(2 ** q, dtype=torch.complex128)
-    for qubit in range(q):
-        other = (qubit + 1) % q
-        for index in range(2 ** q):
-            bits = [(index >> (q - 1 - j)) & 1 for j in range(q)]
-            if bits[qubit] and bits[other]:
-                cz_ring[index] *= -1
+    cz_ring = cz_ring_diagonal(q)
+    if layer0 == 'entangled':
+        state = cz_ring * state
+    axes = ENCODING_ROTATIONS[encoding]
     for layer in range(layers):
         for qubit in range(q):
             for k in range(f):
                 angle = float(lambdas[layer, qubit, k] * x[(qubit + k) % f])
-                gate = rotation_matrix(ENCODING_AXES[k % 3], angle)
+                gate = rotation_matrix(axes[k % len(axes)], angle)
                 state = operator_on(gate, qubit, q) @ state
         for qubit in range(q):
             for axis, angle in zip('XYZ', weights[layer, qubit]):
@@ -87,21 +113,21 @@ def random_quaternions(shape: tuple[int, ...], seed: int) -> torch.Tensor:
 
 def quaternion_matrix(quaternions: torch.Tensor) -> torch.Tensor:
     """Complex 2x2 matrices of quaternions through the simulator's matrix map."""
-    return matrix_from_parts(quantum.quaternion_to_matrix(quaternions))
+    return matrix_from_parts(gates.quaternion_to_matrix(quaternions))
 
 
 def test_rotation_xyz_matches_matrices() -> None:
     angles = torch.randn(6, 3, dtype=F64, generator=torch.Generator().manual_seed(0))
-    got = quaternion_matrix(quantum.rotation_xyz(angles))
+    got = quaternion_matrix(gates.rotation_xyz(angles))
     want = torch.stack([rotation_matrix('Z', float(z)) @ rotation_matrix('Y', float(y))
                         @ rotation_matrix('X', float(x)) for x, y, z in angles])
     assert torch.allclose(got, want, atol=TOLERANCE)
-    assert quantum.ENCODING_AXES == quantum.GROUP_AXES == quantum.VARIATIONAL_AXES
+    assert gates.GROUP_AXES == circuit_module.VARIATIONAL_AXES == ('X', 'Y', 'Z')
 
 
 def test_hamilton_product_is_matrix_product() -> None:
     left, right = random_quaternions((7,), 1), random_quaternions((7,), 2)
-    got = quaternion_matrix(quantum.hamilton_product(left, right))
+    got = quaternion_matrix(gates.hamilton_product(left, right))
     want = quaternion_matrix(left) @ quaternion_matrix(right)
     assert torch.allclose(got, want, atol=TOLERANCE)
 
@@ -109,7 +135,7 @@ def test_hamilton_product_is_matrix_product() -> None:
 @pytest.mark.parametrize('count', [1, 2, 3, 5, 6, 8, 11])
 def test_chain_product_order(count: int) -> None:
     quaternions = random_quaternions((3, count), count)
-    got = quaternion_matrix(quantum.chain_product(quaternions))
+    got = quaternion_matrix(gates.chain_product(quaternions))
     matrices = quaternion_matrix(quaternions)
     want = matrices[:, 0]
     for position in range(1, count):
@@ -119,13 +145,13 @@ def test_chain_product_order(count: int) -> None:
 
 def test_complex_kron_and_real_representation() -> None:
     first, second = random_quaternions((4,), 3), random_quaternions((4,), 4)
-    first_parts = quantum.quaternion_to_matrix(first)
-    second_parts = quantum.quaternion_to_matrix(second)
-    kron = quantum.complex_kron(first_parts, second_parts)
+    first_parts = gates.quaternion_to_matrix(first)
+    second_parts = gates.quaternion_to_matrix(second)
+    kron = gates.complex_kron(first_parts, second_parts)
     want = torch.stack([torch.kron(a, b) for a, b in zip(matrix_from_parts(first_parts),
                                                         matrix_from_parts(second_parts))])
     assert torch.allclose(matrix_from_parts(kron), want, atol=TOLERANCE)
-    real = quantum.real_representation(kron)
+    real = gates.real_representation(kron)
     vector = torch.randn(4, 4, dtype=torch.complex128)
     stacked = torch.cat([vector.real, vector.imag], dim=1).unsqueeze(-1)  # (4, 8, 1)
     product = (real @ stacked).squeeze(-1)
@@ -134,13 +160,13 @@ def test_complex_kron_and_real_representation() -> None:
 
 
 def test_half_matrices_act_on_rows_and_columns() -> None:
-    rows = quantum.kron_matrices(quantum.quaternion_to_matrix(random_quaternions((3, 2), 9)))
-    cols = quantum.kron_matrices(quantum.quaternion_to_matrix(random_quaternions((3, 3), 10)))
+    rows = gates.kron_matrices(gates.quaternion_to_matrix(random_quaternions((3, 2), 9)))
+    cols = gates.kron_matrices(gates.quaternion_to_matrix(random_quaternions((3, 3), 10)))
     psi = torch.randn(3, 4, 8, dtype=torch.complex128)
     want = matrix_from_parts(rows) @ psi @ matrix_from_parts(cols).transpose(-1, -2)
     state = torch.stack([psi.real, psi.imag], dim=2)  # (B, R, 2, C)
-    state = torch.bmm(quantum.left_real_matrix(rows), state.reshape(3, 8, 8))
-    state = torch.bmm(state.reshape(3, 4, 16), quantum.right_real_matrix(cols))
+    state = torch.bmm(gates.left_real_matrix(rows), state.reshape(3, 8, 8))
+    state = torch.bmm(state.reshape(3, 4, 16), gates.right_real_matrix(cols))
     state = state.reshape(3, 4, 2, 8)
     assert torch.allclose(torch.complex(state[:, :, 0], state[:, :, 1]), want, atol=TOLERANCE)
 
@@ -150,8 +176,8 @@ def test_cyclic_windows_are_the_shifted_features(n_qubits: int, n_features: int)
     x = torch.randn(3, n_features, dtype=F64)
     index = torch.tensor([[(j + k) % n_features for k in range(n_features)]
                           for j in range(n_qubits)])
-    assert torch.equal(quantum.cyclic_windows(x, n_qubits), x[:, index])
-    assert torch.equal(quantum.cyclic_windows_batch_last(x, n_qubits),
+    assert torch.equal(torch_sim.cyclic_windows(x, n_qubits), x[:, index])
+    assert torch.equal(torch_sim.cyclic_windows_batch_last(x, n_qubits),
                        x[:, index].permute(1, 2, 0))
 
 
@@ -188,14 +214,14 @@ def apply_block_plain(state: torch.Tensor, matrix: torch.Tensor,
 def random_block_matrix(batch: int, block_size: int, seed: int) -> torch.Tensor:
     """Real representation of random per-sample block gates (products of single qubits)."""
     quaternions = random_quaternions((batch, block_size), seed)
-    parts = quantum.quaternion_to_matrix(quaternions)
+    parts = gates.quaternion_to_matrix(quaternions)
     kron = parts[:, 0]
     for member in range(1, block_size):
-        kron = quantum.complex_kron(kron, parts[:, member])
-    return quantum.real_representation(kron)
+        kron = gates.complex_kron(kron, parts[:, member])
+    return gates.real_representation(kron)
 
 
-BLOCK_IMPLEMENTATIONS = {'bmm': quantum.apply_block, 'plain': apply_block_plain}
+BLOCK_IMPLEMENTATIONS = {'bmm': torch_sim.apply_block, 'plain': apply_block_plain}
 
 
 @pytest.mark.parametrize('implementation', sorted(BLOCK_IMPLEMENTATIONS))
@@ -211,7 +237,7 @@ def test_apply_block(implementation: str, n_qubits: int, block_size: int) -> Non
 @pytest.mark.parametrize('shift', [0, 1, 3])
 def test_roll_qubits_is_axis_rotation(shift: int) -> None:
     state = random_state(2, 5, 7)
-    got = quantum.roll_qubits(state, shift, 5)
+    got = torch_sim.roll_qubits(state, shift, 5)
     axes = state.reshape(2, 2, *([2] * 5))
     order = [0, 1, *range(2 + shift, 7), *range(2, 2 + shift)]
     assert torch.equal(got, axes.permute(order).reshape(2, 2, 32))
@@ -226,18 +252,18 @@ def test_cz_ring_signs_match_cz_products(n_qubits: int) -> None:
                                  and ((i >> (n_qubits - 1 - other)) & 1) else 1.0
                                  for i in range(2 ** n_qubits)], dtype=F64)
         dense = torch.diag(diagonal) @ dense
-    assert torch.equal(quantum.cz_ring_signs(n_qubits), torch.diagonal(dense))
+    assert torch.equal(circuit_module.cz_ring_signs(n_qubits), torch.diagonal(dense))
     # invariant under a cyclic relabelling of the qubits, which the simulator relies on
-    rolled = quantum.roll_qubits(quantum.cz_ring_signs(n_qubits).view(1, 1, -1).expand(1, 2, -1),
-                                 1, n_qubits)
-    assert torch.equal(rolled[0, 0], quantum.cz_ring_signs(n_qubits))
+    signs = circuit_module.cz_ring_signs(n_qubits)
+    rolled = torch_sim.roll_qubits(signs.view(1, 1, -1).expand(1, 2, -1), 1, n_qubits)
+    assert torch.equal(rolled[0, 0], signs)
 
 
 def test_product_state_is_kron() -> None:
     quaternions = random_quaternions((2, 3), 8)
-    parts = quantum.quaternion_to_matrix(quaternions)
+    parts = gates.quaternion_to_matrix(quaternions)
     columns = parts[..., 0]  # (B, q, 2, 2): U|0>
-    got = to_complex_state(quantum.product_state(columns))
+    got = to_complex_state(gates.product_state(columns))
     vectors = matrix_from_parts(parts)[..., 0]  # (B, q, 2)
     want = torch.stack([kron_all(list(vectors[b])) for b in range(2)])
     assert torch.allclose(got, want, atol=TOLERANCE)
@@ -252,12 +278,18 @@ CIRCUIT_OPTIONS = {
 }
 
 
+GATE_OPTIONS = [('entangled', 'xyz'), ('rotations', 'xyz'), ('entangled', 'x'),
+                ('rotations', 'y'), ('entangled', 'z')]
+"""(layer0, encoding) pairs: every value of each option at least once."""
+
+
+@pytest.mark.parametrize('layer0,encoding', GATE_OPTIONS)
 @pytest.mark.parametrize('implementation', sorted(CIRCUIT_OPTIONS))
 @pytest.mark.parametrize('use_light_cone', [True, False])
 @pytest.mark.parametrize('n_qubits,n_layers,measured,n_features', [
     (4, 1, (0, 1), 6), (4, 3, (0,), 7), (8, 4, (0, 1), 6), (5, 2, (0,), 4)])
-def test_simulator_matches_dense_reference(implementation: str, use_light_cone: bool,
-                                           n_qubits: int, n_layers: int,
+def test_simulator_matches_dense_reference(layer0: str, encoding: str, implementation: str,
+                                           use_light_cone: bool, n_qubits: int, n_layers: int,
                                            measured: tuple[int, ...], n_features: int) -> None:
     options = CIRCUIT_OPTIONS[implementation]
     if n_qubits % options.get('block_size', 1):
@@ -266,11 +298,12 @@ def test_simulator_matches_dense_reference(implementation: str, use_light_cone: 
         assert_kernel_builds(F64)
     generator = torch.Generator().manual_seed(11)
     circuit = ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=F64,
-                                 generator=generator, use_light_cone=use_light_cone, **options)
+                                 generator=generator, use_light_cone=use_light_cone,
+                                 layer0=layer0, encoding=encoding, **options)
     x = torch.randn(2, n_features, dtype=F64, generator=generator)
     got = circuit(x)
-    want = cached_reference(n_qubits, n_layers, measured, n_features)
-    assert torch.allclose(got, want, atol=TOLERANCE)
+    want = cached_reference(n_qubits, n_layers, measured, n_features, layer0, encoding)
+    assert torch.allclose(got, want, atol=TOLERANCE, rtol=0.0)
 
 
 def assert_kernel_builds(dtype: torch.dtype) -> None:
@@ -280,17 +313,19 @@ def assert_kernel_builds(dtype: torch.dtype) -> None:
 
 
 @functools.cache
-def cached_reference(n_qubits: int, n_layers: int, measured: tuple[int, ...],
-                     n_features: int) -> torch.Tensor:
+def cached_reference(n_qubits: int, n_layers: int, measured: tuple[int, ...], n_features: int,
+                     layer0: str, encoding: str) -> torch.Tensor:
     """Dense reference of the seeded circuit above (its weights do not depend on options)."""
     generator = torch.Generator().manual_seed(11)
     circuit = ReuploadingCircuit(n_qubits, n_layers, n_features, measured, dtype=F64,
                                  generator=generator)
     x = torch.randn(2, n_features, dtype=F64, generator=generator)
-    return torch.stack([reference_expectations(circuit, sample) for sample in x])
+    return torch.stack([reference_expectations(circuit, sample, layer0, encoding)
+                        for sample in x])
 
 
-def test_light_cone_and_blocks_agree_in_gradient() -> None:
+@pytest.mark.parametrize('layer0', ['entangled', 'rotations'])
+def test_light_cone_and_blocks_agree_in_gradient(layer0: str) -> None:
     x = torch.randn(3, 8, dtype=F64, generator=torch.Generator().manual_seed(2))
     assert_kernel_builds(F64)
     results = []
@@ -298,7 +333,7 @@ def test_light_cone_and_blocks_agree_in_gradient() -> None:
                                      ('blocks', 4, True), ('halves', None, True),
                                      ('kernel', None, True), ('kernel', None, False)):
         circuit = ReuploadingCircuit(8, 4, 8, (0,), dtype=F64, block_size=block_size,
-                                     use_light_cone=cone, method=method,
+                                     use_light_cone=cone, method=method, layer0=layer0,
                                      generator=torch.Generator().manual_seed(3))
         inputs = x.clone().requires_grad_(True)
         circuit(inputs).sum().backward()
@@ -318,125 +353,33 @@ def test_bad_shapes_name_the_value() -> None:
         ReuploadingCircuit(4, 2, 6, (0,), block_size=3)
     with pytest.raises(ValueError, match="'fast'"):
         ReuploadingCircuit(4, 2, 6, (0,), method='fast')
+    with pytest.raises(ValueError, match=r"layer0 must be one of \('entangled', 'rotations'\), "
+                                         r"got 'cz'"):
+        ReuploadingCircuit(4, 2, 6, (0,), layer0='cz')
+    with pytest.raises(ValueError, match=r"encoding must be one of .*'xyz'.*got 'xy'"):
+        ReuploadingCircuit(4, 2, 6, (0,), encoding='xy')
 
 
-# ----------------------------------------------------------------------------- PennyLane
+@pytest.mark.parametrize('axes,runs', [
+    ('XYZXYZ', [(0, 3), (3, 6)]), ('XYZXYZX', [(0, 3), (3, 6), (6, 7)]),
+    ('XXX', [(0, 1), (1, 2), (2, 3)]), ('YY', [(0, 1), (1, 2)]), ('XYY', [(0, 2), (2, 3)]),
+    ('ZXY', [(0, 1), (1, 3)])])
+def test_rotation_runs_multiply_to_the_rotations(axes: str, runs: list) -> None:
+    """Runs of fused rotations: their closed forms times each other give the plain product."""
+    assert gates.fusable_runs(tuple(axes)) == runs
+    angles = torch.randn(len(axes), dtype=F64, generator=torch.Generator().manual_seed(4))
+    cos_half, sin_half = torch.cos(0.5 * angles), torch.sin(0.5 * angles)
+    product = None
+    for start, stop in runs:
+        parts = gates.run_parts(tuple(cos_half[start:stop]), tuple(sin_half[start:stop]),
+                                tuple(axes[start:stop]))
+        product = parts if product is None else gates.hamilton_parts(parts, product)
+    want = PAULI['I']
+    for axis, angle in zip(axes, angles):
+        want = rotation_matrix(axis, float(angle)) @ want
+    got = matrix_from_parts(gates.parts_to_matrix(tuple(torch.as_tensor(p) for p in product)))
+    assert torch.allclose(got, want, atol=TOLERANCE)
 
-qml = pytest.importorskip('pennylane')
-
-ROTATIONS = {'X': 'RX', 'Y': 'RY', 'Z': 'RZ'}
-
-
-def pennylane_expectations(circuit: ReuploadingCircuit, x: torch.Tensor) -> torch.Tensor:
-    """Run the same circuit, written independently in PennyLane (default.qubit, backprop)."""
-    q, layers, f = circuit.n_qubits, circuit.n_layers, circuit.n_features
-    device = qml.device('default.qubit', wires=q)
-
-    @qml.qnode(device, interface='torch', diff_method='backprop')
-    def run(inputs, initial_weights, weights, lambdas):
-        for wire in range(q):
-            qml.RX(initial_weights[wire, 0], wires=wire)
-            qml.RY(initial_weights[wire, 1], wires=wire)
-            qml.RZ(initial_weights[wire, 2], wires=wire)
-        for layer in range(layers):
-            for wire in range(q):
-                for k in range(f):
-                    gate = getattr(qml, ROTATIONS[ENCODING_AXES[k % 3]])
-                    gate(lambdas[layer, wire, k] * inputs[:, (wire + k) % f], wires=wire)
-            for wire in range(q):
-                qml.RX(weights[layer, wire, 0], wires=wire)
-                qml.RY(weights[layer, wire, 1], wires=wire)
-                qml.RZ(weights[layer, wire, 2], wires=wire)
-            for wire in range(q):
-                qml.CZ(wires=[wire, (wire + 1) % q])
-        return [qml.expval(qml.PauliZ(wire)) for wire in circuit.measured]
-
-    values = run(x, circuit.initial_weights, circuit.weights, circuit.lambdas)
-    return torch.stack(list(values), dim=1)
-
-
-def pennylane_actor(actor: torch.nn.Module, obs: torch.Tensor) -> torch.Tensor:
-    """Run the actor with its circuit through PennyLane (same pre-layer and head)."""
-    features = actor.pre_layer(actor.input_scaling(obs))
-    expectations = pennylane_expectations(actor.circuit, features)
-    return actor.action_bias + actor.action_scale * expectations * actor.output_weights
-
-
-def pennylane_critic(critic: torch.nn.Module, obs: torch.Tensor,
-                     action: torch.Tensor) -> torch.Tensor:
-    """Run the critic with its circuit through PennyLane (same normalisation and head)."""
-    normalised = (action - critic.action_bias) / critic.action_scale
-    features = critic.pre_layer(critic.input_scaling(torch.cat([obs, normalised], dim=1)))
-    return pennylane_expectations(critic.circuit, features) * critic.output_weights
-
-
-def outputs_and_gradients(module: torch.nn.Module, inputs: list[torch.Tensor], forward,
-                          weights: torch.Tensor) -> list[torch.Tensor]:
-    """Output, then gradients of a weighted sum w.r.t. inputs and every parameter."""
-    leaves = [tensor.clone().requires_grad_(True) for tensor in inputs]
-    module.zero_grad()
-    output = forward(*leaves)
-    (output * weights).sum().backward()
-    return [output.detach(), *[leaf.grad for leaf in leaves],
-            *[parameter.grad.clone() for parameter in module.parameters()]]
-
-
-def random_batch(batch: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Observations within the feature ranges and actions in [0, 10]."""
-    generator = torch.Generator().manual_seed(seed)
-    obs = torch.rand(batch, 6, dtype=F64, generator=generator)
-    obs[:, 3] = (obs[:, 3] * 2 - 1) * math.pi
-    return obs, 10.0 * torch.rand(batch, 2, dtype=F64, generator=generator)
-
-
-@pytest.mark.parametrize('name', ['q_4_3', 'q_8_5', 'h_4_3'])
-@pytest.mark.parametrize('role', ['actor', 'critic'])
-def test_matches_pennylane_default_qubit(name: str, role: str) -> None:
-    actor, critic = build_actor_critic(name, dtype=F64,
-                                       generator=torch.Generator().manual_seed(5))
-    obs, action = random_batch(4, 6)
-    with torch.no_grad():  # non-trivial output weights so that their gradient is tested too
-        for module in (actor, critic):
-            module.output_weights.copy_(torch.linspace(0.7, 1.3, module.output_weights.numel()))
-    if role == 'actor':
-        module, inputs = actor, [obs]
-        forwards = (actor, lambda o: pennylane_actor(actor, o))
-        weights = torch.tensor([[0.3, -0.8]], dtype=F64)
-    else:
-        module, inputs = critic, [obs, action]
-        forwards = (critic, lambda o, a: pennylane_critic(critic, o, a))
-        weights = torch.tensor([[1.0]], dtype=F64)
-    # ours is the default method, the C kernel: check that it is what ran, in float64
-    assert module.circuit.method == quantum.DEFAULT_METHOD == 'kernel'
-    assert_kernel_builds(F64)
-    ran = []
-    hook = module.circuit.register_forward_hook(
-        lambda _module, _inputs, output: ran.append((type(output.grad_fn).__name__,
-                                                     output.dtype)))
-    ours = outputs_and_gradients(module, inputs, forwards[0], weights)
-    hook.remove()
-    if kernel.compiler() is not None:
-        assert ran == [('KernelCircuitFunctionBackward', F64)], ran
-    theirs = outputs_and_gradients(module, inputs, forwards[1], weights)
-    assert len(ours) == len(theirs)
-    for index, (got, want) in enumerate(zip(ours, theirs)):
-        assert got.shape == want.shape, index
-        assert torch.allclose(got, want, atol=TOLERANCE, rtol=0.0), (
-            index, (got - want).abs().max().item())
-
-
-
-@pytest.mark.parametrize('device_name', ['default.qubit', 'lightning.qubit'])
-@pytest.mark.parametrize('own,method', [('qrl_nav', 'kernel'), ('qrl_nav_torch', 'blocks')])
-def test_bench_pennylane_circuit_matches_ours(device_name: str, own: str, method: str) -> None:
-    from qrl_nav.bench.circuits import build_backend
-
-    ours, _ = build_backend('q_4_3', own, compile=False)
-    assert ours.circuit.method == method and not ours.circuit.compile
-    theirs, _ = build_backend('q_4_3', device_name, compile=False)
-    obs, _ = random_batch(3, 4)
-    obs = obs.float()
-    assert torch.allclose(ours(obs), theirs(obs), atol=1e-4)
 
 @pytest.mark.slow
 def test_compiled_circuit_matches_eager() -> None:

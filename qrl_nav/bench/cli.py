@@ -25,7 +25,7 @@ from qrl_nav.bench.circuits import (
 )
 from qrl_nav.bench.env import env_steps_per_s
 from qrl_nav.models import kernel
-from qrl_nav.models.quantum import DEFAULT_METHOD
+from qrl_nav.models.circuit import DEFAULT_METHOD
 from qrl_nav.models.zoo import parse_model_name
 from qrl_nav.render import plot_scaling
 

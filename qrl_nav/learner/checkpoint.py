@@ -88,6 +88,10 @@ def load_file(path: str | Path, expected_format: str) -> dict:
     if payload.get('version') != FORMAT_VERSIONS[expected_format]:
         raise CheckpointError(f'{path}: format version {payload.get("version")} is not '
                               f'{FORMAT_VERSIONS[expected_format]}')
+    # a file from before a model option existed ran that option's MODEL_OPTIONS value
+    section = 'config' if expected_format == CHECKPOINT_FORMAT else 'metadata'
+    if isinstance(payload.get(section), dict):
+        payload[section] = {**MODEL_OPTIONS, **payload[section]}
     return payload
 
 
@@ -130,8 +134,12 @@ def load_weights(module: nn.Module, state_dict: dict, source: str) -> None:
             from None
 
 
-MODEL_OPTIONS = {'feature_scaling': 'raw', 'circuit_actor_output': 'linear'}
-"""Choices that change what an architecture computes, with the value files without them had."""
+MODEL_OPTIONS = {'feature_scaling': 'raw', 'circuit_actor_output': 'linear',
+                 'circuit_layer0': 'rotations', 'circuit_encoding': 'xyz'}
+"""Choices that change what an architecture computes, with the value files without them had.
+
+These are not the defaults of new runs (``TrainConfig``'s): ``circuit_layer0`` is
+'entangled' there, while every file written before the option existed ran 'rotations'."""
 
 
 def model_options(values: dict) -> dict:

@@ -18,12 +18,14 @@ from qrl_nav.learner.evaluation import (
     final_evaluation,
 )
 from qrl_nav.learner.run import RESUME_KEYS, RunDir
-from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
+from qrl_nav.models.circuit import ENCODING_CHOICES, LAYER0_CHOICES
+from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.models.zoo import FEATURE_SCALINGS
 
 # Flags that set TrainConfig fields of the same name, and DDPGConfig fields.
 CONFIG_FLAGS = ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
-                'circuit_actor_output', 'reward_variant', 'compile')
+                'circuit_actor_output', 'circuit_layer0', 'circuit_encoding', 'reward_variant',
+                'compile')
 DDPG_FLAGS = ('learning_starts', 'exploration_noise')
 
 
@@ -41,6 +43,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--feature-scaling', choices=FEATURE_SCALINGS)
     train.add_argument('--circuit-actor-output', choices=CIRCUIT_ACTOR_OUTPUTS,
                        help="circuit actor: 'linear' w<Z> (paper) or 'tanh' tanh(w<Z>)")
+    train.add_argument('--circuit-layer0', choices=LAYER0_CHOICES,
+                       help="circuit layer 0: 'entangled' RX RY RZ + CZ ring (paper, default) "
+                            "or 'rotations' RX RY RZ only")
+    train.add_argument('--circuit-encoding', choices=ENCODING_CHOICES,
+                       help="encoding axis of position k: 'xyz' X, Y, Z, X, ... (default), "
+                            "'x', 'y' or 'z' one axis")
     train.add_argument('--reward-variant')
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)

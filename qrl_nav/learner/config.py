@@ -10,7 +10,8 @@ import yaml
 from qrl_nav.errors import ConfigError, check_keys
 from qrl_nav.learner.checkpoint import model_options
 from qrl_nav.learner.ddpg import DDPG, DDPGConfig
-from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
+from qrl_nav.models.circuit import ENCODING_CHOICES, LAYER0_CHOICES
+from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.models.zoo import FEATURE_SCALINGS
 
 
@@ -25,6 +26,8 @@ class TrainConfig:
     checkpoint_every: int = 10_000  # steps between checkpoints (taken at episode ends)
     feature_scaling: str = 'raw'  # circuit input: 'raw' features or rescaled to [-pi, pi]
     circuit_actor_output: str = 'linear'  # circuit actor: 'linear' w<Z> or 'tanh' tanh(w<Z>)
+    circuit_layer0: str = 'entangled'  # layer 0: RX RY RZ + CZ ring (paper) or 'rotations'
+    circuit_encoding: str = 'xyz'  # encoding axes by position: X, Y, Z, X, ... or 'x', 'y', 'z'
     reward_variant: str = 'progress'  # see qrl_nav.mdp.reward.RewardConfig
     max_episode_steps: int = 100  # truncation
     eval_episodes: int = 10  # deterministic test episodes at the end
@@ -43,6 +46,10 @@ class TrainConfig:
         if self.circuit_actor_output not in CIRCUIT_ACTOR_OUTPUTS:
             raise ConfigError(f'circuit_actor_output: {self.circuit_actor_output!r} is not one '
                               f'of {list(CIRCUIT_ACTOR_OUTPUTS)}')
+        for key, choices in (('circuit_layer0', LAYER0_CHOICES),
+                             ('circuit_encoding', ENCODING_CHOICES)):
+            if getattr(self, key) not in choices:
+                raise ConfigError(f'{key}: {getattr(self, key)!r} is not one of {list(choices)}')
         if self.feature_scaling not in FEATURE_SCALINGS:
             raise ConfigError(f'feature_scaling: {self.feature_scaling!r} is not one of '
                               f'{list(FEATURE_SCALINGS)}')

@@ -344,9 +344,10 @@ def load_run_config(state: dict) -> TrainConfig:
     Return the TrainConfig of a checkpoint, as the run had it.
 
     Keys a checkpoint lacks take the value runs had before the key existed, not today's
-    default: model options as :data:`~qrl_nav.learner.checkpoint.MODEL_OPTIONS` says, and
+    default: model options as :data:`~qrl_nav.learner.checkpoint.MODEL_OPTIONS` says
+    (:func:`~qrl_nav.learner.checkpoint.load_file` fills them in), and
     ``ddpg.clip_actions`` false.
     """
-    values = {**state['config'], **model_options(state['config'])}
+    values = dict(state['config'])
     values['ddpg'] = {'clip_actions': False, **values.get('ddpg', {})}
     return TrainConfig.from_dict(values)

@@ -47,6 +47,7 @@ from qrl_nav.learner.checkpoint import (
     load_weights,
     model_options,
 )
+from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import load_flat_parameters
 from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig, observation_from_messages
 from qrl_nav.mdp.kinematics import wheels_to_twist
@@ -258,9 +259,11 @@ class AgentNode(transport.Node):
         exploration_noise = self.declare_parameter('exploration_noise', 0.0).value
         seed = self.declare_parameter('seed', 0).value
         torch.set_num_threads(self.declare_parameter('threads', 1).value)
-        # Only for a bare model name (trainer_node's learner): they must match the trainer's.
-        options = {name: self.declare_parameter(name, default).value
-                   for name, default in MODEL_OPTIONS.items()}
+        # Only for a bare model name (trainer_node's learner): the defaults are a new run's
+        # (TrainConfig's), as the trainer's are, so the two build the same circuit.
+        new_run = TrainConfig()
+        options = {name: self.declare_parameter(name, getattr(new_run, name)).value
+                   for name in MODEL_OPTIONS}
         actor, description = load_actor(policy, seed, options)
         features = FeatureConfig(max_range_m=max_range_m,
                                  lidar_angles_rad=tuple(float(a) for a in lidar_angles),

@@ -20,6 +20,7 @@ from pathlib import Path
 import time
 
 from qrl_nav import transport
+from qrl_nav.learner.checkpoint import MODEL_OPTIONS
 from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPGConfig
 from qrl_nav.mdp.features import FeatureConfig
@@ -62,7 +63,7 @@ class TrainerNode(transport.Node):
         defaults, ddpg_defaults = TrainConfig(), DDPGConfig()
         values = {name: self.declare_parameter(name, getattr(defaults, name)).value
                   for name in ('model', 'maze', 'seed', 'steps', 'checkpoint_every',
-                               'feature_scaling', 'circuit_actor_output', 'reward_variant',
+                               *MODEL_OPTIONS, 'reward_variant',
                                'max_episode_steps',
                                'threads')}
         values['ddpg'] = {name: self.declare_parameter(f'ddpg.{name}', value).value
