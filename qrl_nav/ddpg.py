@@ -13,9 +13,12 @@ from dataclasses import asdict, dataclass, fields
 
 import torch
 from torch import nn
-from torch.optim.optimizer import _get_scalar_dtype
 
 from qrl_nav.errors import ConfigError, check_keys
+from qrl_nav.optim import Adam, FlatWeights, soft_update_flat
+
+__all__ = ['Adam', 'DDPG', 'DDPGConfig', 'flat_parameters', 'load_flat_parameters',
+           'soft_update']
 
 NOISE_UNITS = ('wheel', 'action_scale')
 
@@ -67,69 +70,9 @@ class DDPGConfig:
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """Polyak averaging: target <- tau * source + (1 - tau) * target, in place."""
-    soft_update_params(list(target.parameters()), list(source.parameters()), tau)
-
-
-def soft_update_params(targets: list[torch.Tensor], sources: list[torch.Tensor],
-                       tau: float) -> None:
-    """:func:`soft_update` on parameter lists (the learner keeps its lists)."""
-    if len(targets) != len(sources):
-        raise ValueError(f'soft_update: {len(targets)} target weights, {len(sources)} source')
     with torch.no_grad():
         # target + tau (source - target): one fused call for all weights
-        torch._foreach_lerp_(targets, sources, tau)
-
-
-def clear_grads(params: Iterable[torch.Tensor]) -> None:
-    """Drop every gradient (``zero_grad(set_to_none=True)`` without the optimiser's hooks)."""
-    for param in params:
-        param.grad = None
-
-
-class Adam(torch.optim.Adam):
-    """
-    ``torch.optim.Adam`` with its per-step bookkeeping trimmed, for networks of a few tensors.
-
-    With the options DDPG uses (no weight decay, amsgrad, maximize, capturable, foreach or
-    fused) ``step`` runs the arithmetic of torch's single-tensor Adam, operation for
-    operation, so results and ``state_dict`` are torch's to the bit (tested); it skips the
-    optimiser hooks and the profiler and dispatch layers, which cost more than the maths
-    for a circuit's few hundred weights. Other options go to torch's own ``step``.
-    """
-
-    _PLAIN = {'amsgrad': False, 'weight_decay': 0, 'maximize': False, 'capturable': False,
-              'differentiable': False, 'foreach': None, 'fused': None}
-
-    @torch.no_grad()
-    def step(self, closure=None):  # noqa: ANN001, ANN201 (torch's signature)
-        """Take one Adam step (see the class docstring)."""
-        if closure is not None or any(group.get(key) != value for group in self.param_groups
-                                      for key, value in self._PLAIN.items()):
-            return super().step(closure)
-        for group in self.param_groups:
-            beta1, beta2 = group['betas']
-            lr, eps = group['lr'], group['eps']
-            for param in group['params']:
-                grad = param.grad
-                if grad is None:
-                    continue
-                state = self.state[param]
-                if not state:
-                    state['step'] = torch.tensor(0.0, dtype=_get_scalar_dtype())
-                    state['exp_avg'] = torch.zeros_like(param,
-                                                        memory_format=torch.preserve_format)
-                    state['exp_avg_sq'] = torch.zeros_like(param,
-                                                           memory_format=torch.preserve_format)
-                exp_avg, exp_avg_sq, step_t = state['exp_avg'], state['exp_avg_sq'], state['step']
-                step_t += 1
-                exp_avg.lerp_(grad, 1 - beta1)
-                exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
-                step = step_t.item()
-                step_size = lr / (1 - beta1 ** step)
-                bias_correction2_sqrt = (1 - beta2 ** step) ** 0.5
-                denom = (exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(eps)
-                param.addcdiv_(exp_avg, denom, value=-step_size)
-        return None
+        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
 
 
 def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
@@ -146,8 +89,23 @@ def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
     return result
 
 
+def _mean_gradient(values: torch.Tensor) -> float:
+    """Return what autograd's MeanBackward0 gives each entry of a batch mean: 1 / count."""
+    count = values.shape[-2] * values.shape[-1]
+    return float(torch.ones((), dtype=values.dtype) / count)
+
+
 class DDPG:
-    """The four networks, two optimisers and the update rule of DDPG."""
+    """
+    The four networks, two optimisers and the update rule of DDPG.
+
+    Each network's weights are views of one flat buffer (:class:`qrl_nav.optim.FlatWeights`),
+    so an Adam step is one C kernel call per parameter group and the soft updates one
+    ``lerp_``. Classical networks (``forward_cached`` and ``backward_cached``) are updated
+    without autograd, by their own backward pass of autograd's operations; circuit and hybrid
+    networks by autograd, their gradients copied into the flat buffer in one call. Either
+    way the weights after an update are CleanRL's lines' to the bit (test/test_ddpg.py).
+    """
 
     def __init__(self, actor: nn.Module, critic: nn.Module, config: DDPGConfig) -> None:
         self.config = config
@@ -155,13 +113,15 @@ class DDPG:
         self.qf1 = critic
         self.actor_target = copy.deepcopy(actor)
         self.qf1_target = copy.deepcopy(critic)
-        # not fused=True: the fused kernel rounds a tensor's tail unlike its body, so stacked
-        # networks would drift from single ones
-        self.actor_optimizer = Adam(_param_groups(actor, config))
-        self.q_optimizer = Adam(_param_groups(critic, config))
-        # parameter lists once: walking the modules costs more than a circuit's maths
-        self._params = {name: list(getattr(self, name).parameters())
-                        for name in ('actor', 'qf1', 'actor_target', 'qf1_target')}
+        groups = {name: _param_groups(getattr(self, name), config)
+                  for name in ('actor', 'qf1', 'actor_target', 'qf1_target')}
+        self.flat = {name: FlatWeights([group['params'] for group in module_groups])
+                     for name, module_groups in groups.items()}
+        # not torch's fused=True: it rounds a tensor's tail unlike its body, so stacked
+        # networks would drift from single ones; this Adam is torch's single-tensor one
+        self.actor_optimizer = Adam(groups['actor'], flat=self.flat['actor'])
+        self.q_optimizer = Adam(groups['qf1'], flat=self.flat['qf1'])
+        self.manual = all(hasattr(module, 'forward_cached') for module in (actor, critic))
         self.updates = 0
 
     @property
@@ -215,32 +175,81 @@ class DDPG:
 
         :return: metrics, floats; lists of N floats for stacked networks
         """
-        obs, actions = batch['obs'], batch['actions']
+        if self.manual:
+            with torch.no_grad():
+                return self._update_manual(batch)
+        return self._update_autograd(batch)
+
+    def _next_q_value(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Return the TD target r + (1 - done) gamma Q'(s', mu'(s')), (..., B, 1)."""
         rewards, next_obs, dones = batch['rewards'], batch['next_obs'], batch['dones']
         with torch.no_grad():
             next_state_actions = self._judged(self.actor_target(next_obs))
             qf1_next_target = self.qf1_target(next_obs, next_state_actions)
             # (..., batch) -> (..., batch, 1) so the sum broadcasts against the critic's output
-            next_q_value = (rewards.unsqueeze(-1)
-                            + (1.0 - dones.unsqueeze(-1)) * self.config.gamma * qf1_next_target)
+            return (rewards.unsqueeze(-1)
+                    + (1.0 - dones.unsqueeze(-1)) * self.config.gamma * qf1_next_target)
+
+    def _step(self, name: str, loss: torch.Tensor, optimizer: Adam) -> None:
+        """Autograd's gradient of ``loss`` for network ``name`` into its flat buffer; step."""
+        grads = torch.autograd.grad(loss, self.flat[name].params)
+        torch._foreach_copy_(self.flat[name].grad_views, grads)
+        optimizer.step()
+
+    def _soft_updates(self) -> None:
+        soft_update_flat([self.flat['actor_target'], self.flat['qf1_target']],
+                         [self.flat['actor'], self.flat['qf1']], self.config.tau)
+
+    def _update_autograd(self, batch: dict[str, torch.Tensor]) -> dict:
+        obs, actions = batch['obs'], batch['actions']
+        next_q_value = self._next_q_value(batch)
         qf1_a_values = self.qf1(obs, actions)
         # each network's mean squared error, () or (N,): F.mse_loss to the bit for one network
         qf1_losses = ((qf1_a_values - next_q_value) ** 2).mean(dim=(-2, -1))
-        clear_grads(self._params['qf1'])
-        qf1_losses.sum().backward()
-        self.q_optimizer.step()
+        self._step('qf1', qf1_losses.sum(), self.q_optimizer)
         self.updates += 1
         # tolist(): a float for one network, a list of N floats for a stack
         metrics = {'losses/qf1_loss': qf1_losses.tolist(),
                    'losses/qf1_values': qf1_a_values.detach().mean(dim=(-2, -1)).tolist()}
         if self.updates % self.config.policy_frequency == 0:
             actor_losses = -self.qf1(obs, self._judged(self.actor(obs))).mean(dim=(-2, -1))
-            clear_grads(self._params['actor'])
-            actor_losses.sum().backward()
+            # the actor's gradient only: the critic's weight gradients would be discarded
+            self._step('actor', actor_losses.sum(), self.actor_optimizer)
+            self._soft_updates()
+            metrics['losses/actor_loss'] = actor_losses.tolist()
+        return metrics
+
+    def _update_manual(self, batch: dict[str, torch.Tensor]) -> dict:
+        """
+        :meth:`_update_autograd`'s arithmetic without autograd, for classical networks.
+
+        The gradients are autograd's: of the mean squared error, ``(1 / count) * (2 diff)``
+        (MeanBackward0, PowBackward0; both factors are exact scalings, so one product by
+        ``2 / count`` rounds alike), of ``-mean(Q)``, ``-1 / count`` everywhere. A tanh
+        actor never leaves its bounds, so the clip it passes is an identity and its
+        backward one too.
+        """
+        obs, actions = batch['obs'], batch['actions']
+        next_q_value = self._next_q_value(batch)
+        qf1_a_values, cache = self.qf1.forward_cached(obs, actions)
+        diff = qf1_a_values - next_q_value
+        qf1_losses = (diff ** 2).mean(dim=(-2, -1))
+        grad_q = diff * (2.0 * _mean_gradient(diff))
+        self.qf1.backward_cached(cache, grad_q, weights=True, action_grad=False)
+        self.q_optimizer.step()
+        self.updates += 1
+        metrics = {'losses/qf1_loss': qf1_losses.tolist(),
+                   'losses/qf1_values': qf1_a_values.mean(dim=(-2, -1)).tolist()}
+        if self.updates % self.config.policy_frequency == 0:
+            action, actor_cache = self.actor.forward_cached(obs)
+            q_pi, critic_cache = self.qf1.forward_cached(obs, action)
+            actor_losses = -q_pi.mean(dim=(-2, -1))
+            grad_action = self.qf1.backward_cached(
+                critic_cache, torch.full_like(q_pi, -_mean_gradient(q_pi)), weights=False,
+                action_grad=True)
+            self.actor.backward_cached(actor_cache, grad_action)
             self.actor_optimizer.step()
-            for name in ('actor', 'qf1'):
-                soft_update_params(self._params[f'{name}_target'], self._params[name],
-                                   self.config.tau)
+            self._soft_updates()
             metrics['losses/actor_loss'] = actor_losses.tolist()
         return metrics
 
@@ -261,10 +270,9 @@ class DDPG:
         self.qf1.load_state_dict(state['qf1'])
         self.actor_target.load_state_dict(state['actor_target'])
         self.qf1_target.load_state_dict(state['qf1_target'])
-        # Adam's load_state_dict keeps tensors of the right dtype by reference: copy them so
-        # two learners never share moment estimates.
-        self.actor_optimizer.load_state_dict(copy.deepcopy(state['actor_optimizer']))
-        self.q_optimizer.load_state_dict(copy.deepcopy(state['q_optimizer']))
+        # Adam copies the moments into its flat buffers: two learners never share them
+        self.actor_optimizer.load_state_dict(state['actor_optimizer'])
+        self.q_optimizer.load_state_dict(state['q_optimizer'])
         self.updates = int(state['updates'])
 
 

@@ -6,12 +6,23 @@ The actor ends in tanh and CleanRL's ``action_bias + action_scale * y``; the cri
 linear at the output and, like every critic in this package, sees the action rescaled to
 [-1, 1]. Weights use PyTorch's default ``nn.Linear`` initialisation (CleanRL's), drawn
 from ``generator`` when one is given so that a seed fixes the network.
+
+Both networks also run without autograd: ``forward_cached`` keeps what the backward pass
+needs and ``backward_cached`` writes the weight gradients into each weight's ``grad`` (the
+learner's flat gradient buffer), with exactly the operations autograd runs for
+``nn.Linear``, ReLU, tanh and the action rescaling (``addmm``, ``mm`` of the transposed
+gradient, ``sum`` over the batch, ``threshold_backward``, ``tanh_backward``), so the
+gradients are autograd's to the bit (test/test_ddpg.py) at a fraction of its per-operation
+cost. Stacked networks (:mod:`qrl_nav.models.stacked`) use :class:`StackedLinear` layers
+with a leading network axis and run the same code.
 """
 
 import math
 
 import torch
 from torch import nn
+
+from qrl_nav.models.batched import linear, linear_backward
 
 
 def init_linear(layer: nn.Linear, generator: torch.Generator | None = None) -> nn.Linear:
@@ -91,6 +102,29 @@ class ClassicalActor(nn.Module):
         """All weights share one learning rate: no output scaling weights."""
         return {'output': [], 'body': list(self.parameters())}
 
+    def forward_cached(self, obs: torch.Tensor) -> tuple[torch.Tensor, tuple]:
+        """
+        :meth:`forward` without autograd (call under ``torch.no_grad``), keeping its inputs.
+
+        :param obs: (B, obs_dim), or (N, B, obs_dim) for stacked networks
+        :return: the actions and what :meth:`backward_cached` needs
+        """
+        z, inputs = mlp_forward(self.net, self.input_scaling(obs))
+        squashed = torch.tanh(z)
+        return self.action_bias + self.action_scale * squashed, (inputs, squashed)
+
+    def backward_cached(self, cache: tuple, grad_action: torch.Tensor) -> None:
+        """
+        Write the weights' gradients of ``sum(grad_action * actions)`` into their ``grad``.
+
+        :param cache: from :meth:`forward_cached`
+        :param grad_action: gradient of the loss with respect to the actions
+        """
+        inputs, squashed = cache
+        # autograd's MulBackward0 (grad * scale) and TanhBackward0
+        grad_z = torch.ops.aten.tanh_backward(grad_action * self.action_scale, squashed)
+        mlp_backward(self.net, inputs, grad_z, weights=True, input_grad=False)
+
 
 class ClassicalCritic(nn.Module):
     """Critic ``(obs, action) -> MLP(obs, (action - bias) / scale)``, linear output."""
@@ -130,8 +164,88 @@ class ClassicalCritic(nn.Module):
         :return: (B, 1)
         """
         normalised = (action - self.action_bias) / self.action_scale
-        return self.net(self.input_scaling(torch.cat([obs, normalised], dim=1)))
+        return self.net(self.input_scaling(torch.cat([obs, normalised], dim=-1)))
 
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
         """All weights share one learning rate: no output scaling weights."""
         return {'output': [], 'body': list(self.parameters())}
+
+    def forward_cached(self, obs: torch.Tensor,
+                       action: torch.Tensor) -> tuple[torch.Tensor, tuple]:
+        """
+        :meth:`forward` without autograd (call under ``torch.no_grad``), keeping its inputs.
+
+        :param obs: (B, obs_dim), or (N, B, obs_dim) for stacked networks
+        :param action: (B, action_dim) or (N, B, action_dim), wheel units
+        :return: the Q-values and what :meth:`backward_cached` needs
+        """
+        normalised = (action - self.action_bias) / self.action_scale
+        raw = torch.cat([obs, normalised], dim=-1)
+        q, inputs = mlp_forward(self.net, self.input_scaling(raw))
+        return q, (inputs, raw)
+
+    def backward_cached(self, cache: tuple, grad_q: torch.Tensor, *, weights: bool,
+                        action_grad: bool) -> torch.Tensor | None:
+        """
+        Backpropagate ``sum(grad_q * q)``: weight gradients into ``grad``, and/or to the action.
+
+        :param cache: from :meth:`forward_cached`
+        :param grad_q: gradient of the loss with respect to the Q-values
+        :param weights: write the weights' gradients
+        :param action_grad: return the gradient with respect to the action
+        :return: (..., B, action_dim) gradient of the action, or None
+        """
+        inputs, raw = cache
+        grad_features = mlp_backward(self.net, inputs, grad_q, weights=weights,
+                                     input_grad=action_grad)
+        if not action_grad:
+            return None
+        if not isinstance(self.input_scaling, nn.Identity):
+            with torch.enable_grad():  # a fixed map: autograd's own backward of it
+                raw = raw.detach().requires_grad_()
+                (grad_features,) = torch.autograd.grad(self.input_scaling(raw), raw,
+                                                       grad_features)
+        obs_dim = raw.shape[-1] - self.action_bias.numel()
+        # CatBackward0 (narrow), SubBackward0 (identity), DivBackward0 (grad / scale)
+        return grad_features[..., obs_dim:] / self.action_scale
+
+
+def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> tuple[torch.Tensor, list]:
+    """
+    Run linear layers and ReLUs without autograd; keep every linear layer's input.
+
+    :param net: from :func:`mlp`, or its stacked form
+    :param x: (B, in) or (N, B, in)
+    :return: the output and the inputs of the linear layers, in order
+    """
+    inputs = []
+    for layer in net:
+        if isinstance(layer, nn.ReLU):
+            x = torch.relu(x)
+        else:
+            inputs.append(x)
+            x = linear(x, layer.weight, layer.bias)
+    return x, inputs
+
+
+def mlp_backward(net: nn.Sequential, inputs: list, grad: torch.Tensor, *, weights: bool,
+                 input_grad: bool) -> torch.Tensor | None:
+    """
+    Backpropagate through :func:`mlp_forward` (ReLU between every two linear layers).
+
+    :param net: the network
+    :param inputs: from :func:`mlp_forward`
+    :param grad: gradient with respect to the output
+    :param weights: write the weight and bias gradients into their ``grad``
+    :param input_grad: return the gradient with respect to the network's input
+    :return: that gradient, or None
+    """
+    layers = [layer for layer in net if not isinstance(layer, nn.ReLU)]
+    for index in reversed(range(len(layers))):
+        layer = layers[index]
+        grad = linear_backward(inputs[index], layer.weight, layer.bias, grad,
+                               weights=weights, input_grad=index > 0 or input_grad)
+        if index > 0:
+            # ReluBackward0: the ReLU's output is the next layer's input
+            grad = torch.ops.aten.threshold_backward(grad, inputs[index], 0)
+    return grad
