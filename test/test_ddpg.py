@@ -169,9 +169,12 @@ def test_replay_ring_overwrites_oldest_and_round_trips(tmp_path):
     assert np.array_equal(loaded.obs, buffer.obs)
 
 
-def test_ddpg_adam_is_torch_adam_to_the_bit() -> None:
+@pytest.mark.parametrize('flat', [False, True])
+def test_ddpg_adam_is_torch_adam_to_the_bit(flat: bool) -> None:
     """The trimmed Adam takes torch's steps exactly and keeps torch's state_dict."""
-    from qrl_nav.ddpg import Adam
+    import copy
+
+    from qrl_nav.optim import Adam, FlatWeights
 
     torch.manual_seed(0)
     ours_params = [torch.nn.Parameter(torch.randn(shape)) for shape in ((5, 3), (7,), (1,))]
@@ -180,11 +183,15 @@ def test_ddpg_adam_is_torch_adam_to_the_bit() -> None:
     def groups(params: list) -> list[dict]:
         return [{'params': params[:2], 'lr': 1e-3}, {'params': params[2:], 'lr': 1e-2}]
 
-    ours, theirs = Adam(groups(ours_params)), torch.optim.Adam(groups(theirs_params))
+    weights = FlatWeights([ours_params[:2], ours_params[2:]]) if flat else None
+    ours, theirs = Adam(groups(ours_params), flat=weights), torch.optim.Adam(groups(theirs_params))
     for _ in range(25):
         for a, b in zip(ours_params, theirs_params, strict=True):
-            a.grad = torch.randn_like(a)
-            b.grad = a.grad.clone()
+            b.grad = torch.randn_like(a) * 10.0 ** torch.randint(-6, 2, a.shape)
+            if flat:
+                a.grad.copy_(b.grad)  # the flat buffer's view
+            else:
+                a.grad = b.grad.clone()
         ours.step()
         theirs.step()
     for a, b in zip(ours_params, theirs_params, strict=True):
@@ -195,21 +202,50 @@ def test_ddpg_adam_is_torch_adam_to_the_bit() -> None:
         for name, value in values.items():
             assert torch.equal(mine['state'][key][name], value), (key, name)
     # a checkpoint of torch's Adam continues in ours exactly
-    resumed = Adam(groups(ours_params))
-    resumed.load_state_dict(theirs.state_dict())
+    resumed = Adam(groups(ours_params), flat=weights)
+    resumed.load_state_dict(copy.deepcopy(theirs.state_dict()))  # torch keeps references
     assert resumed.state_dict()['state'][0]['step'] == 25
+    for a, b in zip(ours_params, theirs_params, strict=True):
+        b.grad = torch.randn_like(a)
+        a.grad.copy_(b.grad) if flat else setattr(a, 'grad', b.grad.clone())
+    resumed.step()
+    theirs.step()
+    for a, b in zip(ours_params, theirs_params, strict=True):
+        assert torch.equal(a, b)
 
 
-@pytest.mark.parametrize('model', ['c_7_7', 'q_4_3'])
-def test_update_is_cleanrl_update_to_the_bit(model: str) -> None:
+def test_fused_adam_is_used_on_an_mkl_build() -> None:
+    """Torch's CPU wheels are MKL builds: the C Adam must pass its self-check there."""
+    from qrl_nav import optim
+
+    if 'mkl' not in torch.__config__.show().lower():
+        pytest.skip('not an MKL build of torch: the flat torch operations run')
+    assert optim.fused_adam() is not None, optim._STATE.get('reason')
+
+
+def _torch_optimizers(learner: DDPG) -> None:
+    """Give a learner torch's own Adams (fresh, as CleanRL builds them) over its groups."""
+    for name in ('actor_optimizer', 'q_optimizer'):
+        groups = [{'params': list(group['params']), 'lr': group['lr']}
+                  for group in getattr(learner, name).param_groups]
+        setattr(learner, name, torch.optim.Adam(groups))
+
+
+@pytest.mark.parametrize('model,options', [('c_7_7', {}), ('q_4_3', {}), ('h_4_3', {}),
+                                           ('c_16_16', {'feature_scaling': 'pi'}),
+                                           ('q_4_3', {'circuit_actor_output': 'tanh',
+                                                      'feature_scaling': 'pi'})])
+def test_update_is_cleanrl_update_to_the_bit(model: str, options: dict) -> None:
     """One network: the same weights as CleanRL's lines (F.mse_loss, -Q.mean(), Polyak)."""
     import copy
 
     import torch.nn.functional as F  # noqa: N812
 
     config = DDPGConfig(policy_frequency=1)
-    ddpg = DDPG(*build_actor_critic(model, generator=torch.Generator().manual_seed(4)), config)
+    ddpg = DDPG(*build_actor_critic(model, generator=torch.Generator().manual_seed(4),
+                                    **options), config)
     reference = copy.deepcopy(ddpg)
+    _torch_optimizers(reference)
     batch = fixed_batch()
     for _ in range(3):
         metrics = ddpg.update(batch)
@@ -232,3 +268,57 @@ def test_update_is_cleanrl_update_to_the_bit(model: str) -> None:
     for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
         for key, value in getattr(reference, name).state_dict().items():
             assert torch.equal(getattr(ddpg, name).state_dict()[key], value), (name, key)
+
+
+@pytest.mark.parametrize('tau', [0.0, 1.0, 0.005])
+def test_update_is_the_cleanrl_module_update(tau: float) -> None:
+    """Against qrl_nav.bench.cleanrl, CleanRL's code itself with policy_frequency 2.
+
+    CleanRL's Polyak line ``tau * p + (1 - tau) * t`` rounds unlike lerp_; at tau 0 and 1
+    both are exact, so everything matches to the bit; at 0.005 the targets differ by
+    rounding and the weights stay within float tolerance.
+    """
+    from qrl_nav.bench.cleanrl import Actor, CleanRLDDPG, QNetwork, load_classical
+
+    actor, critic = build_actor_critic('c_16_16', generator=torch.Generator().manual_seed(2))
+    bounds = {'action_low': 0.0, 'action_high': 10.0}
+    theirs_actor, theirs_critic = Actor(6, 2, (16, 16), **bounds), QNetwork(6, 2, (16, 16),
+                                                                             **bounds)
+    load_classical(theirs_actor, actor)
+    load_classical(theirs_critic, critic)
+    ours = DDPG(actor, critic, DDPGConfig(policy_frequency=2, tau=tau))
+    theirs = CleanRLDDPG(theirs_actor, theirs_critic, tau=tau, policy_frequency=2)
+    for step in range(8):
+        batch = fixed_batch(seed=step)
+        assert ours.update(batch).keys() == theirs.update(batch).keys() | {'losses/qf1_values'}
+    pairs = [(ours.actor, theirs.actor), (ours.qf1, theirs.qf1),
+             (ours.actor_target, theirs.target_actor), (ours.qf1_target, theirs.qf1_target)]
+    for mine, other in pairs:
+        for a, b in zip(mine.parameters(), other.parameters(), strict=True):
+            if tau in (0.0, 1.0):
+                assert torch.equal(a, b)
+            else:
+                torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize('model', ['q_4_3', 'c_7_7'])
+def test_old_checkpoints_load_into_flat_buffers(model: str) -> None:
+    """A learner state in torch's Adam layout (old runs) loads and continues exactly."""
+    import copy
+
+    old = learner(model)
+    _torch_optimizers(old)  # per-tensor moments, as every checkpoint before flat buffers
+    batch = fixed_batch()
+    for _ in range(3):
+        old.update(batch)
+    new = learner(model)
+    new.load_state_dict(copy.deepcopy(old.state_dict()))
+    for _ in range(2):
+        assert new.update(batch) == old.update(batch)
+    for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
+        assert torch.equal(flat_parameters(getattr(new, name)),
+                           flat_parameters(getattr(old, name))), name
+    saved = new.state_dict()['q_optimizer']
+    for key, values in old.state_dict()['q_optimizer']['state'].items():
+        for name, value in values.items():
+            assert torch.equal(saved['state'][key][name], value), (key, name)

@@ -28,7 +28,10 @@ def random_batch(generator: torch.Generator, batch: int = 64) -> dict[str, torch
 
 
 @pytest.mark.parametrize('model,output', [('q_8_5', 'linear'), ('q_4_3', 'tanh'),
-                                          ('q_4_3', 'linear'), ('q_8_5', 'tanh')])
+                                          ('q_4_3', 'linear'), ('q_8_5', 'tanh'),
+                                          ('c_7_7', 'linear'), ('c_16_16', 'linear'),
+                                          ('c_256_256', 'linear'), ('h_4_3', 'linear'),
+                                          ('h_4_3', 'tanh')])
 def test_stacked_update_is_each_network_own_update(model: str, output: str) -> None:
     """Three networks updated as a stack end where three separate learners end, bit for bit."""
     config = DDPGConfig(policy_frequency=1)
@@ -50,18 +53,47 @@ def test_stacked_update_is_each_network_own_update(model: str, output: str) -> N
                 assert torch.equal(got[key], value), (index, name, key)
         assert metrics['losses/qf1_loss'][index] == pytest.approx(
             single_metrics[index]['losses/qf1_loss'], rel=1e-6)
+        assert metrics['losses/qf1_loss'][index] == single_metrics[index]['losses/qf1_loss']
+    # action selection at batch 1, where bmm rounds unlike mm for small layers
+    obs = torch.rand(3, 1, 6, generator=generator)
+    actions = stacked.act(obs, explore=False)
+    for index, single in enumerate(singles):
+        assert torch.equal(actions[index], single.act(obs[index], explore=False)), index
 
 
-def test_only_circuit_models_stack() -> None:
-    hybrid = [build_actor_critic('h_4_3')[0] for _ in range(2)]
-    with pytest.raises(ValueError, match='hybrid'):
-        stack_actors(hybrid)
-    classical = [build_actor_critic('c_7_7')[0] for _ in range(2)]
-    with pytest.raises(ValueError, match=r'circuit models \(q_\*\)'):
-        stack_actors(classical)
+def test_only_one_family_and_model_stack() -> None:
+    mixed_family = [build_actor_critic('c_7_7')[0], build_actor_critic('q_4_3')[0]]
+    with pytest.raises(ValueError, match='one family'):
+        stack_actors(mixed_family)
     mixed = [build_actor_critic('q_4_3')[0], build_actor_critic('q_4_5')[0]]
     with pytest.raises(ValueError, match='one model'):
         stack_actors(mixed)
+    sizes = [build_actor_critic('c_7_7')[1], build_actor_critic('c_16_16')[1]]
+    with pytest.raises(ValueError, match='one model'):
+        stack_critics(sizes)
+
+
+@pytest.mark.parametrize('batch,fan_in,fan_out', [(64, 256, 1), (64, 7, 7), (1, 6, 16),
+                                                   (64, 256, 256), (1, 256, 2)])
+def test_stacked_linear_rounds_like_nn_linear(batch: int, fan_in: int, fan_out: int) -> None:
+    """Whichever way the probe picks, a stacked layer's products are nn.Linear's autograd's."""
+    from qrl_nav.models.batched import linear, linear_grads
+
+    generator = torch.Generator().manual_seed(3)
+    x = torch.randn(3, batch, fan_in, generator=generator)
+    weight = torch.randn(3, fan_out, fan_in, generator=generator)
+    bias = torch.randn(3, fan_out, generator=generator)
+    grad = torch.randn(3, batch, fan_out, generator=generator)
+    out = linear(x, weight, bias)
+    grad_x, grad_weight, grad_bias = linear_grads(x, weight, grad, weights=True,
+                                                  input_grad=True)
+    for index in range(3):
+        leaves = [t[index].clone().requires_grad_() for t in (x, weight, bias)]
+        want = torch.nn.functional.linear(*leaves)
+        want.backward(grad[index])
+        assert torch.equal(out[index], want)
+        for got, leaf in zip((grad_x, grad_weight, grad_bias), leaves, strict=True):
+            assert torch.equal(got[index], leaf.grad), (index, tuple(leaf.shape))
 
 
 def read_rows(path) -> list[dict]:
@@ -98,9 +130,6 @@ def test_seeds_errors_name_the_problem(tmp_path, capsys) -> None:
     assert main(['train', *TINY, '--seeds', '1', '1', '--steps', '200',
                  '--out', str(tmp_path / 'x')]) == 2
     assert 'distinct seeds' in capsys.readouterr().err
-    assert main(['train', '--model', 'c_7_7', '--maze', '3x3', '--seeds', '1', '2',
-                 '--steps', '200', '--quiet', '--out', str(tmp_path / 'y')]) == 2
-    assert 'circuit models' in capsys.readouterr().err
     assert main(['train', *TINY, '--seeds', '1', '2', '--seed', '3',
                  '--out', str(tmp_path / 'z')]) == 2
     assert 'exclude each other' in capsys.readouterr().err

@@ -1,28 +1,34 @@
 # SPDX-License-Identifier: Apache-2.0
 """
-N circuit networks of one architecture as one module, weights stacked on a network axis.
+N networks of one architecture as one module, weights stacked on a network axis.
 
-Several seeds of a circuit model train in one process this way (``qrl-nav train --seeds``):
-every weight gets a leading axis N, inputs are (N, B, features), all N circuits run in one
-kernel call and every other operation of a DDPG update is one torch operation over the
-stack, so the per-operation overhead that dominates small circuits is paid once, not N
-times. The networks never mix: each one's loss is its own mean and the sum of the N losses
-has each network's own gradient.
+Several seeds of a model train in one process this way (``qrl-nav train --seeds``): every
+weight gets a leading axis N, inputs are (N, B, features), all N circuits run in one
+kernel call, linear layers are batched products (:mod:`qrl_nav.models.batched`: per-network
+``mm`` where a batched product would round differently) and every other operation of a
+DDPG update is one torch operation over the stack, so the per-operation overhead that
+dominates small networks is paid once, not N times. The networks never mix: each one's
+loss is its own mean and the sum of the N losses has each network's own gradient.
 
-:class:`StackedCircuit` replaces a :class:`ReuploadingCircuit`; the actor and critic are
-the ordinary :class:`QuantumActor` and :class:`QuantumCritic` around it, with output
-weights of shape (N, 1, m) that broadcast over the batch. :func:`network_state` cuts one
-network's ``state_dict`` back out, in the single-network layout, so a stacked run's
-checkpoints and policies are ordinary ones.
+:class:`StackedCircuit` replaces a :class:`ReuploadingCircuit` and
+:class:`~qrl_nav.models.batched.StackedLinear` an ``nn.Linear``; the actor and critic stay
+the ordinary classes around them (circuit output weights of shape (N, 1, m) broadcast over
+the batch). :func:`network_state` cuts one network's ``state_dict`` back out, in the
+single-network layout, so a stacked run's checkpoints and policies are ordinary ones.
 """
 
 from collections.abc import Sequence
+import copy
 
 import torch
 from torch import nn
 
+from qrl_nav.models.batched import StackedLinear
+from qrl_nav.models.classical import ClassicalActor, ClassicalCritic
 from qrl_nav.models.kernel import simulate_kernel
 from qrl_nav.models.quantum import QuantumActor, QuantumCritic, ReuploadingCircuit
+
+STACKABLE = (QuantumActor, QuantumCritic, ClassicalActor, ClassicalCritic)
 
 CIRCUIT_BUFFERS = ('cz_signs', 'kernel_cones', 'kernel_measured')
 
@@ -86,13 +92,14 @@ class StackedCircuit(nn.Module):
 
 def _check_stackable(modules: Sequence[nn.Module]) -> None:
     kinds = {type(module) for module in modules}
-    if len(kinds) != 1 or kinds.pop() not in (QuantumActor, QuantumCritic):
-        raise ValueError('only circuit models (q_*) stack: got '
+    if len(kinds) != 1 or kinds.pop() not in STACKABLE:
+        raise ValueError('only actors or critics of one family stack: got '
                          f'{sorted(type(m).__name__ for m in modules)}')
     for module in modules:
-        if not isinstance(module.pre_layer, nn.Identity):
-            raise ValueError(f'{module.model_name}: hybrid models (a classical layer before '
-                             f'the circuit) do not stack')
+        pre_layer = getattr(module, 'pre_layer', nn.Identity())
+        if not isinstance(pre_layer, (nn.Identity, nn.Linear)):
+            raise ValueError(f'{module.model_name}: a {type(pre_layer).__name__} before the '
+                             'circuit does not stack')
     first = modules[0]
     for module in modules[1:]:
         buffers = list(module.input_scaling.buffers())
@@ -103,6 +110,28 @@ def _check_stackable(modules: Sequence[nn.Module]) -> None:
                                 for a, b in zip(first_buffers, buffers, strict=True)))
         if module.model_name != first.model_name or not same_scaling:
             raise ValueError('networks to stack need one model and one feature scaling')
+
+
+def _stack_mlp(nets: Sequence[nn.Sequential]) -> nn.Sequential:
+    """Stack the linear layers of MLPs of one shape; ReLUs stay (they are elementwise)."""
+    layers = [nn.ReLU() if isinstance(layer, nn.ReLU)
+              else StackedLinear([net[index] for net in nets])
+              for index, layer in enumerate(nets[0])]
+    return nn.Sequential(*layers)
+
+
+def _stack_classical(modules: Sequence[nn.Module]) -> nn.Module:
+    """Stack classical actors or critics: a copy of the first with a stacked ``net``."""
+    stacked = copy.deepcopy(modules[0])
+    stacked.net = _stack_mlp([module.net for module in modules])
+    return stacked
+
+
+def _stack_pre_layers(modules: Sequence[nn.Module]) -> nn.Module | None:
+    """Return the hybrids' stacked classical layer, or None for circuit models."""
+    if isinstance(modules[0].pre_layer, nn.Identity):
+        return None
+    return StackedLinear([module.pre_layer for module in modules])
 
 
 def _stack_output_weights(module: nn.Module, modules: Sequence[nn.Module]) -> None:
@@ -117,35 +146,43 @@ def _action_bounds(module: nn.Module) -> dict[str, float]:
             'action_high': float(module.action_bias[0] + module.action_scale[0])}
 
 
-def stack_actors(actors: Sequence[QuantumActor]) -> QuantumActor:
+def stack_actors(actors: Sequence[nn.Module]) -> nn.Module:
     """
-    Stack circuit actors of one architecture into one ``(N, B, obs) -> (N, B, act)`` actor.
+    Stack actors of one architecture into one ``(N, B, obs) -> (N, B, act)`` actor.
 
     :param actors: actors built by :func:`qrl_nav.models.zoo.build_actor_critic`
-    :return: a QuantumActor around a :class:`StackedCircuit`
-    :raises ValueError: for hybrid or classical actors, or mixed architectures
+    :return: a ClassicalActor of stacked layers, or a QuantumActor around a
+        :class:`StackedCircuit` (and a stacked classical layer for hybrids)
+    :raises ValueError: for mixed architectures
     """
     _check_stackable(actors)
     first = actors[0]
+    if isinstance(first, ClassicalActor):
+        return _stack_classical(actors)
     actor = QuantumActor(StackedCircuit([a.circuit for a in actors]), **_action_bounds(first),
+                         pre_layer=_stack_pre_layers(actors),
                          input_scaling=first.input_scaling, output=first.output,
                          model_name=first.model_name)
     _stack_output_weights(actor, actors)
     return actor
 
 
-def stack_critics(critics: Sequence[QuantumCritic]) -> QuantumCritic:
+def stack_critics(critics: Sequence[nn.Module]) -> nn.Module:
     """
-    Stack circuit critics of one architecture into one ``(N, B, ...) -> (N, B, 1)`` critic.
+    Stack critics of one architecture into one ``(N, B, ...) -> (N, B, 1)`` critic.
 
     :param critics: critics built by :func:`qrl_nav.models.zoo.build_actor_critic`
-    :return: a QuantumCritic around a :class:`StackedCircuit`
-    :raises ValueError: for hybrid or classical critics, or mixed architectures
+    :return: a ClassicalCritic of stacked layers, or a QuantumCritic around a
+        :class:`StackedCircuit` (and a stacked classical layer for hybrids)
+    :raises ValueError: for mixed architectures
     """
     _check_stackable(critics)
     first = critics[0]
+    if isinstance(first, ClassicalCritic):
+        return _stack_classical(critics)
     critic = QuantumCritic(StackedCircuit([c.circuit for c in critics]),
                            **_action_bounds(first), action_dim=first.action_bias.numel(),
+                           pre_layer=_stack_pre_layers(critics),
                            input_scaling=first.input_scaling, model_name=first.model_name)
     _stack_output_weights(critic, critics)
     return critic
