@@ -89,10 +89,15 @@ def _param_groups(module: nn.Module, config: DDPGConfig) -> list[dict]:
     return result
 
 
+_MEAN_GRADIENTS: dict = {}
+
+
 def _mean_gradient(values: torch.Tensor) -> float:
     """Return what autograd's MeanBackward0 gives each entry of a batch mean: 1 / count."""
-    count = values.shape[-2] * values.shape[-1]
-    return float(torch.ones((), dtype=values.dtype) / count)
+    key = (values.shape[-2] * values.shape[-1], values.dtype)
+    if key not in _MEAN_GRADIENTS:  # the division in the values' dtype, as autograd's
+        _MEAN_GRADIENTS[key] = float(torch.ones((), dtype=key[1]) / key[0])
+    return _MEAN_GRADIENTS[key]
 
 
 class DDPG:
@@ -226,11 +231,16 @@ class DDPG:
         The gradients are autograd's: of the mean squared error, ``(1 / count) * (2 diff)``
         (MeanBackward0, PowBackward0; both factors are exact scalings, so one product by
         ``2 / count`` rounds alike), of ``-mean(Q)``, ``-1 / count`` everywhere. A tanh
-        actor never leaves its bounds, so the clip it passes is an identity and its
-        backward one too.
+        actor's ``bias + scale * tanh`` never leaves [bias - scale, bias + scale] (rounding
+        is monotonic and ``scale * 1`` exact), so the clip to the bounds is an identity,
+        and its backward too: both are skipped.
         """
         obs, actions = batch['obs'], batch['actions']
-        next_q_value = self._next_q_value(batch)
+        rewards, next_obs, dones = batch['rewards'], batch['next_obs'], batch['dones']
+        next_state_actions, _ = self.actor_target.forward_cached(next_obs)
+        qf1_next_target, _ = self.qf1_target.forward_cached(next_obs, next_state_actions)
+        next_q_value = (rewards.unsqueeze(-1)
+                        + (1.0 - dones.unsqueeze(-1)) * self.config.gamma * qf1_next_target)
         qf1_a_values, cache = self.qf1.forward_cached(obs, actions)
         diff = qf1_a_values - next_q_value
         qf1_losses = (diff ** 2).mean(dim=(-2, -1))
@@ -244,14 +254,20 @@ class DDPG:
             action, actor_cache = self.actor.forward_cached(obs)
             q_pi, critic_cache = self.qf1.forward_cached(obs, action)
             actor_losses = -q_pi.mean(dim=(-2, -1))
-            grad_action = self.qf1.backward_cached(
-                critic_cache, torch.full_like(q_pi, -_mean_gradient(q_pi)), weights=False,
-                action_grad=True)
+            grad_action = self.qf1.backward_cached(critic_cache, self._actor_loss_grad(q_pi),
+                                                   weights=False, action_grad=True)
             self.actor.backward_cached(actor_cache, grad_action)
             self.actor_optimizer.step()
             self._soft_updates()
             metrics['losses/actor_loss'] = actor_losses.tolist()
         return metrics
+
+    def _actor_loss_grad(self, q_pi: torch.Tensor) -> torch.Tensor:
+        """Return autograd's gradient of ``-mean(Q)`` with respect to Q (kept: read only)."""
+        cached = getattr(self, '_actor_grad', None)
+        if cached is None or cached.shape != q_pi.shape or cached.dtype != q_pi.dtype:
+            cached = self._actor_grad = torch.full_like(q_pi, -_mean_gradient(q_pi))
+        return cached
 
     def state_dict(self) -> dict:
         """Everything needed to continue learning exactly: weights, targets, optimisers."""

@@ -221,7 +221,7 @@ def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> tuple[torch.Tensor, list
     inputs = []
     for layer in net:
         if isinstance(layer, nn.ReLU):
-            x = torch.relu(x)
+            x = x.relu_()  # in place: the linear layer's output is not kept
         else:
             inputs.append(x)
             x = linear(x, layer.weight, layer.bias)
