@@ -283,14 +283,22 @@ class Adam(torch.optim.Adam):
         if self.flat is not None:
             self._adopt_state()
 
-    @torch.no_grad()
     def step(self, closure=None):  # noqa: ANN001, ANN201 (torch's signature)
         """Take one Adam step (see the class docstring)."""
-        if closure is not None or any(group.get(key) != value for group in self.param_groups
-                                      for key, value in self._PLAIN.items()):
+        if closure is not None or not self._plain():
             return super().step(closure)
         if self.flat is not None:
-            return self._flat_step()
+            return self._flat_step()  # tensors that need no autograd: no no_grad context
+        with torch.no_grad():
+            self._tensor_step()
+        return None
+
+    def _plain(self) -> bool:
+        """Return whether every group has the options this class runs itself."""
+        return all(group.get(key) == value for group in self.param_groups
+                   for key, value in self._PLAIN.items())
+
+    def _tensor_step(self) -> None:
         for group in self.param_groups:
             beta1, beta2 = group['betas']
             for param in group['params']:
@@ -306,7 +314,6 @@ class Adam(torch.optim.Adam):
                 state['step'] += 1
                 _adam_torch(param, param.grad, state['exp_avg'], state['exp_avg_sq'],
                             state['step'].item(), group['lr'], beta1, beta2, group['eps'])
-        return None
 
     def _gather_grads(self) -> None:
         """Copy gradients that autograd stored elsewhere (after ``zero_grad``) to the buffer."""
