@@ -6,8 +6,8 @@ A network of many small tensors costs torch's per-operation overhead once per te
 operation (Adam runs nine operations per tensor). :class:`FlatWeights` makes every weight of
 a network a view of one buffer, and every gradient a view of a second one, in the order of
 the optimiser's parameter groups; :class:`Adam` then steps a group's contiguous segment in
-one call of a small C kernel (``adam_kernel.c``) and the soft target update is one ``lerp_``
-of the whole buffer. Every operation is elementwise, so the results are those of torch's
+one call of a small C kernel (``models/adam_kernel.c``) and the soft target update is one
+``lerp_`` of the whole buffer. Every operation is elementwise, so the results are those of torch's
 single-tensor Adam and per-tensor ``lerp_`` to the bit (tested); where the kernel cannot
 be built, or its self-check against torch's operations fails, the same nine torch
 operations run on the flat segment instead, with the same results.
@@ -31,7 +31,7 @@ from torch.optim.optimizer import _get_scalar_dtype
 
 from qrl_nav.models.kernel import cache_dir, compiler
 
-SOURCE = Path(__file__).with_name('adam_kernel.c')
+SOURCE = Path(__file__).parent / 'models' / 'adam_kernel.c'  # packaged with models/*.c
 FLAGS = ('-O3', '-march=native', '-ffp-contract=off', '-std=c11', '-shared', '-fPIC')
 _STATE: dict = {}
 _LOCK = threading.Lock()

@@ -101,14 +101,17 @@ def read_rows(path) -> list[dict]:
         return [{k: v for k, v in row.items() if k != 'wall_s'} for row in csv.DictReader(handle)]
 
 
-def test_seeds_in_one_process_write_the_runs_of_single_seeds(tmp_path, capsys) -> None:
+@pytest.mark.parametrize('model', ['q_4_3', 'c_7_7'])
+def test_seeds_in_one_process_write_the_runs_of_single_seeds(tmp_path, capsys,
+                                                             model: str) -> None:
     """`train --seeds 1 2` writes two ordinary runs, equal to `--seed 1` and `--seed 2`."""
     prefix = tmp_path / 'stacked'
-    assert main(['train', *TINY, '--seeds', '1', '2', '--steps', '500',
+    tiny = [*TINY[:1], model, *TINY[2:]]
+    assert main(['train', *tiny, '--seeds', '1', '2', '--steps', '500',
                  '--out', str(prefix)]) == 0
     for seed in (1, 2):
         single = tmp_path / f'single_s{seed}'
-        assert main(['train', *TINY, '--seed', str(seed), '--steps', '500', '--no-eval',
+        assert main(['train', *tiny, '--seed', str(seed), '--steps', '500', '--no-eval',
                      '--out', str(single)]) == 0
         stacked = tmp_path / f'stacked_s{seed}'
         assert read_rows(stacked / 'episodes.csv') == read_rows(single / 'episodes.csv')
