@@ -33,7 +33,9 @@ OTHER_CIRCUIT = {'circuit_layer0': 'entangled', 'circuit_encoding': 'x'}
 
 @pytest.mark.parametrize('model,output,options', [
     ('q_8_5', 'linear', {}), ('q_4_3', 'tanh', {}), ('q_4_3', 'linear', OLD_CIRCUIT),
-    ('q_8_5', 'tanh', OLD_CIRCUIT), ('q_4_3', 'linear', OTHER_CIRCUIT)])
+    ('q_8_5', 'tanh', OLD_CIRCUIT), ('q_4_3', 'linear', OTHER_CIRCUIT),
+    ('c_7_7', 'linear', {}), ('c_16_16', 'linear', {}), ('c_256_256', 'linear', {}),
+    ('h_4_3', 'linear', {}), ('h_4_3', 'tanh', {})])
 def test_stacked_update_is_each_network_own_update(model: str, output: str,
                                                    options: dict) -> None:
     """Three networks updated as a stack end where three separate learners end, bit for bit."""
@@ -56,15 +58,18 @@ def test_stacked_update_is_each_network_own_update(model: str, output: str,
                 assert torch.equal(got[key], value), (index, name, key)
         assert metrics['losses/qf1_loss'][index] == pytest.approx(
             single_metrics[index]['losses/qf1_loss'], rel=1e-6)
+        assert metrics['losses/qf1_loss'][index] == single_metrics[index]['losses/qf1_loss']
+    # action selection at batch 1, where bmm rounds unlike mm for small layers
+    obs = torch.rand(3, 1, 6, generator=generator)
+    actions = stacked.act(obs, explore=False)
+    for index, single in enumerate(singles):
+        assert torch.equal(actions[index], single.act(obs[index], explore=False)), index
 
 
-def test_only_circuit_models_stack() -> None:
-    hybrid = [build_actor_critic('h_4_3')[0] for _ in range(2)]
-    with pytest.raises(ValueError, match='hybrid'):
-        stack_actors(hybrid)
-    classical = [build_actor_critic('c_7_7')[0] for _ in range(2)]
-    with pytest.raises(ValueError, match=r'circuit models \(q_\*\)'):
-        stack_actors(classical)
+def test_only_one_family_and_model_stack() -> None:
+    mixed_family = [build_actor_critic('c_7_7')[0], build_actor_critic('q_4_3')[0]]
+    with pytest.raises(ValueError, match='one family'):
+        stack_actors(mixed_family)
     mixed = [build_actor_critic('q_4_3')[0], build_actor_critic('q_4_5')[0]]
     with pytest.raises(ValueError, match='one model'):
         stack_actors(mixed)
@@ -73,6 +78,32 @@ def test_only_circuit_models_stack() -> None:
         mixed = [build_actor_critic('q_4_3', **{option: value})[0] for value in values]
         with pytest.raises(ValueError, match='circuits to stack differ'):
             stack_actors(mixed)
+    sizes = [build_actor_critic('c_7_7')[1], build_actor_critic('c_16_16')[1]]
+    with pytest.raises(ValueError, match='one model'):
+        stack_critics(sizes)
+
+
+@pytest.mark.parametrize('batch,fan_in,fan_out', [(64, 256, 1), (64, 7, 7), (1, 6, 16),
+                                                   (64, 256, 256), (1, 256, 2)])
+def test_stacked_linear_rounds_like_nn_linear(batch: int, fan_in: int, fan_out: int) -> None:
+    """Whichever way the probe picks, a stacked layer's products are nn.Linear's autograd's."""
+    from qrl_nav.models.batched import linear, linear_grads
+
+    generator = torch.Generator().manual_seed(3)
+    x = torch.randn(3, batch, fan_in, generator=generator)
+    weight = torch.randn(3, fan_out, fan_in, generator=generator)
+    bias = torch.randn(3, fan_out, generator=generator)
+    grad = torch.randn(3, batch, fan_out, generator=generator)
+    out = linear(x, weight, bias)
+    grad_x, grad_weight, grad_bias = linear_grads(x, weight, grad, weights=True,
+                                                  input_grad=True)
+    for index in range(3):
+        leaves = [t[index].clone().requires_grad_() for t in (x, weight, bias)]
+        want = torch.nn.functional.linear(*leaves)
+        want.backward(grad[index])
+        assert torch.equal(out[index], want)
+        for got, leaf in zip((grad_x, grad_weight, grad_bias), leaves, strict=True):
+            assert torch.equal(got[index], leaf.grad), (index, tuple(leaf.shape))
 
 
 def read_rows(path) -> list[dict]:
@@ -80,14 +111,17 @@ def read_rows(path) -> list[dict]:
         return [{k: v for k, v in row.items() if k != 'wall_s'} for row in csv.DictReader(handle)]
 
 
-def test_seeds_in_one_process_write_the_runs_of_single_seeds(tmp_path, capsys) -> None:
+@pytest.mark.parametrize('model', ['q_4_3', 'c_7_7'])
+def test_seeds_in_one_process_write_the_runs_of_single_seeds(tmp_path, capsys,
+                                                             model: str) -> None:
     """`train --seeds 1 2` writes two ordinary runs, equal to `--seed 1` and `--seed 2`."""
     prefix = tmp_path / 'stacked'
-    assert main(['train', *TINY, '--seeds', '1', '2', '--steps', '500',
+    tiny = [*TINY[:1], model, *TINY[2:]]
+    assert main(['train', *tiny, '--seeds', '1', '2', '--steps', '500',
                  '--out', str(prefix)]) == 0
     for seed in (1, 2):
         single = tmp_path / f'single_s{seed}'
-        assert main(['train', *TINY, '--seed', str(seed), '--steps', '500', '--no-eval',
+        assert main(['train', *tiny, '--seed', str(seed), '--steps', '500', '--no-eval',
                      '--out', str(single)]) == 0
         stacked = tmp_path / f'stacked_s{seed}'
         assert read_rows(stacked / 'episodes.csv') == read_rows(single / 'episodes.csv')
@@ -109,9 +143,6 @@ def test_seeds_errors_name_the_problem(tmp_path, capsys) -> None:
     assert main(['train', *TINY, '--seeds', '1', '1', '--steps', '200',
                  '--out', str(tmp_path / 'x')]) == 2
     assert 'distinct seeds' in capsys.readouterr().err
-    assert main(['train', '--model', 'c_7_7', '--maze', '3x3', '--seeds', '1', '2',
-                 '--steps', '200', '--quiet', '--out', str(tmp_path / 'y')]) == 2
-    assert 'circuit models' in capsys.readouterr().err
     assert main(['train', *TINY, '--seeds', '1', '2', '--seed', '3',
                  '--out', str(tmp_path / 'z')]) == 2
     assert 'exclude each other' in capsys.readouterr().err

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 """
-``qrl-nav train --seeds S1 S2 ...``: several seeds of a circuit model in one process.
+``qrl-nav train --seeds S1 S2 ...``: several seeds of one model in one process.
 
 Every seed is an ordinary run: its own directory (``<out>_s<seed>``), environment, replay
 buffer, random streams, episode log, checkpoints, policy and summary, the same files that
@@ -8,10 +8,10 @@ buffer, random streams, episode log, checkpoints, policy and summary, the same f
 alone (``--resume <out>_s<seed>``). What the seeds share is the learner: their actors and
 critics, each initialised from its own seed exactly as in a single run, are stacked
 (:mod:`qrl_nav.models.stacked`), and one DDPG update trains all of them on a batch stacked
-from their own buffers. The networks never mix; a stacked run follows each single run to
-float rounding (the stacked fused Adam and reductions may round differently), and costs
-less CPU than the separate runs because torch's per-operation overhead, most of a circuit
-update, is paid once per step instead of once per seed.
+from their own buffers. The networks never mix: a stacked run writes each single run's
+episodes and policies bit for bit (tested for circuits, MLPs and hybrids), and costs less
+CPU than the separate runs because torch's per-operation overhead, most of an update, is
+paid once per step instead of once per seed.
 
 Stacked and single runs are bit-identical (tested), so a stacked seed killed mid-run is
 resumed alone (``--resume <out>_s<seed>``) and still continues exactly.
