@@ -318,3 +318,18 @@ def test_compile_flag_reaches_circuits_and_is_ignored_for_mlps() -> None:
     assert isinstance(classical_actor, torch.nn.Module)
     with pytest.raises(ConfigError, match='circuit options'):
         build_actor_critic('c_7_7', method='blocks')
+
+
+def test_bench_json_holds_env_rates_and_each_update_beside_its_baseline(capsys) -> None:
+    """`qrl-nav bench --json`: env steps/s of both drive models; our update and CleanRL's."""
+    from qrl_nav.cli import main
+
+    assert main(['bench', '--models', 'c_7_7', '--quick', '--json', '--stacked', '0',
+                 '--no-pennylane']) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report['env_steps_per_s']) == {'physics', 'kinematic'}
+    assert all(rate > 0 for rate in report['env_steps_per_s'].values())
+    (record,) = report['models']
+    assert record['model'] == 'c_7_7' and set(record['update_ms']) == {'qrl_nav', 'cleanrl'}
+    assert record['ratio_vs_cleanrl'] == pytest.approx(
+        record['update_ms']['cleanrl'] / record['update_ms']['qrl_nav'], rel=0.01)

@@ -24,6 +24,7 @@ from qrl_nav.bench.circuits import (
     scaling,
 )
 from qrl_nav.bench.env import env_steps_per_s
+from qrl_nav.bench.update import bench_mlp_update
 from qrl_nav.models import kernel
 from qrl_nav.models.circuit import DEFAULT_METHOD
 from qrl_nav.models.zoo import parse_model_name
@@ -46,16 +47,33 @@ def markdown(records: list[dict]) -> str:
     :return: the table
     """
     lines = ['| model | backend | actor fwd+bwd ms | critic fwd+bwd ms | act (batch 1) ms | '
-             'DDPG update ms | update vs default.qubit |', '|---|---|---:|---:|---:|---:|---:|']
+             'DDPG update ms | update vs baseline |', '|---|---|---:|---:|---:|---:|---:|']
     for record in records:
-        reference = record['update_ms'].get('default.qubit')
-        for backend in record['update_ms']:
-            ratio = (f"{reference / record['update_ms'][backend]:.1f}x" if reference else '')
-            lines.append(f"| {record['model']} | {backend} | {record['actor_fb_ms'][backend]:.2f}"
-                         f" | {record['critic_fb_ms'][backend]:.2f} | "
-                         f"{record['act_ms'][backend]:.2f} | {record['update_ms'][backend]:.2f}"
-                         f' | {ratio} |')
+        baseline = 'cleanrl' if 'cleanrl' in record['update_ms'] else 'default.qubit'
+        reference = record['update_ms'].get(baseline)
+        for backend, update_ms in record['update_ms'].items():
+            ratio = f'{reference / update_ms:.1f}x vs {baseline}' if reference else ''
+            timings = ' | '.join(f'{record[key][backend]:.2f}' if backend in record[key] else '-'
+                                 for key in ('actor_fb_ms', 'critic_fb_ms', 'act_ms'))
+            lines.append(f"| {record['model']} | {backend} | {timings} | {update_ms:.2f} | "
+                         f'{ratio} |')
     return '\n'.join(lines)
+
+
+def compare_with_cleanrl(record: dict, repeats: int) -> None:
+    """
+    Replace a classical model's update timing by ours against CleanRL's, interleaved.
+
+    Both run CleanRL's ``policy_frequency`` 2 (a measurement is a pair of updates), so
+    ``update_ms`` then holds ``{'qrl_nav', 'cleanrl'}`` of one run side by side.
+
+    :param record: a classical model's record from :func:`bench_model`
+    :param repeats: measurements of each
+    """
+    comparison = bench_mlp_update(record['model'], repeats)
+    record['update_ms'] = comparison['update_ms']
+    record['update_policy_frequency'] = comparison['policy_frequency']
+    record['ratio_vs_cleanrl'] = comparison['ratio_vs_cleanrl']
 
 
 def _bench_command(args: argparse.Namespace) -> int:
@@ -86,6 +104,10 @@ def _bench_command(args: argparse.Namespace) -> int:
 
     records = [bench_model(name, backends, repeats, compile=use_compile,
                            warm_up_pennylane=not args.quick, log=log) for name in models]
+    for record in records:
+        if parse_model_name(record['model']).family == 'classical':
+            log(f"{record['model']}: our update against CleanRL's")
+            compare_with_cleanrl(record, 20 if args.quick else 60)
     extra = []
     if args.stacked > 1 and kernel.available(torch.float32):
         extra += [bench_stacked(name, args.stacked, 10 if args.quick else 40) for name in models
