@@ -43,6 +43,7 @@ from qrl_nav.checkpoint import (
 )
 from qrl_nav.ddpg import DDPG, DDPGConfig
 from qrl_nav.errors import CheckpointError, ConfigError, check_keys
+from qrl_nav.learner.tensorboard import TensorBoardLog
 from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.replay import ReplayBuffer
 
@@ -176,11 +177,14 @@ class Trainer:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         (self.out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(),
                                                                 sort_keys=False))
-        log_exists = (self.out_dir / 'episodes.csv').exists()
-        self.log_file = open(self.out_dir / 'episodes.csv', 'a', newline='')  # noqa: SIM115
+        # A new run starts a new log: rows of an earlier attempt that never checkpointed go.
+        resuming = self.global_step > 0 and (self.out_dir / 'episodes.csv').exists()
+        self.log_file = open(self.out_dir / 'episodes.csv', 'a' if resuming else 'w',  # noqa: SIM115
+                             newline='')
         self.log = csv.DictWriter(self.log_file, fieldnames=EPISODE_FIELDS)
-        if not log_exists:
+        if not resuming:
             self.log.writeheader()
+        self.board = TensorBoardLog(self.out_dir, start_step=self.global_step)
         self.next_checkpoint = (self.global_step // config.checkpoint_every + 1) \
             * config.checkpoint_every
         self.started = time.perf_counter() - self.wall_s
@@ -202,6 +206,7 @@ class Trainer:
     def end_of_step(self) -> bool:
         """After the step's update: log and reset at an episode's end; True if it ended."""
         terminated, truncated, info = self.last_step
+        self.board.step(self.global_step, self.losses, time.perf_counter() - self.started)
         if not (terminated or truncated):
             return False
         self.episode += 1
@@ -215,6 +220,8 @@ class Trainer:
             'actor_loss': _fmt(losses.get('losses/actor_loss')),
             'qf1_values': _fmt(losses.get('losses/qf1_values')),
             'wall_s': round(self.wall_s, 2)})
+        self.board.episode(self.global_step, self.episode_return, self.episode_steps,
+                           bool(info['success']))
         self.recent = (self.recent + [(self.episode_return, bool(info['success']))])[-20:]
         self.last_return = self.episode_return
         self.episode_return, self.episode_steps = 0.0, 0
@@ -232,9 +239,14 @@ class Trainer:
 
     def finish(self) -> None:
         """Write the final checkpoint, the policy and summary.json."""
-        config = self.config
         self.wall_s = time.perf_counter() - self.started
         self.save_checkpoint(at_episode_start=self.episode_steps == 0)
+        self.board.close()
+        self.write_results()
+
+    def write_results(self) -> None:
+        """Write policy.pt and summary.json of the run as trained so far."""
+        config = self.config
         self._save_policy(self.out_dir / 'policy.pt')
         summary = {'model': config.model, 'maze': config.maze, 'seed': config.seed,
                    'steps': self.global_step, 'episodes': self.episode,
@@ -261,6 +273,7 @@ class Trainer:
         The actor of every checkpoint is also kept as `policies/policy_<step>.pt` (a few KB
         to a few hundred), so a run's learning can be evaluated after the fact.
         """
+        self.board.flush()  # the events up to this step are on disk before the checkpoint
         (self.out_dir / 'policies').mkdir(exist_ok=True)
         self._save_policy(self.out_dir / 'policies' / f'policy_{self.global_step:06d}.pt')
         atomic_save({
@@ -280,8 +293,11 @@ class Trainer:
 
     @classmethod
     def resume(cls, out_dir: str | Path, steps: int | None = None,
-               expect: dict | None = None) -> 'Trainer':
-        """Rebuild a run from `out_dir/checkpoint.pt`; `steps` may extend a finished run."""
+               expect: dict | None = None, finished_ok: bool = False) -> 'Trainer':
+        """Rebuild a run from `out_dir/checkpoint.pt`; `steps` may extend a finished run.
+
+        A finished run raises a CheckpointError unless `finished_ok` (to evaluate it).
+        """
         out_dir = Path(out_dir)
         state = load_file(out_dir / 'checkpoint.pt', CHECKPOINT_FORMAT)
         # Runs from before ddpg.clip_actions existed trained without it: keep them so.
@@ -293,7 +309,7 @@ class Trainer:
                                       f'the command asked for {wanted!r}')
         if steps is not None:
             config.steps = steps
-        if state['global_step'] >= config.steps:
+        if state['global_step'] >= config.steps and not finished_ok:
             raise CheckpointError(f'{out_dir}: run is finished ({state["global_step"]} of '
                                   f'{config.steps} steps); pass --steps N > '
                                   f'{state["global_step"]} to extend it')
@@ -468,7 +484,17 @@ def run_train(args: argparse.Namespace) -> int:
     if args.resume:
         expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed', 'feature_scaling',
                                                       'circuit_actor_output')}
-        trainer = Trainer.resume(args.resume, steps=args.steps, expect=expect)
+        # A run trained to the end but stopped before its evaluation (a sweep killed there)
+        # is only evaluated; one already evaluated stays an error.
+        unevaluated = not args.no_eval and not (Path(args.resume) / 'eval.json').exists()
+        trainer = Trainer.resume(args.resume, steps=args.steps, expect=expect,
+                                 finished_ok=unevaluated and args.steps is None)
+        if trainer.global_step >= trainer.config.steps:
+            print(f'{args.resume} is trained ({trainer.global_step} steps); evaluating')
+            if not (trainer.out_dir / 'summary.json').exists():  # stopped inside finish()
+                trainer.write_results()
+            _final_evaluation(trainer.out_dir, trainer.config)
+            return 0
         print(f'resuming {args.resume} at step {trainer.global_step}')
     else:
         config = _config_from_args(args)

@@ -71,6 +71,14 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
 def test_resume_errors_are_clear(tmp_path, capsys):
     out = tmp_path / 'run'
     assert main(['train', *TINY, '--steps', '250', '--no-eval', '--out', str(out)]) == 0
+    assert main(['train', '--resume', str(out), '--quiet', '--no-eval']) == 2
+    assert 'run is finished (250 of 250 steps)' in capsys.readouterr().err
+    # Trained but never evaluated (stopped before its evaluation): resuming only evaluates.
+    episodes = (out / 'episodes.csv').read_text()
+    assert main(['train', '--resume', str(out), '--quiet']) == 0
+    assert 'is trained (250 steps); evaluating' in capsys.readouterr().out
+    assert json.loads((out / 'eval.json').read_text())['episodes'] == 10
+    assert (out / 'episodes.csv').read_text() == episodes
     assert main(['train', '--resume', str(out), '--quiet']) == 2
     assert 'run is finished (250 of 250 steps)' in capsys.readouterr().err
     assert main(['train', '--resume', str(out), '--model', 'q_4_3', '--steps', '300']) == 2
