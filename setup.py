@@ -11,7 +11,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
     package_data={'qrl_nav': ['policies/*.pt', 'config/*.xml', 'config/*.yaml',
-                             'models/*.c']},
+                             'models/*.c', 'results/*.csv']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

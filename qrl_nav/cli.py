@@ -12,6 +12,8 @@ COMMAND_MODULES = (
     'sim_node.calibrate',
     'qrl_nav.models.zoo',
     'qrl_nav.train',
+    'qrl_nav.results.table',
+    'qrl_nav.results.figures',
     'qrl_nav.bench',
     'qrl_nav.bag',
     'qrl_nav.deploy',

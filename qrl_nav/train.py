@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""In-process training and evaluation: `qrl-nav train`, `evaluate`, `plot`, `policies`.
+"""In-process training and evaluation: `qrl-nav train`, `evaluate`, `policies`.
 
 A run directory holds:
 
@@ -441,17 +441,6 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                                'checkpoint_evals.csv in the run')
     evaluate.set_defaults(func=run_evaluate)
 
-    plot = subparsers.add_parser('plot', help='training curves of runs, with t1 and t2')
-    plot.add_argument('runs', nargs='+', metavar='DIR')
-    plot.add_argument('--out', required=True, metavar='FILE.png')
-    plot.add_argument('--window', type=int, default=20, help='smoothing window (episodes)')
-    plot.set_defaults(func=run_plot)
-
-    table = subparsers.add_parser('table', help="Table 1 of the paper from runs' eval.json")
-    table.add_argument('runs', nargs='+', metavar='DIR')
-    table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')
-    table.set_defaults(func=run_table)
-
     policies = subparsers.add_parser('policies', help='list the shipped pretrained policies')
     policies.add_argument('--json', action='store_true')
     policies.set_defaults(func=run_policies)
@@ -635,100 +624,6 @@ def run_evaluate(args: argparse.Namespace) -> int:
         print(f'{actor.model_name} on {maze}: {result["successes"]}/{result["episodes"]} '
               f'successes, reward {result["reward_mean"]:.2f} +- {result["reward_std"]:.2f}, '
               f'steps {steps}')
-    return 0
-
-
-def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:
-    path = Path(run_dir) / 'episodes.csv'
-    if not path.is_file():
-        raise ConfigError(f'{run_dir}: no episodes.csv (not a training run directory)')
-    with open(path, newline='') as handle:
-        rows = list(csv.DictReader(handle))
-    return {key: np.array([float(row[key]) for row in rows])
-            for key in ('global_step', 'return', 'success')}
-
-
-def run_plot(args: argparse.Namespace) -> int:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    from qrl_nav.reward import THRESHOLDS
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    mazes = set()
-    for run_dir in args.runs:
-        episodes = read_episodes(run_dir)
-        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
-        mazes.add(config.maze)
-        window = max(1, min(args.window, len(episodes['return'])))
-        smoothed = np.convolve(episodes['return'], np.ones(window) / window, mode='valid')
-        ax.plot(episodes['global_step'][window - 1:], smoothed,
-                label=f'{config.model} seed {config.seed}')
-    for maze in sorted(mazes):
-        if maze in THRESHOLDS:
-            t1, t2 = THRESHOLDS[maze]
-            ax.axhline(t1, color='green', linestyle='--', linewidth=1, label=f't1 {maze} ({t1})')
-            ax.axhline(t2, color='red', linestyle='--', linewidth=1, label=f't2 {maze} ({t2})')
-    ax.set_xlabel('environment step')
-    ax.set_ylabel(f'episode return (mean of {args.window})')
-    ax.set_title('training curves, maze ' + ', '.join(sorted(mazes)))
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc='lower right')
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=120)
-    print(f'wrote {args.out}')
-    return 0
-
-
-def table_rows(run_dirs: list[str]) -> list[dict]:
-    """Pool the evaluations of runs by (model, maze), as Table 1 pools seeds 1, 2, 3."""
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for run_dir in run_dirs:
-        eval_path = Path(run_dir) / 'eval.json'
-        if not eval_path.is_file():
-            raise ConfigError(f'{run_dir}: no eval.json (run `qrl-nav train` to the end)')
-        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
-        groups.setdefault((config.model, config.maze), []).append(
-            {'seed': config.seed, **json.loads(eval_path.read_text())})
-    rows = []
-    for (model, maze), evals in sorted(groups.items()):
-        # Pool episodes: mean and std over all test episodes of all seeds.
-        episodes = sum(e['episodes'] for e in evals)
-        successes = sum(e['successes'] for e in evals)
-        reward_mean = sum(e['reward_mean'] * e['episodes'] for e in evals) / episodes
-        reward_var = sum((e['reward_std'] ** 2 + (e['reward_mean'] - reward_mean) ** 2)
-                         * e['episodes'] for e in evals) / episodes
-        steps = [e for e in evals if e['successes']]
-        steps_mean = steps_std = None
-        if steps:
-            steps_mean = sum(e['steps_mean'] * e['successes'] for e in steps) / successes
-            steps_var = sum((e['steps_std'] ** 2 + (e['steps_mean'] - steps_mean) ** 2)
-                            * e['successes'] for e in steps) / successes
-            steps_std = steps_var ** 0.5
-        rows.append({'model': model, 'maze': maze, 'seeds': sorted(e['seed'] for e in evals),
-                     'successes': successes, 'episodes': episodes,
-                     'reward_mean': reward_mean, 'reward_std': reward_var ** 0.5,
-                     'steps_mean': steps_mean, 'steps_std': steps_std})
-    return rows
-
-
-def run_table(args: argparse.Namespace) -> int:
-    rows = table_rows(args.runs)
-    print('| model | maze | seeds | SR | reward | steps (successful) |')
-    print('|---|---|---|---|---|---|')
-    for row in rows:
-        steps = 'nan' if row['steps_mean'] is None else \
-            f'{row["steps_mean"]:.2f} +- {row["steps_std"]:.2f}'
-        print(f'| {row["model"]} | {row["maze"]} | {",".join(map(str, row["seeds"]))} | '
-              f'{row["successes"]}/{row["episodes"]} | '
-              f'{row["reward_mean"]:.2f} +- {row["reward_std"]:.2f} | {steps} |')
-    if args.csv:
-        with open(args.csv, 'w', newline='') as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows({**row, 'seeds': ' '.join(map(str, row['seeds']))}
-                             for row in rows)
     return 0
 
 

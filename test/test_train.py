@@ -120,7 +120,8 @@ def test_policy_of_another_architecture_is_refused(tmp_path):
 def test_table_pools_seeds_like_table_1(tmp_path, capsys):
     import yaml
 
-    from qrl_nav.train import TrainConfig, table_rows
+    from qrl_nav.results.table import table_rows
+    from qrl_nav.train import TrainConfig
     evals = [{'successes': 10, 'episodes': 10, 'reward_mean': 12.0, 'reward_std': 0.0,
               'steps_mean': 20.0, 'steps_std': 0.0},
              {'successes': 0, 'episodes': 10, 'reward_mean': 0.0, 'reward_std': 0.0,

@@ -1,0 +1,57 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Run directories named on a command line, or found under a sweep or results directory."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from qrl_nav.errors import ConfigError
+
+RUN_MARKER = 'config.yaml'
+"""Every run directory holds its TrainConfig as config.yaml (``qrl_nav.train``)."""
+
+
+def find_runs(paths: list[str | Path], require: str) -> tuple[list[Path], list[Path]]:
+    """
+    Expand paths into run directories: a run itself, or every run found below a directory.
+
+    :param paths: run directories, sweep directories or trees of runs
+    :param require: the file each run must hold (e.g. ``eval.json``)
+    :return: the runs holding ``require`` (sorted per path) and those found without it
+    :raises ConfigError: for a path that is no directory or holds no run, and for a run
+        named directly that lacks ``require``
+    """
+    runs, skipped = [], []
+    for path in map(Path, paths):
+        if (path / RUN_MARKER).is_file():
+            if not (path / require).is_file():
+                raise ConfigError(f'{path}: no {require} ({_missing_hint(require)})')
+            runs.append(path)
+            continue
+        if not path.is_dir():
+            raise ConfigError(f'{path}: no such run directory')
+        found = sorted(marker.parent for marker in path.rglob(RUN_MARKER))
+        if not found:
+            raise ConfigError(f'{path}: neither a run directory ({RUN_MARKER}) nor a '
+                              f'directory holding runs')
+        for run in found:
+            (runs if (run / require).is_file() else skipped).append(run)
+    return runs, skipped
+
+
+def _missing_hint(require: str) -> str:
+    if require == 'eval.json':
+        return 'run `qrl-nav train` to the end'
+    return 'not a training run directory'
+
+
+def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """Read a run's episodes.csv: global_step, return and success of every episode."""
+    path = Path(run_dir) / 'episodes.csv'
+    if not path.is_file():
+        raise ConfigError(f'{run_dir}: no episodes.csv (not a training run directory)')
+    with open(path, newline='') as handle:
+        rows = list(csv.DictReader(handle))
+    return {key: np.array([float(row[key]) for row in rows])
+            for key in ('global_step', 'return', 'success')}
