@@ -14,6 +14,7 @@ COMMAND_MODULES = (
     'qrl_nav.train',
     'qrl_nav.results.table',
     'qrl_nav.results.figures',
+    'qrl_nav.sweep.driver',
     'qrl_nav.bench',
     'qrl_nav.bag',
     'qrl_nav.deploy',
