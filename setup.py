@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
         ('share/' + package_name + '/config/mazes', glob('config/mazes/*.yaml')),
+        ('share/' + package_name + '/config/sweeps', glob('config/sweeps/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     python_requires='>=3.10',
@@ -30,10 +31,12 @@ setup(
         'mcap',
         'cyclonedds>=11,<12',
         'tqdm',
+        'tensorboard',  # every run's event files (torch.utils.tensorboard writes them)
     ],
     extras_require={
+        'sweep': ['ray==2.60.0'],  # qrl-nav sweep
         'test': ['pytest', 'rosbags', 'mcap-ros2-support', 'pennylane', 'pennylane-lightning',
-                 'ruff'],
+                 'ruff', 'ray==2.60.0'],
     },
     zip_safe=True,
     maintainer='qrl_nav developers',

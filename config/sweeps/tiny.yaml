@@ -1,7 +1,7 @@
 # A sweep of a few hundred steps per run (seconds), for tests and to try the command:
 #   qrl-nav sweep config/sweeps/tiny.yaml --out runs/tiny
 description: a tiny sweep (tests)
-models: [q_4_3, c_7_7]
+models: [c_7_7, q_4_3]  # c_7_7 first: its runs are done when q_4_3's are killed
 mazes: [3x3]
 seeds: [1, 2]
 steps: 400

@@ -4,9 +4,10 @@
 
 - :mod:`.spec`: the sweep file (YAML) and its validation.
 - :mod:`.state`: what the sweep directory says on disk (run phases, locks, sweep.json,
-  the progress line and its ETA); no torch, no Ray.
+  the ETA); no torch, no Ray.
 - :mod:`.task`: one Ray task, a run or stacked seeds as a ``qrl-nav train`` child process.
-- :mod:`.driver`: the command, Ray start, submission, progress and ``--status``.
+- :mod:`.report`: the progress line, durations, the overhead summary.
+- :mod:`.driver`: the command, Ray start, submission and ``--status``.
 
 A sweep directory ``DIR`` holds one ordinary run directory per cell,
 ``DIR/<model>_<maze>_s<seed>``, exactly what ``qrl-nav train`` writes, plus each run's

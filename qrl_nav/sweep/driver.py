@@ -21,7 +21,6 @@ import argparse
 import json
 import os
 from pathlib import Path
-import shutil
 import signal
 import socket
 import sys
@@ -30,13 +29,18 @@ import time
 import yaml
 
 from qrl_nav.errors import ConfigError
+from qrl_nav.sweep.report import (
+    ProgressLine,
+    format_duration,
+    format_progress,
+    indent,
+    overhead_summary,
+)
 from qrl_nav.sweep.spec import SweepSpec, load_sweep
 from qrl_nav.sweep.state import (
     SWEEP_LOCK,
     FileLock,
     LockBusy,
-    format_duration,
-    format_progress,
     lock_held,
     measure,
     read_state,
@@ -47,9 +51,6 @@ from qrl_nav.sweep.task import code_version, run_task
 
 POLL_S = 1.0
 """Seconds between progress updates."""
-
-PLAIN_EVERY_S = 60.0
-"""Without a terminal, a progress line on every change or after this long."""
 
 OBJECT_STORE_BYTES = 100 * 2**20
 """The local Ray's object store: tasks pass small dicts only (Ray reserves 30 % of RAM)."""
@@ -173,68 +174,6 @@ def start_ray(address: str | None, cpus: int | None):
     return ray, info
 
 
-# --- output --------------------------------------------------------------------------
-class ProgressLine:
-    """One line rewritten in place on a terminal; plain lines on change otherwise."""
-
-    def __init__(self, stream=None) -> None:
-        self.stream = stream or sys.stdout
-        self.tty = self.stream.isatty()
-        self.shown = False
-        self.last_key, self.last_time = None, 0.0
-
-    def update(self, text: str, key: object) -> None:
-        if self.tty:
-            width = shutil.get_terminal_size().columns - 1
-            self.stream.write('\r' + text[:width] + '\x1b[K')
-            self.shown = True
-        elif key != self.last_key or time.monotonic() - self.last_time >= PLAIN_EVERY_S:
-            self.stream.write(f'{time.strftime("%H:%M:%S")} {text}\n')
-            self.last_key, self.last_time = key, time.monotonic()
-        self.stream.flush()
-
-    def message(self, text: str) -> None:
-        """Print a line of its own (the progress line is redrawn below it)."""
-        if self.shown:
-            self.stream.write('\r\x1b[K')
-            self.shown = False
-        self.stream.write(text + '\n')
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.shown:
-            self.stream.write('\n')
-            self.shown = False
-
-
-def _indent(text: str) -> str:
-    return '\n'.join('    ' + line for line in text.splitlines())
-
-
-def overhead_summary(session: dict) -> str:
-    """Summarise a session's overhead: Ray start, dispatch, process start-up."""
-    tasks = session['tasks']
-    ends = sorted(task['finished'] for task in tasks if task.get('finished'))
-    dispatch = []
-    for task in tasks:
-        if task.get('started') is None:
-            continue
-        freed = [end for end in ends if end <= task['started']]
-        dispatch.append(task['started'] - max([task['submitted'], *freed]))
-    startups = [p['process_s'] - p['train_s'] - p['eval_s'] for task in tasks
-                for p in task['processes'] if p['train_s'] is not None and p['eval_s']]
-
-    def mean_max(values: list[float]) -> str:
-        if not values:
-            return 'n/a'
-        return f'{sum(values) / len(values):.2f} s mean, {max(values):.2f} s max'
-
-    return (f'overhead: Ray start {session["ray_start_s"]:.1f} s, shutdown '
-            f'{session.get("ray_shutdown_s", 0.0):.1f} s; task dispatch (a free slot to the '
-            f'task running) {mean_max(dispatch)}; process start-up (interpreter, imports, '
-            f'set-up; training and evaluation excluded) {mean_max(startups)}')
-
-
 # --- the sweep -----------------------------------------------------------------------
 def _task_outcome(ray, ref, task: dict) -> dict:
     try:
@@ -266,8 +205,39 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-def sweep(spec: SweepSpec, out: Path, args: argparse.Namespace) -> int:
-    """Run every unfinished run of a sweep (the sweep lock is held); return the exit code."""
+def submit(ray, tasks: list[dict], cpus_per_run: float) -> dict:
+    """Submit every task to Ray; return {object ref: task}."""
+    remote = ray.remote(run_task)
+    options = {'num_cpus': cpus_per_run, 'max_retries': TASK_RETRIES}
+    pending = {}
+    for task in tasks:
+        task['submitted'] = time.time()
+        pending[remote.options(**options).remote(task)] = task
+    return pending
+
+
+def follow(ray, pending: dict, state: dict, session: dict, out: Path,
+           line: ProgressLine) -> list[str]:
+    """Wait for every task, recording outcomes and updating the progress line."""
+    failed, shown = [], 0.0
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
+        for ref in ready:
+            task = pending.pop(ref)
+            for name in _record(state, session, task, _task_outcome(ray, ref, task)):
+                failed.append(name)
+                line.message(f'FAILED {name}:\n{indent(state["runs"][name]["error"])}')
+            write_state(out, state)
+        if time.monotonic() - shown >= POLL_S or not pending:
+            progress = measure(out, state['runs'], state['slots'])
+            key = tuple(progress[k] for k in ('done', 'running', 'failed', 'left'))
+            line.update(format_progress(progress), key)
+            shown = time.monotonic()
+    return failed
+
+
+def begin_session(spec: SweepSpec, out: Path, args: argparse.Namespace) -> tuple:
+    """Check DIR, plan the tasks and open this session in sweep.json."""
     check_runs(spec, out)
     code = code_version()
     tasks, runs = plan(spec, out, write_configs(spec, out), code, stack=not args.no_stack)
@@ -283,37 +253,25 @@ def sweep(spec: SweepSpec, out: Path, args: argparse.Namespace) -> int:
     if code and '+dirty' in code:
         print(f'warning: the checkout has uncommitted changes ({code}); commit them so the '
               f'sweep can be traced to its code', file=sys.stderr)
-    done = sum(run['state'] == 'done' for run in runs.values())
+    return tasks, state, session
+
+
+def sweep(spec: SweepSpec, out: Path, args: argparse.Namespace) -> int:
+    """Run every unfinished run of a sweep (the sweep lock is held); return the exit code."""
+    tasks, state, session = begin_session(spec, out, args)
+    runs = state['runs']
     if not tasks:
         print(f'{out}: all {len(runs)} runs are done')
         return 0
+    done = sum(run['state'] == 'done' for run in runs.values())
     print(f'{out}: {len(runs)} runs, {done} done, {len(tasks)} task(s) to run')
     ray, info = start_ray(args.address, args.cpus)
     session.update(info)
     state['slots'] = max(1, int(info['cpus'] // args.cpus_per_run))
-    line, failed, started = ProgressLine(), [], time.monotonic()
+    line, started = ProgressLine(), time.monotonic()
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
-        remote = ray.remote(run_task)
-        pending = {}
-        for task in tasks:
-            task['submitted'] = time.time()
-            options = {'num_cpus': args.cpus_per_run, 'max_retries': TASK_RETRIES}
-            pending[remote.options(**options).remote(task)] = task
-        shown = 0.0
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
-            for ref in ready:
-                task = pending.pop(ref)
-                for name in _record(state, session, task, _task_outcome(ray, ref, task)):
-                    failed.append(name)
-                    line.message(f'FAILED {name}:\n{_indent(state["runs"][name]["error"])}')
-                write_state(out, state)
-            if time.monotonic() - shown >= POLL_S or not pending:
-                progress = measure(out, runs, state['slots'])
-                key = tuple(progress[k] for k in ('done', 'running', 'failed', 'left'))
-                line.update(format_progress(progress), key)
-                shown = time.monotonic()
+        failed = follow(ray, submit(ray, tasks, args.cpus_per_run), state, session, out, line)
     except KeyboardInterrupt:
         line.message(f'interrupted: run the same command to continue {out} from its '
                      f'checkpoints')

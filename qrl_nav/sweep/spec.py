@@ -214,7 +214,9 @@ def load_sweep(path: str | Path) -> SweepSpec:
                      steps=_whole_number(values['steps'], path, 'steps', 1),
                      overrides=_check_overrides(values.get('overrides') or {}, path))
     try:  # the TrainConfig checks (ranges, choices) on one cell: they are alike but for names
-        spec.config_dict(models[0], mazes[0], seeds[0])
-    except (ConfigError, TypeError) as error:
+        config = spec.config_dict(models[0], mazes[0], seeds[0])
+        from qrl_nav.reward import RewardConfig
+        RewardConfig(variant=config['reward_variant'])  # checked by the env, not TrainConfig
+    except ConfigError as error:
         raise _error(path, 'overrides', str(error)) from None
     return spec

@@ -79,6 +79,12 @@ class FileLock:
         except OSError:
             return 'another process'
 
+    def __enter__(self) -> 'FileLock':
+        return self if self.fd is not None else self.acquire()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.release()
+
     def release(self, remove: bool = False) -> None:
         """Let go; `remove` deletes the file first (only once nobody will need it)."""
         if self.fd is None:
@@ -221,31 +227,6 @@ def measure(out: str | Path, runs: dict[str, dict], slots: int) -> dict:
                               else fallback) for model, steps in todo)
         eta_s = slot_s / slots
     return {**counts, 'total': len(runs), 'steps_per_s': steps_per_s, 'eta_s': eta_s}
-
-
-def format_duration(seconds: float | None) -> str:
-    """Return e.g. '45s', '12m', '3h05m', '2d04h'; '?' when unknown."""
-    if seconds is None:
-        return '?'
-    minutes = int(seconds // 60)
-    if minutes < 1:
-        return f'{int(seconds)}s'
-    hours, minutes = divmod(minutes, 60)
-    if hours < 1:
-        return f'{minutes}m'
-    days, hours = divmod(hours, 24)
-    return f'{hours}h{minutes:02d}m' if days < 1 else f'{days}d{hours:02d}h'
-
-
-def format_progress(progress: dict) -> str:
-    """One line: runs done / running / failed / left, the speed and the time left."""
-    eta = 'ETA measuring' if progress['eta_s'] is None else \
-        f'ETA {format_duration(progress["eta_s"])}'
-    if progress['running'] + progress['left'] == 0:
-        eta = 'finished'
-    return (f'{progress["done"]}/{progress["total"]} done, {progress["running"]} running, '
-            f'{progress["failed"]} failed, {progress["left"]} left | '
-            f'{progress["steps_per_s"]:.0f} steps/s | {eta}')
 
 
 def stale_files(run_dir: Path) -> Iterable[Path]:
