@@ -18,6 +18,7 @@ of a run in progress). ``qrl-nav sweep --status DIR`` reads these from anywhere.
 """
 
 import argparse
+import ipaddress
 import json
 import os
 from pathlib import Path
@@ -145,17 +146,28 @@ def plan(spec: SweepSpec, out: Path, configs: dict, code: str | None,
 
 
 # --- Ray -----------------------------------------------------------------------------
+def is_loopback(address: str) -> bool:
+    """Return whether a Ray address (``host:port`` or ``ray://host:port``) is this machine."""
+    host = address.split('://', 1)[-1].rsplit(':', 1)[0].strip('[]')
+    if host == 'localhost':
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
 def start_ray(address: str | None, cpus: int | None):
     """
     Start a local Ray on 127.0.0.1 without dashboard, or join the cluster at `address`.
 
     :return: (the ray module, {'address', 'ray_start_s', 'cpus'})
     """
-    # Ray reads both when imported. Without the second, Ray 2.60 binds its runtime-env agent
-    # to eth0's address even when told 127.0.0.1 (measured with ss); a cluster is joined as
-    # it is set up.
+    # Ray reads both when imported. Unless the second is 0, Ray 2.60 replaces 127.0.0.1 by
+    # eth0's address: its runtime-env agent listened there, and a driver told to join
+    # 127.0.0.1:PORT dialled eth0 (measured). A cluster elsewhere needs real addresses.
     os.environ.setdefault('RAY_USAGE_STATS_ENABLED', '0')  # nothing leaves the machine
-    if not address:
+    if address is None or is_loopback(address):
         os.environ['RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'] = '0'
     try:
         import ray
@@ -164,7 +176,13 @@ def start_ray(address: str | None, cpus: int | None):
                           '(ray==2.60.0)') from None
     started = time.perf_counter()
     if address:
-        ray.init(address=address, log_to_driver=False, configure_logging=False)
+        local = {'_node_ip_address': '127.0.0.1'} if is_loopback(address) else {}
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False, **local)
+        except ConnectionError as error:
+            raise ConfigError(f'cannot join the Ray cluster at {address} ({error}); one with '
+                              f"token authentication (Ray's default) needs RAY_AUTH_MODE=token "
+                              f'and its token (~/.ray/auth_token or RAY_AUTH_TOKEN)') from None
     else:
         ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False,
                  _node_ip_address='127.0.0.1', object_store_memory=OBJECT_STORE_BYTES,
