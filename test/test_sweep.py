@@ -22,7 +22,7 @@ import yaml
 from qrl_nav.cli import main
 from qrl_nav.errors import ConfigError
 from qrl_nav.sweep.spec import load_sweep
-from qrl_nav.sweep.state import SWEEP_LOCK, FileLock, run_phase
+from qrl_nav.sweep.state import SWEEP_LOCK, FileLock, LockBusy, lock_held, run_phase
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / 'config' / 'sweeps' / 'tiny.yaml'  # c_7_7, q_4_3 x 3x3 x seeds 1, 2; 400 steps
@@ -247,6 +247,36 @@ def test_failing_run_is_reported_and_the_others_finish(tmp_path, capsys):
     (broken / 'config.yaml').write_text(yaml.safe_dump(seed_2))
     assert main(['sweep', str(spec), '--out', str(out)]) == 2
     assert 'holds a run with other settings than' in capsys.readouterr().err
+
+
+HOLDER = """
+import subprocess, sys
+from qrl_nav.sweep.state import FileLock
+lock = FileLock(sys.argv[1]).acquire()
+child = subprocess.Popen(['sleep', '60'], pass_fds=[lock.fd],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+print(child.pid, flush=True)  # the task exits; its trainer, holding the lock, lives on
+"""
+
+
+def test_a_run_lock_has_one_holder_until_its_last_process_dies(tmp_path):
+    path = tmp_path / 'run.lock'
+    holder = subprocess.run([sys.executable, '-c', HOLDER, str(path)], capture_output=True,
+                            text=True, check=True, timeout=60)
+    trainer = int(holder.stdout)  # the task is gone, its trainer still writes
+    try:
+        assert lock_held(path)
+        with pytest.raises(LockBusy, match='run.lock is held by {"pid": '):
+            FileLock(path).acquire(wait_s=0.3)
+    finally:
+        os.kill(trainer, signal.SIGKILL)
+    deadline = time.monotonic() + 10
+    while lock_held(path) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    with FileLock(path).acquire(wait_s=1.0):  # the dead leave no stale lock
+        assert json.loads(path.read_text())['pid'] == os.getpid()
+        assert lock_held(path)
+    assert not lock_held(path)
 
 
 def test_table1_sweep_is_the_papers_grid():
