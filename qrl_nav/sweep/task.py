@@ -162,6 +162,43 @@ def _training_s(runs: list[dict]) -> float | None:
     return max(walls) if walls else None
 
 
+def lock_runs(runs: list[dict]) -> dict[str, FileLock]:
+    """Take every run's lock (waiting :data:`LOCK_WAIT_S`), or none: LockBusy names one."""
+    locks = {}
+    try:
+        for run in runs:
+            Path(run['dir']).mkdir(parents=True, exist_ok=True)
+            locks[run['name']] = FileLock(Path(run['dir']) / 'run.lock').acquire(LOCK_WAIT_S)
+    except LockBusy:
+        for lock in locks.values():
+            lock.release()
+        raise
+    return locks
+
+
+def run_process(runs: list[dict], args: list[str], locks: dict, out: str) -> tuple[dict, dict]:
+    """
+    Run one ``qrl-nav`` child for some runs of a task.
+
+    :return: (its timings for sweep.json, run name -> {'ok', 'error', 'action'})
+    """
+    action = 'resume' if '--resume' in args else 'new'
+    if action == 'new':
+        for run in runs:
+            clear_attempt(Path(run['dir']))
+    outcome = spawn(args, [locks[run['name']] for run in runs],
+                    [Path(run['dir']) / LOG_NAME for run in runs], out)
+    timings = {key: value for key, value in outcome.items() if key != 'tail'}
+    timings.update(runs=[run['name'] for run in runs],
+                   train_s=_training_s(runs) if action == 'new' else None)
+    results = {}
+    for run in runs:
+        ok = outcome['returncode'] == 0 and run_phase(run['dir']) == 'done'
+        error = None if ok else f'exit {outcome["returncode"]}: ' + '\n'.join(outcome['tail'])
+        results[run['name']] = {'ok': ok, 'error': error, 'action': action}
+    return timings, results
+
+
 def run_task(task: dict) -> dict:
     """
     Bring every run of a task to its end (see the module docstring).
@@ -170,52 +207,37 @@ def run_task(task: dict) -> dict:
         YAML, 'prefix': stacked runs' --out, 'out': the sweep directory, 'code': the
         sweep's :func:`code_version`, 'submitted': time.time() at submission}
     :return: {'runs': name -> {'ok', 'error', 'action'}, 'processes': timings per child,
-        'queued_s': submission to start, 'prepare_s': start to the first child}
+        'queued_s': submission to start, 'prepare_s': start to the first child,
+        'finished': time.time() at the end, 'host', 'pid'}
     """
     started = time.time()
     result = {'runs': {}, 'processes': [], 'queued_s': started - task['submitted'],
               'prepare_s': None, 'host': os.uname().nodename, 'pid': os.getpid()}
-
-    def fail_all(error: str) -> dict:
-        for run in task['runs']:
-            result['runs'][run['name']] = {'ok': False, 'error': error, 'action': None}
-        return result
-
-    code = code_version()
+    code, refusal = code_version(), None
     if task['code'] and code and code != task['code']:
-        return fail_all(f'{source_root()} is at {code}, the sweep at {task["code"]}: a task '
-                        f"must run the sweep's code")
-    locks = {}
-    try:
-        for run in task['runs']:
-            Path(run['dir']).mkdir(parents=True, exist_ok=True)
-            locks[run['name']] = FileLock(Path(run['dir']) / 'run.lock').acquire(LOCK_WAIT_S)
-    except LockBusy as error:
-        for lock in locks.values():
-            lock.release()
-        return fail_all(str(error))
+        refusal = f'{source_root()} is at {code}, the sweep at {task["code"]}: a task must ' \
+                  f"run the sweep's code"
+    else:
+        try:
+            locks = lock_runs(task['runs'])
+        except LockBusy as error:
+            refusal = str(error)
+    if refusal is not None:
+        result['runs'] = {run['name']: {'ok': False, 'error': refusal, 'action': None}
+                          for run in task['runs']}
+        result['finished'] = time.time()
+        return result
     try:
         phases = {run['name']: run_phase(run['dir']) for run in task['runs']}
         for name in [name for name, phase in phases.items() if phase == 'done']:
             result['runs'][name] = {'ok': True, 'error': None, 'action': 'was done'}
             del phases[name]
         for runs, args in commands(task, phases):
-            action = 'resume' if '--resume' in args else 'new'
-            if action == 'new':
-                for run in runs:
-                    clear_attempt(Path(run['dir']))
             if result['prepare_s'] is None:
                 result['prepare_s'] = time.time() - started
-            outcome = spawn(args, [locks[run['name']] for run in runs],
-                            [Path(run['dir']) / LOG_NAME for run in runs], task['out'])
-            outcome['runs'] = [run['name'] for run in runs]
-            outcome['train_s'] = _training_s(runs) if action == 'new' else None
-            result['processes'].append({k: v for k, v in outcome.items() if k != 'tail'})
-            for run in runs:
-                ok = outcome['returncode'] == 0 and run_phase(run['dir']) == 'done'
-                error = None if ok else \
-                    f'exit {outcome["returncode"]}: ' + '\n'.join(outcome['tail'])
-                result['runs'][run['name']] = {'ok': ok, 'error': error, 'action': action}
+            timings, outcomes = run_process(runs, args, locks, task['out'])
+            result['processes'].append(timings)
+            result['runs'].update(outcomes)
     finally:
         for name, lock in locks.items():
             lock.release(remove=result['runs'].get(name, {}).get('ok', False))
