@@ -1,12 +1,9 @@
 # SPDX-License-Identifier: Apache-2.0
-"""``qrl-nav train``, ``evaluate``, ``plot``, ``table`` and ``policies``."""
+"""``qrl-nav train``, ``evaluate``, ``checkpoint upgrade`` and ``policies``."""
 
 import argparse
-import csv
 import json
 from pathlib import Path
-
-import numpy as np
 
 from qrl_nav.errors import CheckpointError, ConfigError
 from qrl_nav.learner.checkpoint import load_policy, shipped_policies
@@ -79,17 +76,6 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                                'checkpoint_evals.csv in the run')
     evaluate.set_defaults(func=run_evaluate)
 
-    plot = subparsers.add_parser('plot', help='training curves of runs, with t1 and t2')
-    plot.add_argument('runs', nargs='+', metavar='DIR')
-    plot.add_argument('--out', required=True, metavar='FILE.png')
-    plot.add_argument('--window', type=int, default=20, help='smoothing window (episodes)')
-    plot.set_defaults(func=run_plot)
-
-    table = subparsers.add_parser('table', help="Table 1 of the paper from runs' eval.json")
-    table.add_argument('runs', nargs='+', metavar='DIR')
-    table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')
-    table.set_defaults(func=run_table)
-
     checkpoint = subparsers.add_parser('checkpoint', help='checkpoint files')
     checkpoint_commands = checkpoint.add_subparsers(dest='checkpoint_command', required=True,
                                                     metavar='COMMAND')
@@ -141,7 +127,17 @@ def run_train(args: argparse.Namespace) -> int:
     if args.resume:
         out = Path(args.resume)
         expect = {key: getattr(args, key, None) for key in RESUME_KEYS}
-        trainer = Trainer.resume(out, steps=args.steps, expect=expect)
+        # A run trained to the end but stopped before its evaluation (a sweep killed there)
+        # is only evaluated; one already evaluated stays an error.
+        unevaluated = not args.no_eval and not (out / 'eval.json').exists()
+        trainer = Trainer.resume(out, steps=args.steps, expect=expect,
+                                 finished_ok=unevaluated and args.steps is None)
+        if trainer.global_step >= trainer.config.steps:
+            print(f'{out} is trained ({trainer.global_step} steps); evaluating')
+            if not (out / 'summary.json').exists():  # stopped inside finish()
+                trainer.write_results()
+            _print_evaluation(out, trainer.config)
+            return 0
         print(f'resuming {out} at step {trainer.global_step}')
     else:
         config = config_from_args(args)
@@ -221,82 +217,6 @@ def run_evaluate(args: argparse.Namespace) -> int:
         print(f'{actor.model_name} on {maze}: {result["successes"]}/{result["episodes"]} '
               f'successes, reward {result["reward_mean"]:.2f} +- {result["reward_std"]:.2f}, '
               f'steps {steps}')
-    return 0
-
-
-def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:
-    """Return a run's episode log as arrays: global_step, return, success."""
-    path = Path(run_dir) / 'episodes.csv'
-    if not path.is_file():
-        raise ConfigError(f'{run_dir}: no episodes.csv (not a training run directory)')
-    with open(path, newline='') as handle:
-        rows = list(csv.DictReader(handle))
-    return {key: np.array([float(row[key]) for row in rows])
-            for key in ('global_step', 'return', 'success')}
-
-
-def run_plot(args: argparse.Namespace) -> int:
-    from qrl_nav.render import plot_curves
-
-    curves = []
-    for run_dir in args.runs:
-        episodes = read_episodes(run_dir)
-        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
-        curves.append((f'{config.model} seed {config.seed}', config.maze,
-                       episodes['global_step'], episodes['return']))
-    plot_curves(curves, args.out, window=args.window)
-    print(f'wrote {args.out}')
-    return 0
-
-
-def table_rows(run_dirs: list[str]) -> list[dict]:
-    """Pool the evaluations of runs by (model, maze), as Table 1 pools seeds 1, 2, 3."""
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for run_dir in run_dirs:
-        eval_path = Path(run_dir) / 'eval.json'
-        if not eval_path.is_file():
-            raise ConfigError(f'{run_dir}: no eval.json (run `qrl-nav train` to the end)')
-        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
-        groups.setdefault((config.model, config.maze), []).append(
-            {'seed': config.seed, **json.loads(eval_path.read_text())})
-    rows = []
-    for (model, maze), evals in sorted(groups.items()):
-        # Pool episodes: mean and std over all test episodes of all seeds.
-        episodes = sum(e['episodes'] for e in evals)
-        successes = sum(e['successes'] for e in evals)
-        reward_mean = sum(e['reward_mean'] * e['episodes'] for e in evals) / episodes
-        reward_var = sum((e['reward_std'] ** 2 + (e['reward_mean'] - reward_mean) ** 2)
-                         * e['episodes'] for e in evals) / episodes
-        steps = [e for e in evals if e['successes']]
-        steps_mean = steps_std = None
-        if steps:
-            steps_mean = sum(e['steps_mean'] * e['successes'] for e in steps) / successes
-            steps_var = sum((e['steps_std'] ** 2 + (e['steps_mean'] - steps_mean) ** 2)
-                            * e['successes'] for e in steps) / successes
-            steps_std = steps_var ** 0.5
-        rows.append({'model': model, 'maze': maze, 'seeds': sorted(e['seed'] for e in evals),
-                     'successes': successes, 'episodes': episodes,
-                     'reward_mean': reward_mean, 'reward_std': reward_var ** 0.5,
-                     'steps_mean': steps_mean, 'steps_std': steps_std})
-    return rows
-
-
-def run_table(args: argparse.Namespace) -> int:
-    rows = table_rows(args.runs)
-    print('| model | maze | seeds | SR | reward | steps (successful) |')
-    print('|---|---|---|---|---|---|')
-    for row in rows:
-        steps = 'nan' if row['steps_mean'] is None else \
-            f'{row["steps_mean"]:.2f} +- {row["steps_std"]:.2f}'
-        print(f'| {row["model"]} | {row["maze"]} | {",".join(map(str, row["seeds"]))} | '
-              f'{row["successes"]}/{row["episodes"]} | '
-              f'{row["reward_mean"]:.2f} +- {row["reward_std"]:.2f} | {steps} |')
-    if args.csv:
-        with open(args.csv, 'w', newline='') as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows({**row, 'seeds': ' '.join(map(str, row['seeds']))}
-                             for row in rows)
     return 0
 
 

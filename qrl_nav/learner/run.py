@@ -12,7 +12,8 @@ A run directory holds:
 | `policies/policy_<step>.pt` | the actor at each checkpoint, to evaluate learning afterwards |
 | `policy.pt` | the final actor, loadable by `evaluate --run` and `agent_node` |
 | `eval.json` | the final deterministic evaluation |
-| `summary.json` | wall time, steps per second, machine, source commit |
+| `summary.json` | wall time, CPU time, steps per second, machine, source commit |
+| `events.out.tfevents.*` | TensorBoard scalars under CleanRL's tags (:mod:`.tensorboard`) |
 
 :class:`RunDir` owns these files; :class:`Learning` owns what a run learns with (DDPG, the
 replay buffer, the random streams, the counters) and writes through a :class:`RunDir`.
@@ -45,6 +46,7 @@ from qrl_nav.learner.checkpoint import (
 )
 from qrl_nav.learner.config import TrainConfig, build_learner
 from qrl_nav.learner.replay import ReplayBuffer
+from qrl_nav.learner.tensorboard import TensorBoardLog
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
                   'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s')
@@ -200,6 +202,7 @@ class Learning:
         self._started_s: float | None = None
         self._started_cpu_s = 0.0
         self._log = self._log_writer = None
+        self.board: TensorBoardLog | None = None
 
     @property
     def out_dir(self) -> Path:
@@ -211,6 +214,7 @@ class Learning:
         """Write the config, open the log after the episodes kept, start the wall clock."""
         self.run_dir.create(self.config)
         self._log, self._log_writer = self.run_dir.open_log(self.episode)
+        self.board = TensorBoardLog(self.out_dir, start_step=self.global_step)
         self._started_s = time.perf_counter() - self.wall_s
         self._started_cpu_s = time.process_time() - self.cpu_s
 
@@ -245,6 +249,10 @@ class Learning:
         """Whether this step trains (CleanRL: after ``learning_starts`` steps)."""
         return self.global_step > self.config.ddpg.learning_starts
 
+    def step_done(self) -> None:
+        """After a step and its update: the TensorBoard scalars of the step (every 100)."""
+        self.board.step(self.global_step, self.losses, self.elapsed_s())
+
     def update(self) -> dict:
         """One DDPG update on a sampled batch; the metrics are kept for the episode log."""
         batch = self.buffer.sample(self.config.ddpg.batch_size, self.sample_rng)
@@ -268,6 +276,7 @@ class Learning:
         self._log_writer.writerow(row)
         self._log.flush()  # a killed run keeps every episode it logged
         self.recent = (self.recent + [(episode_return, bool(success))])[-RECENT_EPISODES:]
+        self.board.episode(self.global_step, episode_return, steps, bool(success))
         return row
 
     def checkpoint_due(self) -> bool:
@@ -293,6 +302,8 @@ class Learning:
         """
         if self._log is not None:
             self._log.flush()
+        if self.board is not None:
+            self.board.flush()  # the events up to this step are on disk before the checkpoint
         self.run_dir.save_policy(self.learner.actor, self.policy_metadata(), self.global_step)
         self._update_clocks()
         self.run_dir.save_checkpoint({
@@ -322,13 +333,16 @@ class Learning:
         self.cpu_s = state.get('cpu_s', 0.0)  # checkpoints before cpu_s existed: from now
         self.checkpoint_step = self.global_step
 
-    def finish(self, summary: dict, policy: bool = True) -> None:
+    def write_results(self, summary: dict, policy: bool = True) -> None:
         """
         Write ``policy.pt`` and ``summary.json`` (the caller saved the last checkpoint).
 
         :param summary: the trainer's own summary fields
         :param policy: write the final actor (an episodes-only runner has none to keep)
         """
+        if self.board is not None:
+            self.board.close()
+            self.board = None
         if policy:
             self.run_dir.save_policy(self.learner.actor, self.policy_metadata())
         config = self.config

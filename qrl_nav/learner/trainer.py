@@ -82,6 +82,7 @@ class Trainer(Learning):
     def end_of_step(self) -> bool:
         """After the step's update: log and reset at an episode's end; True if it ended."""
         terminated, truncated, info = self.last_step
+        self.step_done()
         if not (terminated or truncated):
             return False
         self.end_episode(self.episode_return, self.episode_steps, info['success'],
@@ -95,7 +96,11 @@ class Trainer(Learning):
     def finish(self) -> None:
         """Write the final checkpoint, the policy and summary.json."""
         self.save_checkpoint(at_episode_start=self.episode_steps == 0)
-        super().finish(self.summary_extra)
+        self.write_results()
+
+    def write_results(self) -> None:
+        """Write policy.pt and summary.json of the run as trained so far."""
+        super().write_results(self.summary_extra)
 
     # --- checkpoints ----------------------------------------------------------------
     def save_checkpoint(self, at_episode_start: bool = True) -> None:
@@ -108,13 +113,14 @@ class Trainer(Learning):
 
     @classmethod
     def resume(cls, out_dir: str | Path, steps: int | None = None,
-               expect: dict | None = None) -> 'Trainer':
+               expect: dict | None = None, finished_ok: bool = False) -> 'Trainer':
         """
         Rebuild a run from ``out_dir/checkpoint.pt``.
 
         :param out_dir: the run directory
         :param steps: a new step budget (extends a finished run)
         :param expect: ``{key: value}`` the run must have (None values are not checked)
+        :param finished_ok: accept a finished run (to evaluate it) instead of refusing it
         :raises CheckpointError: for a missing or mismatched checkpoint, or a finished run
         """
         run = RunDir(out_dir)
@@ -123,7 +129,7 @@ class Trainer(Learning):
         check_resumable(config, expect or {}, str(run.checkpoint_path))
         if steps is not None:
             config.steps = steps
-        if state['global_step'] >= config.steps:
+        if state['global_step'] >= config.steps and not finished_ok:
             raise CheckpointError(f'{out_dir}: run is finished ({state["global_step"]} of '
                                   f'{config.steps} steps); pass --steps N > '
                                   f'{state["global_step"]} to extend it')

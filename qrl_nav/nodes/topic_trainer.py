@@ -266,6 +266,7 @@ class TopicTrainer(Learning):
             self.update()
             if self.learner.updates % self.publish_weights_every == 0:
                 out = self._weights_message()
+        self.step_done()
         done = self.global_step >= self.config.steps
         if transition.terminated or transition.truncated:
             self._end_episode(transition)
@@ -296,7 +297,7 @@ class TopicTrainer(Learning):
             self.save_checkpoint()
         successes = [r for r in self.results if r['success']]
         returns = [r['return'] for r in self.results]
-        super().finish({
+        self.write_results({
             'model': self.config.model if self.learn else None,
             'successes': len(successes),
             'reward_mean': round(float(np.mean(returns)), 4) if returns else None,
