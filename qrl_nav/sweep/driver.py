@@ -110,7 +110,7 @@ def write_configs(spec: SweepSpec, out: Path) -> dict[tuple[str, str], Path]:
 def plan(spec: SweepSpec, out: Path, configs: dict, code: str | None,
          stack: bool) -> tuple[list[dict], dict]:
     """
-    Plan the tasks for the runs not done, and sweep.json's run table.
+    Plan the tasks for the runs not done, maze by maze, and sweep.json's run table.
 
     :return: (tasks for :func:`run_task`, run name -> {'model', 'maze', 'seed', 'steps',
         'group' (runs sharing its process), 'state', 'error'})
@@ -119,7 +119,11 @@ def plan(spec: SweepSpec, out: Path, configs: dict, code: str | None,
     for run in spec.runs():
         cells.setdefault((run.model, run.maze_label), []).append(run)
     tasks, runs, probed = [], {}, {}
-    for (model, label), cell in cells.items():
+    # Mazes outermost: a sweep stopped part-way has whole columns of Table 1 done, and
+    # each maze's circuit models (the sweep file lists them first, the slowest) go first.
+    order = sorted(cells, key=lambda cell: spec.maze_labels.index(cell[1]))
+    for model, label in order:
+        cell = cells[(model, label)]
         todo = [run for run in cell if run_phase(out / run.name) != 'done']
         config = spec.config_dict(model, cell[0].maze, cell[0].seed)
         stacked = stack and len(todo) > 1 and \
