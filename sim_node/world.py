@@ -87,6 +87,13 @@ class _Client:
 
     def __init__(self) -> None:
         self.client_id = pybullet.connect(pybullet.DIRECT)
+        # DIRECT mode still runs the built-in TinyRenderer, which builds a visual mesh
+        # (a convex hull per cylinder) for every new body: 90 % of a reset's cost. Nothing
+        # here renders (rays are collision queries), so unload it; loadPlugin of a loaded
+        # plugin's name returns its id (-1 where the build has none).
+        renderer_id = pybullet.loadPlugin('tinyRendererPlugin', physicsClientId=self.client_id)
+        if renderer_id >= 0:
+            pybullet.unloadPlugin(renderer_id, physicsClientId=self.client_id)
 
     def __getattr__(self, name: str):
         function = getattr(pybullet, name)
