@@ -125,6 +125,7 @@ class MazeEnv(gymnasium.Env):
         low_speed = np.float32(drive.wheel_speed_min_radps)
         high_speed = np.float32(drive.wheel_speed_max_radps)
         self.action_space = spaces.Box(low_speed, high_speed, shape=(2,), dtype=np.float32)
+        self._wheel_bounds = (float(low_speed), float(high_speed))
         n_lidar = len(self.features.lidar_angles_rad)
         low = np.array([0.0] * n_lidar + [-math.pi, 0.0, 0.0], dtype=np.float32)
         high = np.array([1.0] * n_lidar + [math.pi, 1.0, 1.0], dtype=np.float32)
@@ -203,10 +204,13 @@ class MazeEnv(gymnasium.Env):
         wheels = np.asarray(action, dtype=np.float64).reshape(-1)
         if wheels.shape != (2,):
             raise ValueError(f'action must have 2 values (left, right), got {wheels.size}')
-        if np.isnan(wheels).any():
+        left_radps, right_radps = wheels.tolist()
+        if math.isnan(left_radps) or math.isnan(right_radps):
             raise ValueError(f'action contains NaN: {action!r}')
-        wheels = np.clip(wheels, self.action_space.low, self.action_space.high)
-        left_radps, right_radps = float(wheels[0]), float(wheels[1])
+        # The Box bounds as floats: the same values np.clip gives, without its overhead.
+        low_radps, high_radps = self._wheel_bounds
+        left_radps = min(max(left_radps, low_radps), high_radps)
+        right_radps = min(max(right_radps, low_radps), high_radps)
         self._last_wheels = (left_radps, right_radps)
         collided = self.world.step(left_radps, right_radps, SUBSTEPS_PER_ACTION)
         previous_distance_m = self._distance_m

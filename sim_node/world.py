@@ -35,8 +35,10 @@ Collision rule (both models): after every 10 ms physics step the robot is checke
 contact with the walls and obstacles (the ground does not count). A graze in the middle
 of an action is a collision even if the robot is clear again at its end; the action stops
 at the first contact (the episode ends there), so the reported pose is the contact pose.
-The queries are skipped for an action that starts farther from every obstacle than the
-robot can travel in it, where no contact is possible.
+The queries are skipped for the physics steps of an action that cannot reach anything yet:
+the footprint is a disc, so in ``i`` steps it moves at most ``i`` times a bound on the
+speed, and the exact clearance (:meth:`~sim_node.mazes.Maze.clearance_m`) at the action's
+start says from which step on a contact is possible.
 """
 
 import functools
@@ -145,8 +147,13 @@ class World:
         self._wheel_joints = [0, 1]
         angles = self.scan_angle_min + self.scan_angle_increment * np.arange(self.scan_rays)
         self._ray_directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self._ray_directions_list = self._ray_directions.tolist()
+        self._nan_scan = np.full(self.scan_rays, np.nan, dtype=np.float32)
         self._kinematic_pose = (0.0, 0.0, 0.0)
         self._kinematic_twist = (0.0, 0.0)
+        # (x, y, yaw, forward_mps, yaw_radps) of the physics model since the last step or
+        # reset; None until read (one pose and one velocity query per step, not one per use)
+        self._odometry: tuple | None = None
         self.reset(*self.maze.start_xy, self.maze.start_yaw)
 
     # -- building ---------------------------------------------------------------------
@@ -268,6 +275,7 @@ class World:
         for joint in self._wheel_joints:
             client.resetJointState(self._robot_id, joint, 0.0, 0.0)
         self._set_wheel_speeds(0.0, 0.0)
+        self._odometry = None
         self._kinematic_pose = (float(x), float(y), wrap_angle(float(yaw)))
         self._kinematic_twist = (0.0, 0.0)
 
@@ -292,21 +300,46 @@ class World:
         """
         if self.drive_model == 'kinematic':
             return self._step_kinematic(float(left_radps), float(right_radps), int(substeps))
+        substeps = int(substeps)
         self._set_wheel_speeds(float(left_radps), float(right_radps))
-        linear_mps = abs(self.velocity()[0])
-        reach_m = (max(linear_mps, self.drive.linear_speed_max_mps) * substeps * PHYSICS_DT_S
-                   * _REACH_FACTOR + _REACH_SLACK_M)
-        check_contacts = self._clearance_m() <= reach_m
+        # The robot may still be faster than the new command (decelerating); the factor
+        # covers the motors' overshoot.
+        speed_bound_mps = (max(abs(self.velocity()[0]), self.drive.linear_speed_max_mps)
+                           * _REACH_FACTOR)
+        first_query = self._first_reachable_substep(speed_bound_mps, substeps)
+        self._odometry = None
         # Bound methods in locals: this loop is the simulator's hot path.
         step_simulation = self._client.stepSimulation
         contact_points = self._client.getContactPoints
         robot_id, obstacles_id = self._robot_id, self._obstacles_id
-        for _ in range(int(substeps)):
+        for index in range(substeps):
             step_simulation()
-            self.sim_time_s += PHYSICS_DT_S
-            if check_contacts and self._touching(contact_points(robot_id, obstacles_id)):
+            if index >= first_query and self._touching(contact_points(robot_id, obstacles_id)):
+                self.sim_time_s += (index + 1) * PHYSICS_DT_S
                 return True
+        self.sim_time_s += substeps * PHYSICS_DT_S
         return False
+
+    def _first_reachable_substep(self, speed_bound_mps: float, substeps: int) -> int:
+        """
+        Index of the first physics step of an action in which a contact is possible.
+
+        The footprint is a disc about ``base_link``, so turning does not move it; in
+        ``i + 1`` steps it moves at most ``(i + 1) * step_reach_m``. Steps before the
+        returned index cannot touch anything, so their contact queries are skipped
+        (``substeps``, past the last step, for an action that cannot reach anything).
+
+        :param speed_bound_mps: bound on the robot's speed during the action (m/s)
+        :param substeps: physics steps in the action
+        :return: 0-based index of the first step whose contacts must be queried
+        """
+        step_reach_m = speed_bound_mps * PHYSICS_DT_S
+        gap_m = self._clearance_m() - _REACH_SLACK_M
+        if gap_m <= step_reach_m:
+            return 0
+        if step_reach_m <= 0.0:
+            return substeps  # standing (kinematic spin in place) clear of everything
+        return min(substeps, math.ceil(gap_m / step_reach_m) - 1)
 
     @staticmethod
     def _touching(points) -> bool:
@@ -340,23 +373,25 @@ class World:
         self._kinematic_twist = (linear_mps, angular_radps)
         start = self._kinematic_pose
         duration_s = substeps * PHYSICS_DT_S
-        if self._clearance_m() > abs(linear_mps) * duration_s + _REACH_SLACK_M:
+        first_query = self._first_reachable_substep(abs(linear_mps), substeps)  # exact speed
+        if first_query >= substeps:
             self._kinematic_pose = self._arc_pose(start, linear_mps, angular_radps, duration_s)
             self.sim_time_s += duration_s
             return False
         client = self._client
         height_m = drive.wheel_radius_m
-        for index in range(1, substeps + 1):
+        for index in range(first_query + 1, substeps + 1):
             pose = self._arc_pose(start, linear_mps, angular_radps, index * PHYSICS_DT_S)
             self._kinematic_pose = pose
-            self.sim_time_s += PHYSICS_DT_S
             client.resetBasePositionAndOrientation(
                 self._robot_id, [pose[0], pose[1], height_m],
                 [0.0, 0.0, math.sin(pose[2] / 2.0), math.cos(pose[2] / 2.0)])
             client.performCollisionDetection()
             if self._touching(client.getContactPoints(self._robot_id, self._obstacles_id)):
                 self._kinematic_twist = (0.0, 0.0)  # the bumper stops the robot
+                self.sim_time_s += index * PHYSICS_DT_S
                 return True
+        self.sim_time_s += duration_s
         return False
 
     # -- sensing ----------------------------------------------------------------------
@@ -365,19 +400,26 @@ class World:
         """Return the robot pose (x_m, y_m, yaw_rad) of ``base_link`` in the world frame."""
         if self.drive_model == 'kinematic':
             return self._kinematic_pose
-        position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
-        x, y, z, w = orientation
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        return float(position[0]), float(position[1]), yaw
+        return self._read_odometry()[:3]
 
     def velocity(self) -> tuple[float, float]:
         """Return (linear_mps, angular_radps) in the body frame, as odometry's twist reports."""
         if self.drive_model == 'kinematic':
             return self._kinematic_twist
-        linear, angular = self._client.getBaseVelocity(self._robot_id)
-        yaw = self.pose()[2]
-        forward_mps = linear[0] * math.cos(yaw) + linear[1] * math.sin(yaw)
-        return float(forward_mps), float(angular[2])
+        return self._read_odometry()[3:]
+
+    def _read_odometry(self) -> tuple[float, float, float, float, float]:
+        """(x_m, y_m, yaw_rad, forward_mps, yaw_radps) of the physics model, read once per step."""
+        if self._odometry is None:
+            client, robot_id = self._client, self._robot_id
+            position, orientation = client.getBasePositionAndOrientation(robot_id)
+            linear, angular = client.getBaseVelocity(robot_id)
+            qx, qy, qz, qw = orientation
+            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            forward_mps = linear[0] * math.cos(yaw) + linear[1] * math.sin(yaw)
+            self._odometry = (float(position[0]), float(position[1]), yaw,
+                              float(forward_mps), float(angular[2]))
+        return self._odometry
 
     def scan(self, ray_indices=None) -> np.ndarray:
         """
@@ -394,28 +436,31 @@ class World:
         """
         x, y, yaw = self.pose()
         cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+        max_range_m = self.max_range_m
         if ray_indices is None:
             directions = self._ray_directions
+            rays_to = np.empty((self.scan_rays, 3))
+            rays_to[:, 0] = x + max_range_m * (directions[:, 0] * cos_yaw
+                                                - directions[:, 1] * sin_yaw)
+            rays_to[:, 1] = y + max_range_m * (directions[:, 0] * sin_yaw
+                                                + directions[:, 1] * cos_yaw)
+            rays_to[:, 2] = LIDAR_HEIGHT_M
+            rays_to = rays_to.tolist()
         else:
-            ray_indices = np.asarray(ray_indices, dtype=np.int64)
-            directions = self._ray_directions[ray_indices]
-        n_cast = directions.shape[0]
-        rays = np.empty((2, n_cast, 3))  # (from/to, ray, xyz)
-        rays[0, :, 0], rays[0, :, 1] = x, y
-        rays[1, :, 0] = x + self.max_range_m * (directions[:, 0] * cos_yaw
-                                                 - directions[:, 1] * sin_yaw)
-        rays[1, :, 1] = y + self.max_range_m * (directions[:, 0] * sin_yaw
-                                                 + directions[:, 1] * cos_yaw)
-        rays[:, :, 2] = LIDAR_HEIGHT_M
+            # A few rays (the environment's three): plain floats, the same IEEE operations
+            # as the array expression above, so the same endpoints bit for bit.
+            ray_indices = [int(index) for index in ray_indices]
+            rays_to = [[x + max_range_m * (dx * cos_yaw - dy * sin_yaw),
+                        y + max_range_m * (dx * sin_yaw + dy * cos_yaw), LIDAR_HEIGHT_M]
+                       for dx, dy in (self._ray_directions_list[i] for i in ray_indices)]
+        rays_from = [[x, y, LIDAR_HEIGHT_M]] * len(rays_to)
         # One thread: worker threads cost more than they save for a few hundred rays
         # and would compete with training processes for the cores.
-        results = self._client.rayTestBatch(rays[0].tolist(), rays[1].tolist(), numThreads=1)
-        fractions = np.fromiter((hit[2] if hit[0] >= 0 else np.inf for hit in results),
-                                dtype=np.float64, count=n_cast)
-        ranges = fractions * self.max_range_m
+        results = self._client.rayTestBatch(rays_from, rays_to, numThreads=1)
+        ranges = [hit[2] * max_range_m if hit[0] >= 0 else math.inf for hit in results]
         if ray_indices is None:
-            return ranges.astype(np.float32)
-        scan = np.full(self.scan_rays, np.nan, dtype=np.float32)
+            return np.array(ranges, dtype=np.float32)
+        scan = self._nan_scan.copy()
         scan[ray_indices] = ranges
         return scan
 

@@ -182,6 +182,45 @@ def test_obs_equals_full_scan_features(env3):
             env3.reset()
 
 
+def test_scan_of_some_rays_equals_the_full_scan_there():
+    # The environment casts its three rays through a float path, the node the full scan
+    # through numpy: the same endpoints and ranges, bit for bit, at any pose.
+    world = World('5x5')
+    try:
+        rng = np.random.default_rng(2)
+        for x, y, yaw in zip(rng.uniform(0.3, 4.7, 8), rng.uniform(0.3, 4.7, 8),
+                             rng.uniform(-math.pi, math.pi, 8)):
+            world.reset(x, y, yaw)
+            indices = np.sort(rng.choice(360, 5, replace=False))
+            full = world.scan()
+            some = world.scan(indices)
+            np.testing.assert_array_equal(some[indices], full[indices])
+            assert np.isnan(np.delete(some, indices)).all()
+    finally:
+        world.close()
+
+
+def test_pose_and_velocity_follow_every_step_and_reset():
+    # World reads the pose and velocity once per step and caches them: the cache must
+    # never hand out the state before a step or a reset.
+    world = World('5x5')
+    client = world._client
+    try:
+        for wheels in ((10.0, 10.0), (0.0, 10.0), (4.0, 7.0)):
+            world.step(*wheels)
+            position, orientation = client.getBasePositionAndOrientation(world._robot_id)
+            yaw = client.getEulerFromQuaternion(orientation)[2]
+            assert world.pose() == pytest.approx((position[0], position[1], yaw), abs=1e-12)
+            linear, angular = client.getBaseVelocity(world._robot_id)
+            forward = linear[0] * math.cos(yaw) + linear[1] * math.sin(yaw)
+            assert world.velocity() == pytest.approx((forward, angular[2]), abs=1e-12)
+        world.reset(2.5, 4.0, 1.0)
+        assert world.pose() == pytest.approx((2.5, 4.0, 1.0), abs=1e-12)
+        assert world.velocity() == (0.0, 0.0)
+    finally:
+        world.close()
+
+
 def test_physics_facts_match_the_predecessor():
     # Issue and FINDINGS: full speed ~0.175-0.18 m per action; (5, -5) ~44 degrees; a
     # one-wheel turn ~0.76-0.78 rad per action (after the first, accelerating, action).
