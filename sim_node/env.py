@@ -80,7 +80,7 @@ class MazeEnv(gymnasium.Env):
     to 1.0), ``max_steps``, ``reward`` (:class:`~qrl_nav.reward.RewardConfig`),
     ``start_noise_m``, ``start_noise_yaw_rad``, ``render_mode`` (None or 'rgb_array'),
     ``drive`` (:class:`~qrl_nav.kinematics.DiffDrive`), ``drive_model`` (``'physics'``:
-    wheels under Bullet velocity control, or ``'kinematic'``: ideal wheels, ~8x faster;
+    wheels under Bullet velocity control, or ``'kinematic'``: ideal wheels, ~9x faster;
     see :mod:`sim_node.world`).
 
     ``info`` holds ``success``, ``collision``, ``distance_m``, ``pose`` (x, y, yaw),

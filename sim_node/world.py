@@ -28,7 +28,7 @@ Drive models (``drive_model``):
   action; a one-wheel turn 0.76 rad per action).
 - ``'kinematic'``: ideal wheels: every 10 ms the robot is put on the exact
   differential-drive arc of the commanded wheel speeds (0.175 m per full-speed action
-  from the first one), Bullet only finds contacts and casts rays. About 8x faster; no
+  from the first one), Bullet only finds contacts and casts rays. About 9x faster; no
   acceleration, no slip.
 
 Collision rule (both models): after every 10 ms physics step the robot is checked for
@@ -38,7 +38,16 @@ at the first contact (the episode ends there), so the reported pose is the conta
 The queries are skipped for the physics steps of an action that cannot reach anything yet:
 the footprint is a disc, so in ``i`` steps it moves at most ``i`` times a bound on the
 speed, and the exact clearance (:meth:`~sim_node.mazes.Maze.clearance_m`) at the action's
-start says from which step on a contact is possible.
+start says from which step on a contact is possible. Bullet reports the contacts it found
+at the start of a step, so a touch is reported one physics step after it happens (the
+robot is then up to 3.5 mm into the obstacle at full speed).
+
+Cost (physics model, 3x3, random actions; callgrind instruction counts): 90 % of an
+environment step is inside Bullet's ``stepSimulation``, and 80 % of that is the
+multibody constraint solve: four ground contacts (two wheels, two casters) of three rows
+each plus the two wheel motors, five iterations, each row an articulated-body solve to
+set up. Python around it (pose, clearance, contact queries, three rays) is the other
+10 %. A reset builds a fresh robot body: 1.3 M instructions, a seventh of one action.
 """
 
 import functools
@@ -70,10 +79,19 @@ FRICTION = 1.0
 # 0.1686 m in the first action, a one-wheel turn 0.7597 vs 0.7609 rad) and leave the
 # calibration unchanged (same steps, returns within 0.01), at 40 % of the cost.
 SOLVER_ITERATIONS = 5
+# Bullet's default is 0.02 m: a rolling wheel's old contact points stay in its manifold
+# until they are 2 cm away (three per wheel while rolling straight instead of one), and
+# each costs the solver three rows, an articulated-body solve each to set up. 1 mm drops
+# them at once (with random actions 5.5 points a physics step instead of 7.3; 4, one per
+# wheel and caster, rolling straight): 20 % fewer instructions a step; at 50 iterations
+# the motion is the same to 0.06 mm and 0.4 mrad per action, at 5 it moves an action by
+# 0.8 mm and 4 mrad on average (less than 5 iterations' own error against 50: 1.7 mm,
+# 12 mrad). A process-wide Bullet setting (every World sets the same value).
+CONTACT_BREAKING_THRESHOLD_M = 0.001
 DRIVE_MODELS = ('physics', 'kinematic')
-# Contact queries are skipped for an action when the robot's clearance exceeds the
-# farthest it can get in that action (speed bound x duration x this factor + slack):
-# no contact is possible then, so the rule "checked every physics step" still holds.
+# Contact queries are skipped for the physics steps that cannot reach anything yet
+# (step index x speed bound x this factor + slack < clearance at the action's start),
+# so the rule "checked after every physics step" still holds.
 _REACH_FACTOR = 1.25
 _REACH_SLACK_M = 0.02
 _DEFAULT_DRIVE = DiffDrive()
@@ -120,7 +138,7 @@ class World:
         :param drive: robot geometry and wheel-speed bounds
         :param drive_model: ``'physics'`` (wheels under Bullet velocity control, the
             robot moved by tyre friction) or ``'kinematic'`` (ideal wheels: the exact
-            differential-drive arc, Bullet used for contacts and rays only; ~8x faster)
+            differential-drive arc, Bullet used for contacts and rays only; ~9x faster)
         """
         if drive_model not in DRIVE_MODELS:
             raise ValueError(f'drive_model {drive_model!r} is not one of {DRIVE_MODELS}')
@@ -139,7 +157,9 @@ class World:
         self._client = _Client()
         self._client.setTimeStep(PHYSICS_DT_S)
         self._client.setGravity(0.0, 0.0, -9.81)
-        self._client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
+        self._client.setPhysicsEngineParameter(
+            numSolverIterations=SOLVER_ITERATIONS,
+            contactBreakingThreshold=CONTACT_BREAKING_THRESHOLD_M)
         self._ground_id = self._build_ground()
         self._obstacles_id = self._build_obstacles()
         self._robot_shapes = self._build_robot_shapes()
