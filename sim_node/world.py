@@ -48,6 +48,9 @@ multibody constraint solve: four ground contacts (two wheels, two casters) of th
 each plus the two wheel motors, five iterations, each row an articulated-body solve to
 set up. Python around it (pose, clearance, contact queries, three rays) is the other
 10 %. A reset builds a fresh robot body: 1.3 M instructions, a seventh of one action.
+
+(About 500 lines, over the house's 400: one class around one Bullet client that builds,
+steps and senses; the body builders, ``_build_*``, are the piece to split off.)
 """
 
 import functools
