@@ -80,7 +80,7 @@ class MazeEnv(gymnasium.Env):
     to 1.0), ``max_steps``, ``reward`` (:class:`~qrl_nav.mdp.reward.RewardConfig`),
     ``start_noise_m``, ``start_noise_yaw_rad``, ``render_mode`` (None or 'rgb_array'),
     ``drive`` (:class:`~qrl_nav.mdp.kinematics.DiffDrive`), ``drive_model`` (``'physics'``:
-    wheels under Bullet velocity control, or ``'kinematic'``: ideal wheels, ~8x faster;
+    wheels under Bullet velocity control, or ``'kinematic'``: ideal wheels, ~9x faster;
     see :mod:`sim_node.world`).
 
     ``info`` holds ``success``, ``collision``, ``distance_m``, ``pose`` (x, y, yaw),
@@ -125,6 +125,7 @@ class MazeEnv(gymnasium.Env):
         low_speed = np.float32(drive.wheel_speed_min_radps)
         high_speed = np.float32(drive.wheel_speed_max_radps)
         self.action_space = spaces.Box(low_speed, high_speed, shape=(2,), dtype=np.float32)
+        self._wheel_bounds = (float(low_speed), float(high_speed))
         n_lidar = len(self.features.lidar_angles_rad)
         low = np.array([0.0] * n_lidar + [-math.pi, 0.0, 0.0], dtype=np.float32)
         high = np.array([1.0] * n_lidar + [math.pi, 1.0, 1.0], dtype=np.float32)
@@ -199,10 +200,13 @@ class MazeEnv(gymnasium.Env):
         wheels = np.asarray(action, dtype=np.float64).reshape(-1)
         if wheels.shape != (2,):
             raise ValueError(f'action must have 2 values (left, right), got {wheels.size}')
-        if np.isnan(wheels).any():
+        left_radps, right_radps = wheels.tolist()
+        if math.isnan(left_radps) or math.isnan(right_radps):
             raise ValueError(f'action contains NaN: {action!r}')
-        wheels = np.clip(wheels, self.action_space.low, self.action_space.high)
-        left_radps, right_radps = float(wheels[0]), float(wheels[1])
+        # The Box bounds as floats: the same values np.clip gives, without its overhead.
+        low_radps, high_radps = self._wheel_bounds
+        left_radps = min(max(left_radps, low_radps), high_radps)
+        right_radps = min(max(right_radps, low_radps), high_radps)
         self._last_wheels = (left_radps, right_radps)
         collided = self.world.step(left_radps, right_radps, SUBSTEPS_PER_ACTION)
         x, y, _ = self.world.pose()

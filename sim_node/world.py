@@ -28,15 +28,29 @@ Drive models (``drive_model``):
   action; a one-wheel turn 0.76 rad per action).
 - ``'kinematic'``: ideal wheels: every 10 ms the robot is put on the exact
   differential-drive arc of the commanded wheel speeds (0.175 m per full-speed action
-  from the first one), Bullet only finds contacts and casts rays. About 8x faster; no
+  from the first one), Bullet only finds contacts and casts rays. About 9x faster; no
   acceleration, no slip.
 
 Collision rule (both models): after every 10 ms physics step the robot is checked for
 contact with the walls and obstacles (the ground does not count). A graze in the middle
 of an action is a collision even if the robot is clear again at its end; the action stops
 at the first contact (the episode ends there), so the reported pose is the contact pose.
-The queries are skipped for an action that starts farther from every obstacle than the
-robot can travel in it, where no contact is possible.
+The queries are skipped for the physics steps of an action that cannot reach anything yet:
+the footprint is a disc, so in ``i`` steps it moves at most ``i`` times a bound on the
+speed, and the exact clearance (:meth:`~sim_node.mazes.Maze.clearance_m`) at the action's
+start says from which step on a contact is possible. Bullet reports the contacts it found
+at the start of a step, so a touch is reported one physics step after it happens (the
+robot is then up to 3.5 mm into the obstacle at full speed).
+
+Cost (physics model, 3x3, random actions; callgrind instruction counts): 90 % of an
+environment step is inside Bullet's ``stepSimulation``, and 80 % of that is the
+multibody constraint solve: four ground contacts (two wheels, two casters) of three rows
+each plus the two wheel motors, five iterations, each row an articulated-body solve to
+set up. Python around it (pose, clearance, contact queries, three rays) is the other
+10 %. A reset builds a fresh robot body: 1.3 M instructions, a seventh of one action.
+
+(About 500 lines, over the house's 400: one class around one Bullet client that builds,
+steps and senses; the body builders, ``_build_*``, are the piece to split off.)
 """
 
 import functools
@@ -68,10 +82,19 @@ FRICTION = 1.0
 # 0.1686 m in the first action, a one-wheel turn 0.7597 vs 0.7609 rad) and leave the
 # calibration unchanged (same steps, returns within 0.01), at 40 % of the cost.
 SOLVER_ITERATIONS = 5
+# Bullet's default is 0.02 m: a rolling wheel's old contact points stay in its manifold
+# until they are 2 cm away (three per wheel while rolling straight instead of one), and
+# each costs the solver three rows, an articulated-body solve each to set up. 1 mm drops
+# them at once (with random actions 5.5 points a physics step instead of 7.3; 4, one per
+# wheel and caster, rolling straight): 20 % fewer instructions a step; at 50 iterations
+# the motion is the same to 0.06 mm and 0.4 mrad per action, at 5 it moves an action by
+# 0.8 mm and 4 mrad on average (less than 5 iterations' own error against 50: 1.7 mm,
+# 12 mrad). A process-wide Bullet setting (every World sets the same value).
+CONTACT_BREAKING_THRESHOLD_M = 0.001
 DRIVE_MODELS = ('physics', 'kinematic')
-# Contact queries are skipped for an action when the robot's clearance exceeds the
-# farthest it can get in that action (speed bound x duration x this factor + slack):
-# no contact is possible then, so the rule "checked every physics step" still holds.
+# Contact queries are skipped for the physics steps that cannot reach anything yet
+# (step index x speed bound x this factor + slack < clearance at the action's start),
+# so the rule "checked after every physics step" still holds.
 _REACH_FACTOR = 1.25
 _REACH_SLACK_M = 0.02
 _DEFAULT_DRIVE = DiffDrive()
@@ -87,6 +110,13 @@ class _Client:
 
     def __init__(self) -> None:
         self.client_id = pybullet.connect(pybullet.DIRECT)
+        # DIRECT mode still runs the built-in TinyRenderer, which builds a visual mesh
+        # (a convex hull per cylinder) for every new body: 90 % of a reset's cost. Nothing
+        # here renders (rays are collision queries), so unload it; loadPlugin of a loaded
+        # plugin's name returns its id (-1 where the build has none).
+        renderer_id = pybullet.loadPlugin('tinyRendererPlugin', physicsClientId=self.client_id)
+        if renderer_id >= 0:
+            pybullet.unloadPlugin(renderer_id, physicsClientId=self.client_id)
 
     def __getattr__(self, name: str):
         function = getattr(pybullet, name)
@@ -111,7 +141,7 @@ class World:
         :param drive: robot geometry and wheel-speed bounds
         :param drive_model: ``'physics'`` (wheels under Bullet velocity control, the
             robot moved by tyre friction) or ``'kinematic'`` (ideal wheels: the exact
-            differential-drive arc, Bullet used for contacts and rays only; ~8x faster)
+            differential-drive arc, Bullet used for contacts and rays only; ~9x faster)
         """
         if drive_model not in DRIVE_MODELS:
             raise ValueError(f'drive_model {drive_model!r} is not one of {DRIVE_MODELS}')
@@ -130,7 +160,9 @@ class World:
         self._client = _Client()
         self._client.setTimeStep(PHYSICS_DT_S)
         self._client.setGravity(0.0, 0.0, -9.81)
-        self._client.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS)
+        self._client.setPhysicsEngineParameter(
+            numSolverIterations=SOLVER_ITERATIONS,
+            contactBreakingThreshold=CONTACT_BREAKING_THRESHOLD_M)
         self._ground_id = self._build_ground()
         self._obstacles_id = self._build_obstacles()
         self._robot_shapes = self._build_robot_shapes()
@@ -138,8 +170,13 @@ class World:
         self._wheel_joints = [0, 1]
         angles = self.scan_angle_min + self.scan_angle_increment * np.arange(self.scan_rays)
         self._ray_directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self._ray_directions_list = self._ray_directions.tolist()
+        self._nan_scan = np.full(self.scan_rays, np.nan, dtype=np.float32)
         self._kinematic_pose = (0.0, 0.0, 0.0)
         self._kinematic_twist = (0.0, 0.0)
+        # (x, y, yaw, forward_mps, yaw_radps) of the physics model since the last step or
+        # reset; None until read (one pose and one velocity query per step, not one per use)
+        self._odometry: tuple | None = None
         self.reset(*self.maze.start_xy, self.maze.start_yaw)
 
     # -- building ---------------------------------------------------------------------
@@ -261,6 +298,7 @@ class World:
         for joint in self._wheel_joints:
             client.resetJointState(self._robot_id, joint, 0.0, 0.0)
         self._set_wheel_speeds(0.0, 0.0)
+        self._odometry = None
         self._kinematic_pose = (float(x), float(y), wrap_angle(float(yaw)))
         self._kinematic_twist = (0.0, 0.0)
 
@@ -285,21 +323,46 @@ class World:
         """
         if self.drive_model == 'kinematic':
             return self._step_kinematic(float(left_radps), float(right_radps), int(substeps))
+        substeps = int(substeps)
         self._set_wheel_speeds(float(left_radps), float(right_radps))
-        linear_mps = abs(self.velocity()[0])
-        reach_m = (max(linear_mps, self.drive.linear_speed_max_mps) * substeps * PHYSICS_DT_S
-                   * _REACH_FACTOR + _REACH_SLACK_M)
-        check_contacts = self._clearance_m() <= reach_m
+        # The robot may still be faster than the new command (decelerating); the factor
+        # covers the motors' overshoot.
+        speed_bound_mps = (max(abs(self.velocity()[0]), self.drive.linear_speed_max_mps)
+                           * _REACH_FACTOR)
+        first_query = self._first_reachable_substep(speed_bound_mps, substeps)
+        self._odometry = None
         # Bound methods in locals: this loop is the simulator's hot path.
         step_simulation = self._client.stepSimulation
         contact_points = self._client.getContactPoints
         robot_id, obstacles_id = self._robot_id, self._obstacles_id
-        for _ in range(int(substeps)):
+        for index in range(substeps):
             step_simulation()
-            self.sim_time_s += PHYSICS_DT_S
-            if check_contacts and self._touching(contact_points(robot_id, obstacles_id)):
+            if index >= first_query and self._touching(contact_points(robot_id, obstacles_id)):
+                self.sim_time_s += (index + 1) * PHYSICS_DT_S
                 return True
+        self.sim_time_s += substeps * PHYSICS_DT_S
         return False
+
+    def _first_reachable_substep(self, speed_bound_mps: float, substeps: int) -> int:
+        """
+        Index of the first physics step of an action in which a contact is possible.
+
+        The footprint is a disc about ``base_link``, so turning does not move it; in
+        ``i + 1`` steps it moves at most ``(i + 1) * step_reach_m``. Steps before the
+        returned index cannot touch anything, so their contact queries are skipped
+        (``substeps``, past the last step, for an action that cannot reach anything).
+
+        :param speed_bound_mps: bound on the robot's speed during the action (m/s)
+        :param substeps: physics steps in the action
+        :return: 0-based index of the first step whose contacts must be queried
+        """
+        step_reach_m = speed_bound_mps * PHYSICS_DT_S
+        gap_m = self._clearance_m() - _REACH_SLACK_M
+        if gap_m <= step_reach_m:
+            return 0
+        if step_reach_m <= 0.0:
+            return substeps  # standing (kinematic spin in place) clear of everything
+        return min(substeps, math.ceil(gap_m / step_reach_m) - 1)
 
     @staticmethod
     def _touching(points) -> bool:
@@ -333,23 +396,25 @@ class World:
         self._kinematic_twist = (linear_mps, angular_radps)
         start = self._kinematic_pose
         duration_s = substeps * PHYSICS_DT_S
-        if self._clearance_m() > abs(linear_mps) * duration_s + _REACH_SLACK_M:
+        first_query = self._first_reachable_substep(abs(linear_mps), substeps)  # exact speed
+        if first_query >= substeps:
             self._kinematic_pose = self._arc_pose(start, linear_mps, angular_radps, duration_s)
             self.sim_time_s += duration_s
             return False
         client = self._client
         height_m = drive.wheel_radius_m
-        for index in range(1, substeps + 1):
+        for index in range(first_query + 1, substeps + 1):
             pose = self._arc_pose(start, linear_mps, angular_radps, index * PHYSICS_DT_S)
             self._kinematic_pose = pose
-            self.sim_time_s += PHYSICS_DT_S
             client.resetBasePositionAndOrientation(
                 self._robot_id, [pose[0], pose[1], height_m],
                 [0.0, 0.0, math.sin(pose[2] / 2.0), math.cos(pose[2] / 2.0)])
             client.performCollisionDetection()
             if self._touching(client.getContactPoints(self._robot_id, self._obstacles_id)):
                 self._kinematic_twist = (0.0, 0.0)  # the bumper stops the robot
+                self.sim_time_s += index * PHYSICS_DT_S
                 return True
+        self.sim_time_s += duration_s
         return False
 
     # -- sensing ----------------------------------------------------------------------
@@ -358,19 +423,26 @@ class World:
         """Return the robot pose (x_m, y_m, yaw_rad) of ``base_link`` in the world frame."""
         if self.drive_model == 'kinematic':
             return self._kinematic_pose
-        position, orientation = self._client.getBasePositionAndOrientation(self._robot_id)
-        x, y, z, w = orientation
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        return float(position[0]), float(position[1]), yaw
+        return self._read_odometry()[:3]
 
     def velocity(self) -> tuple[float, float]:
         """Return (linear_mps, angular_radps) in the body frame, as odometry's twist reports."""
         if self.drive_model == 'kinematic':
             return self._kinematic_twist
-        linear, angular = self._client.getBaseVelocity(self._robot_id)
-        yaw = self.pose()[2]
-        forward_mps = linear[0] * math.cos(yaw) + linear[1] * math.sin(yaw)
-        return float(forward_mps), float(angular[2])
+        return self._read_odometry()[3:]
+
+    def _read_odometry(self) -> tuple[float, float, float, float, float]:
+        """(x_m, y_m, yaw_rad, forward_mps, yaw_radps) of the physics model, read once per step."""
+        if self._odometry is None:
+            client, robot_id = self._client, self._robot_id
+            position, orientation = client.getBasePositionAndOrientation(robot_id)
+            linear, angular = client.getBaseVelocity(robot_id)
+            qx, qy, qz, qw = orientation
+            yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+            forward_mps = linear[0] * math.cos(yaw) + linear[1] * math.sin(yaw)
+            self._odometry = (float(position[0]), float(position[1]), yaw,
+                              float(forward_mps), float(angular[2]))
+        return self._odometry
 
     def scan(self, ray_indices=None) -> np.ndarray:
         """
@@ -387,28 +459,31 @@ class World:
         """
         x, y, yaw = self.pose()
         cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+        max_range_m = self.max_range_m
         if ray_indices is None:
             directions = self._ray_directions
+            rays_to = np.empty((self.scan_rays, 3))
+            rays_to[:, 0] = x + max_range_m * (directions[:, 0] * cos_yaw
+                                                - directions[:, 1] * sin_yaw)
+            rays_to[:, 1] = y + max_range_m * (directions[:, 0] * sin_yaw
+                                                + directions[:, 1] * cos_yaw)
+            rays_to[:, 2] = LIDAR_HEIGHT_M
+            rays_to = rays_to.tolist()
         else:
-            ray_indices = np.asarray(ray_indices, dtype=np.int64)
-            directions = self._ray_directions[ray_indices]
-        n_cast = directions.shape[0]
-        rays = np.empty((2, n_cast, 3))  # (from/to, ray, xyz)
-        rays[0, :, 0], rays[0, :, 1] = x, y
-        rays[1, :, 0] = x + self.max_range_m * (directions[:, 0] * cos_yaw
-                                                 - directions[:, 1] * sin_yaw)
-        rays[1, :, 1] = y + self.max_range_m * (directions[:, 0] * sin_yaw
-                                                 + directions[:, 1] * cos_yaw)
-        rays[:, :, 2] = LIDAR_HEIGHT_M
+            # A few rays (the environment's three): plain floats, the same IEEE operations
+            # as the array expression above, so the same endpoints bit for bit.
+            ray_indices = [int(index) for index in ray_indices]
+            rays_to = [[x + max_range_m * (dx * cos_yaw - dy * sin_yaw),
+                        y + max_range_m * (dx * sin_yaw + dy * cos_yaw), LIDAR_HEIGHT_M]
+                       for dx, dy in (self._ray_directions_list[i] for i in ray_indices)]
+        rays_from = [[x, y, LIDAR_HEIGHT_M]] * len(rays_to)
         # One thread: worker threads cost more than they save for a few hundred rays
         # and would compete with training processes for the cores.
-        results = self._client.rayTestBatch(rays[0].tolist(), rays[1].tolist(), numThreads=1)
-        fractions = np.fromiter((hit[2] if hit[0] >= 0 else np.inf for hit in results),
-                                dtype=np.float64, count=n_cast)
-        ranges = fractions * self.max_range_m
+        results = self._client.rayTestBatch(rays_from, rays_to, numThreads=1)
+        ranges = [hit[2] * max_range_m if hit[0] >= 0 else math.inf for hit in results]
         if ray_indices is None:
-            return ranges.astype(np.float32)
-        scan = np.full(self.scan_rays, np.nan, dtype=np.float32)
+            return np.array(ranges, dtype=np.float32)
+        scan = self._nan_scan.copy()
         scan[ray_indices] = ranges
         return scan
 
