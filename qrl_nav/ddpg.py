@@ -18,6 +18,9 @@ from torch.optim.optimizer import _get_scalar_dtype
 from qrl_nav.errors import ConfigError, check_keys
 
 NOISE_UNITS = ('wheel', 'action_scale')
+# What the actor loss -Q(s, a) feeds the critic for the actor's raw action a (see
+# actor_loss_action); docs/results/clip_study/ measures them.
+ACTOR_LOSS_CLIPS = ('clip', 'straight_through', 'invert', 'none')
 
 
 @dataclass
@@ -34,14 +37,24 @@ class DDPGConfig:
     exploration_noise: float = 1.0  # std of the Gaussian added to the actor's action
     noise_units: str = 'wheel'  # 'wheel': std in rad/s; 'action_scale': std x action_scale
     policy_frequency: int = 2  # actor and target updates every n-th critic update
-    # Clip the actor's actions to the wheel bounds where the critic judges them (TD target
-    # and actor loss), as the robot executes them; the paper is silent, and CleanRL's tanh
+    # Clip the actor's actions to the wheel bounds where the critic judges them (TD target,
+    # and the actor loss unless actor_loss_clip says otherwise), as the robot executes
+    # them; the paper is silent, and CleanRL's tanh
     # actor never leaves them. A no-op for tanh actors (c_*). A circuit actor's w * <Z>
     # leaves [-1, 1] once |w| > 1; unclipped, the critic extrapolates there and q_8_5 and
     # h_4_5 on 3x3 collapsed after learning (docs/results/).
     clip_actions: bool = True
+    # The actor loss's treatment of an action outside the bounds (ACTOR_LOSS_CLIPS, see
+    # actor_loss_action); unset, it follows clip_actions ('clip' or 'none'), so configs
+    # and checkpoints from before it keep their meaning.
+    actor_loss_clip: str | None = None
 
     def __post_init__(self) -> None:
+        if self.actor_loss_clip is None:
+            self.actor_loss_clip = 'clip' if self.clip_actions else 'none'
+        if self.actor_loss_clip not in ACTOR_LOSS_CLIPS:
+            raise ConfigError(f'ddpg.actor_loss_clip: {self.actor_loss_clip!r} is not one of '
+                              f'{list(ACTOR_LOSS_CLIPS)}')
         if self.noise_units not in NOISE_UNITS:
             raise ConfigError(
                 f'ddpg.noise_units: {self.noise_units!r} is not one of {list(NOISE_UNITS)}')
@@ -84,6 +97,69 @@ def clear_grads(params: Iterable[torch.Tensor]) -> None:
     """Drop every gradient (``zero_grad(set_to_none=True)`` without the optimiser's hooks)."""
     for param in params:
         param.grad = None
+
+
+class _InvertGradients(torch.autograd.Function):
+    """Clamp forward; backward, Hausknecht & Stone's (2016) inverting gradients."""
+
+    @staticmethod
+    def forward(ctx, action, low, high):  # noqa: ANN001, ANN205 (autograd's signature)
+        ctx.save_for_backward(action, low, high)
+        return torch.clamp(action, low, high)
+
+    @staticmethod
+    def backward(ctx, grad):  # noqa: ANN001, ANN205
+        action, low, high = ctx.saved_tensors
+        # grad is d(-Q)/da: negative where the critic asks for a larger action
+        room = torch.where(grad < 0, high - action, action - low) / (high - low)
+        return grad * room, None, None
+
+
+def actor_loss_action(action: torch.Tensor, low: torch.Tensor, high: torch.Tensor,
+                      mode: str) -> torch.Tensor:
+    """
+    Return the action the actor loss asks the critic about, for the actor's raw action.
+
+    - 'clip': clamp(a); no gradient reaches a component outside [low, high].
+    - 'straight_through': clamp(a) forward, identity backward: the critic's slope at the
+      bound reaches a, so a critic that prefers the inside pulls it back in.
+    - 'invert': clamp(a) forward; backward the gradient dQ/da times (high - a) / (high -
+      low) where it asks for a larger action, (a - low) / (high - low) where smaller
+      (Hausknecht & Stone 2016): it fades towards a bound and turns round beyond one.
+    - 'none': a itself; the critic extrapolates outside the bounds.
+
+    :param action: raw actor output, (..., action_dim)
+    :param low: lower bounds, broadcastable to action
+    :param high: upper bounds, broadcastable to action
+    :param mode: one of :data:`ACTOR_LOSS_CLIPS`
+    :return: the action for -Q(s, .), of action's shape
+    """
+    if mode == 'none':
+        return action
+    if mode == 'clip':
+        return torch.clamp(action, low, high)
+    if mode == 'straight_through':
+        return action + (torch.clamp(action, low, high) - action).detach()
+    if mode == 'invert':
+        return _InvertGradients.apply(action, low.expand_as(action), high.expand_as(action))
+    raise ConfigError(f'actor_loss_clip: {mode!r} is not one of {list(ACTOR_LOSS_CLIPS)}')
+
+
+def out_of_bounds(action: torch.Tensor, low: torch.Tensor,
+                  high: torch.Tensor) -> dict[str, list[float] | float]:
+    """
+    How far a batch of actions leaves the bounds, per network.
+
+    :param action: (B, action_dim), or (N, B, action_dim) for stacked networks
+    :return: ``charts/actor_out_of_bounds``: fraction of components outside [low, high];
+        ``charts/actor_overshoot``: mean distance outside them over all components (0
+        inside), in action units; floats, or lists of N floats
+    """
+    with torch.no_grad():
+        overshoot = (action - torch.clamp(action, low, high)).abs()
+        outside = (overshoot > 0).float()
+        return {'charts/actor_out_of_bounds': outside.mean(dim=(-2, -1)).tolist(),
+                'charts/actor_overshoot': overshoot.mean(dim=(-2, -1)).tolist()}
 
 
 class Adam(torch.optim.Adam):
@@ -195,14 +271,17 @@ class DDPG:
                 action = action + noise * self.noise_std
             return self.clip(action)
 
+    def bounds(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Return the actor's action bounds, action_bias -+ action_scale."""
+        return (self.actor.action_bias - self.actor.action_scale,
+                self.actor.action_bias + self.actor.action_scale)
+
     def clip(self, action: torch.Tensor) -> torch.Tensor:
         """Clamp actions to the actor's bounds, action_bias +- action_scale."""
-        low = self.actor.action_bias - self.actor.action_scale
-        high = self.actor.action_bias + self.actor.action_scale
-        return torch.clamp(action, low, high)
+        return torch.clamp(action, *self.bounds())
 
     def _judged(self, action: torch.Tensor) -> torch.Tensor:
-        """Return the action the critic is asked about: clipped if ``clip_actions`` is set."""
+        """Return the action the TD target asks about: clipped if ``clip_actions`` is set."""
         return self.clip(action) if self.config.clip_actions else action
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict:
@@ -234,7 +313,9 @@ class DDPG:
         metrics = {'losses/qf1_loss': qf1_losses.tolist(),
                    'losses/qf1_values': qf1_a_values.detach().mean(dim=(-2, -1)).tolist()}
         if self.updates % self.config.policy_frequency == 0:
-            actor_losses = -self.qf1(obs, self._judged(self.actor(obs))).mean(dim=(-2, -1))
+            action, bounds = self.actor(obs), self.bounds()
+            judged = actor_loss_action(action, *bounds, self.config.actor_loss_clip)
+            actor_losses = -self.qf1(obs, judged).mean(dim=(-2, -1))
             clear_grads(self._params['actor'])
             actor_losses.sum().backward()
             self.actor_optimizer.step()
@@ -242,6 +323,7 @@ class DDPG:
                 soft_update_params(self._params[f'{name}_target'], self._params[name],
                                    self.config.tau)
             metrics['losses/actor_loss'] = actor_losses.tolist()
+            metrics.update(out_of_bounds(action, *bounds))
         return metrics
 
     def state_dict(self) -> dict:

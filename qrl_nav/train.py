@@ -41,13 +41,13 @@ from qrl_nav.checkpoint import (
     save_policy,
     shipped_policies,
 )
-from qrl_nav.ddpg import DDPG, DDPGConfig
+from qrl_nav.ddpg import ACTOR_LOSS_CLIPS, DDPG, DDPGConfig
 from qrl_nav.errors import CheckpointError, ConfigError, check_keys
 from qrl_nav.models.quantum import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
 from qrl_nav.replay import ReplayBuffer
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
-                  'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s')
+                  'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s', 'actor_out_of_bounds')
 FEATURE_SCALINGS = ('raw', 'pi')
 
 
@@ -176,10 +176,11 @@ class Trainer:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         (self.out_dir / 'config.yaml').write_text(yaml.safe_dump(config.to_dict(),
                                                                 sort_keys=False))
-        log_exists = (self.out_dir / 'episodes.csv').exists()
+        log_fields = _log_fields(self.out_dir / 'episodes.csv')
         self.log_file = open(self.out_dir / 'episodes.csv', 'a', newline='')  # noqa: SIM115
-        self.log = csv.DictWriter(self.log_file, fieldnames=EPISODE_FIELDS)
-        if not log_exists:
+        self.log = csv.DictWriter(self.log_file, fieldnames=log_fields or EPISODE_FIELDS,
+                                  extrasaction='ignore')
+        if not log_fields:
             self.log.writeheader()
         self.next_checkpoint = (self.global_step // config.checkpoint_every + 1) \
             * config.checkpoint_every
@@ -214,7 +215,8 @@ class Trainer:
             'qf1_loss': _fmt(losses.get('losses/qf1_loss')),
             'actor_loss': _fmt(losses.get('losses/actor_loss')),
             'qf1_values': _fmt(losses.get('losses/qf1_values')),
-            'wall_s': round(self.wall_s, 2)})
+            'wall_s': round(self.wall_s, 2),
+            'actor_out_of_bounds': _fmt(losses.get('charts/actor_out_of_bounds'))})
         self.recent = (self.recent + [(self.episode_return, bool(info['success']))])[-20:]
         self.last_return = self.episode_return
         self.episode_return, self.episode_steps = 0.0, 0
@@ -288,8 +290,10 @@ class Trainer:
         state['config'].setdefault('ddpg', {}).setdefault('clip_actions', False)
         config = TrainConfig.from_dict(state['config'])
         for key, wanted in (expect or {}).items():
-            if wanted is not None and getattr(config, key) != wanted:
-                raise CheckpointError(f'{out_dir}: run has {key}={getattr(config, key)!r}, '
+            # 'ddpg.x' names a DDPGConfig field
+            owner, name = (config.ddpg, key[5:]) if key.startswith('ddpg.') else (config, key)
+            if wanted is not None and getattr(owner, name) != wanted:
+                raise CheckpointError(f'{out_dir}: run has {key}={getattr(owner, name)!r}, '
                                       f'the command asked for {wanted!r}')
         if steps is not None:
             config.steps = steps
@@ -319,6 +323,14 @@ class Trainer:
             trainer.obs, _ = trainer.env.reset()
         _truncate_log(out_dir / 'episodes.csv', trainer.episode)
         return trainer
+
+
+def _log_fields(path: Path) -> list[str] | None:
+    """Return an existing episode log's columns (older runs lack the last ones), or None."""
+    if not path.exists():
+        return None
+    with open(path, newline='') as handle:
+        return next(csv.reader(handle), None)
 
 
 def _truncate_log(path: Path, episodes: int) -> None:
@@ -399,6 +411,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--reward-variant')
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)
+    train.add_argument('--actor-loss-clip', choices=ACTOR_LOSS_CLIPS,
+                       help="the actor loss's treatment of an action outside the bounds "
+                            "(default: 'clip' with ddpg.clip_actions, else 'none')")
     train.add_argument('--compile', action='store_true', default=None,
                        help='torch.compile the PyTorch circuit simulator, the fallback where '
                             'the C kernel cannot be built (no C compiler)')
@@ -448,7 +463,7 @@ def _config_from_args(args: argparse.Namespace) -> TrainConfig:
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)
     ddpg = dict(values.get('ddpg', {}))
-    for key in ('learning_starts', 'exploration_noise'):
+    for key in ('learning_starts', 'exploration_noise', 'actor_loss_clip'):
         if getattr(args, key) is not None:
             ddpg[key] = getattr(args, key)
     values['ddpg'] = ddpg
@@ -468,6 +483,7 @@ def run_train(args: argparse.Namespace) -> int:
     if args.resume:
         expect = {key: getattr(args, key) for key in ('model', 'maze', 'seed', 'feature_scaling',
                                                       'circuit_actor_output')}
+        expect['ddpg.actor_loss_clip'] = args.actor_loss_clip
         trainer = Trainer.resume(args.resume, steps=args.steps, expect=expect)
         print(f'resuming {args.resume} at step {trainer.global_step}')
     else:
