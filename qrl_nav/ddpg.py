@@ -316,6 +316,7 @@ class DDPG:
             action, bounds = self.actor(obs), self.bounds()
             judged = actor_loss_action(action, *bounds, self.config.actor_loss_clip)
             actor_losses = -self.qf1(obs, judged).mean(dim=(-2, -1))
+            metrics.update(out_of_bounds(action, *bounds))  # before the step moves them
             clear_grads(self._params['actor'])
             actor_losses.sum().backward()
             self.actor_optimizer.step()
@@ -323,7 +324,6 @@ class DDPG:
                 soft_update_params(self._params[f'{name}_target'], self._params[name],
                                    self.config.tau)
             metrics['losses/actor_loss'] = actor_losses.tolist()
-            metrics.update(out_of_bounds(action, *bounds))
         return metrics
 
     def state_dict(self) -> dict:

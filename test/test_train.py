@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """End-to-end training: a tiny run, resume after SIGKILL, evaluation and error messages."""
 
+import csv
 import json
 from pathlib import Path
 import signal
@@ -63,8 +64,10 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
     resumed_actor, _ = load_policy(str(killed))
     assert torch.equal(flat_parameters(whole_actor), flat_parameters(resumed_actor))
 
-    def rows(run: Path) -> list[str]:  # every column but the wall time
-        return [line.rsplit(',', 1)[0] for line in (run / 'episodes.csv').read_text().split()]
+    def rows(run: Path) -> list[dict]:  # every column but the wall time
+        with open(run / 'episodes.csv', newline='') as handle:
+            return [{k: v for k, v in row.items() if k != 'wall_s'}
+                    for row in csv.DictReader(handle)]
     assert rows(whole) == rows(killed)
 
 
