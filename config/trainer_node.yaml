@@ -36,4 +36,5 @@ trainer_node:
       exploration_noise: 1.0   # unused here: agent_node adds the noise (its parameter)
       noise_units: 'wheel'
       policy_frequency: 2
-      clip_actions: true       # clip actor actions to the bounds in the TD target and actor loss
+      clip_actions: true       # clip actor actions to the bounds in the TD target
+      actor_loss_clip: 'clip'  # actor loss: clip, straight_through, invert or none (qrl_nav/ddpg.py)

@@ -13,7 +13,11 @@ their mean overshoot (rad/s, 0 inside, over all components) on
 - ``buffer``: where the run directory above ``policies/`` holds a ``checkpoint.pt``,
   the observations of its final replay buffer (the last 20,000 training states).
 
-Also the largest |output weight| of the actor. Usage (from the repository root)::
+``--slopes RUN ...`` instead tells, at a run's final checkpoint, how many out-of-bounds
+components the critic would pull back inside (:func:`inward_slopes`).
+
+Also the largest |output weight| of the actor, and which side the test actions leave
+on (``test_above``: the fraction of components above 10). Usage (from the repository root)::
 
     PYTHONPATH=$PWD python docs/results/clip_study/posthoc.py POLICY.pt ... --csv OUT.csv
 """
@@ -31,7 +35,8 @@ from qrl_nav.ddpg import out_of_bounds
 from qrl_nav.train import evaluate_actor, evaluation_config, make_env
 
 LOW, HIGH = torch.tensor(0.0), torch.tensor(10.0)
-FIELDS = ('policy', 'model', 'maze', 'steps', 'max_abs_w', 'test_oob', 'test_overshoot',
+FIELDS = ('policy', 'model', 'maze', 'steps', 'max_abs_w', 'test_oob', 'test_above',
+          'test_overshoot',
           'test_successes', 'random_oob', 'random_overshoot', 'buffer_oob', 'buffer_overshoot')
 
 
@@ -81,12 +86,41 @@ def buffer_states(policy_path: Path, steps: int | None) -> torch.Tensor | None:
     return torch.as_tensor(np.asarray(state['buffer']['obs']))  # its filled part
 
 
+def inward_slopes(run: Path) -> dict:
+    """
+    Count the out-of-bounds actions the final critic would pull back inside.
+
+    On the replay buffer's states: for every action component outside [0, 10], the sign of
+    dQ/da at the clipped action (what 'clip' shows the critic). Inward (dQ/da < 0 above
+    10, > 0 below 0) is where 'clip' leaves a component stuck that the critic would move.
+
+    :return: counts: components, outside, inward among them
+    """
+    from qrl_nav.train import TrainConfig, build_learner
+
+    state = load_file(run / 'checkpoint.pt', CHECKPOINT_FORMAT)
+    learner = build_learner(TrainConfig.from_dict(state['config']))
+    learner.load_state_dict(state['learner'])
+    obs = torch.as_tensor(np.asarray(state['buffer']['obs']))
+    with torch.no_grad():
+        raw = learner.actor(obs)
+    clipped = learner.clip(raw).requires_grad_(True)
+    learner.qf1(obs, clipped).sum().backward()
+    slope = clipped.grad
+    above, below = raw > HIGH, raw < LOW
+    inward = (above & (slope < 0)) | (below & (slope > 0))
+    return {'run': run.name, 'components': raw.numel(), 'outside': int((above | below).sum()),
+            'above': int(above.sum()), 'inward': int(inward.sum()),
+            'inward_above': int((inward & above).sum())}
+
+
 def measure(path: str, states_by_maze: dict) -> dict:
     actor, metadata = load_policy(path)
     config = evaluation_config(actor, metadata)
     recorder = Recorder(actor)
     result = evaluate_actor(recorder, config, config.eval_episodes)
-    test = out_of_bounds(torch.cat(recorder.actions), LOW, HIGH)
+    tested = torch.cat(recorder.actions)
+    test = out_of_bounds(tested, LOW, HIGH)
     if config.maze not in states_by_maze:
         states_by_maze[config.maze] = random_states(config)
     with torch.no_grad():
@@ -97,6 +131,7 @@ def measure(path: str, states_by_maze: dict) -> dict:
            'max_abs_w': max((p.abs().max().item() for p in outputs), default=float('nan')),
            'test_successes': result['successes'],
            'test_oob': test['charts/actor_out_of_bounds'],
+           'test_above': (tested > HIGH).float().mean().item(),  # of all components
            'test_overshoot': test['charts/actor_overshoot'],
            'random_oob': random['charts/actor_out_of_bounds'],
            'random_overshoot': random['charts/actor_overshoot']}
@@ -112,10 +147,16 @@ def measure(path: str, states_by_maze: dict) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('policies', nargs='+')
-    parser.add_argument('--csv', required=True)
+    parser.add_argument('policies', nargs='*')
+    parser.add_argument('--csv')
+    parser.add_argument('--slopes', nargs='+', metavar='RUN', default=[],
+                        help='instead: inward_slopes() of these run directories')
     args = parser.parse_args()
     torch.set_num_threads(1)
+    for run in args.slopes:
+        print(inward_slopes(Path(run)))
+    if not args.policies:
+        return
     states_by_maze, rows = {}, []
     for path in args.policies:
         row = measure(path, states_by_maze)
