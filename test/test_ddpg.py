@@ -296,7 +296,10 @@ def test_update_is_the_cleanrl_module_update(tau: float) -> None:
     theirs = CleanRLDDPG(theirs_actor, theirs_critic, tau=tau, policy_frequency=2)
     for step in range(8):
         batch = fixed_batch(seed=step)
-        assert ours.update(batch).keys() == theirs.update(batch).keys() | {'losses/qf1_values'}
+        # ours also logs the critic's mean Q, and how far actor updates leave the bounds
+        charts = {'charts/actor_out_of_bounds', 'charts/actor_overshoot'} if step % 2 else set()
+        assert ours.update(batch).keys() == (theirs.update(batch).keys()
+                                             | {'losses/qf1_values'} | charts)
     pairs = [(ours.actor, theirs.actor), (ours.qf1, theirs.qf1),
              (ours.actor_target, theirs.target_actor), (ours.qf1_target, theirs.qf1_target)]
     for mine, other in pairs:

@@ -6,6 +6,7 @@ Killed mid-way and resumed, a sweep ends where ``qrl-nav train`` ends; a failing
 reported without stopping the others; sweep files are validated before anything runs.
 """
 
+import csv
 import ipaddress
 import json
 import os
@@ -85,9 +86,11 @@ def sockets_of(pids: list[int]) -> list[tuple[str, str, str, int, str]]:
 
 
 # --- comparing runs ------------------------------------------------------------------
-def rows(run: Path) -> list[str]:
-    """Every column of episodes.csv but the last, wall_s."""
-    return [line.rsplit(',', 1)[0] for line in (run / 'episodes.csv').read_text().split()]
+def rows(run: Path) -> list[dict]:
+    """Every column of episodes.csv but wall_s (wall time)."""
+    with open(run / 'episodes.csv', newline='') as handle:
+        return [{key: value for key, value in row.items() if key != 'wall_s'}
+                for row in csv.DictReader(handle)]
 
 
 def scalars(run: Path) -> dict[str, list[tuple[int, float]]]:

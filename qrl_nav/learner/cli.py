@@ -8,6 +8,7 @@ from pathlib import Path
 from qrl_nav.errors import CheckpointError, ConfigError
 from qrl_nav.learner.checkpoint import load_policy, shipped_policies
 from qrl_nav.learner.config import TrainConfig
+from qrl_nav.learner.ddpg import ACTOR_LOSS_CLIPS
 from qrl_nav.learner.evaluation import (
     evaluate_actor,
     evaluate_checkpoints,
@@ -23,7 +24,7 @@ from qrl_nav.models.zoo import FEATURE_SCALINGS
 CONFIG_FLAGS = ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
                 'circuit_actor_output', 'circuit_layer0', 'circuit_encoding', 'reward_variant',
                 'compile')
-DDPG_FLAGS = ('learning_starts', 'exploration_noise')
+DDPG_FLAGS = ('learning_starts', 'exploration_noise', 'actor_loss_clip')
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
@@ -49,6 +50,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--reward-variant')
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)
+    train.add_argument('--actor-loss-clip', choices=ACTOR_LOSS_CLIPS,
+                       help="the actor loss's treatment of an action outside the bounds "
+                            "(default: 'clip' with ddpg.clip_actions, else 'none')")
     train.add_argument('--compile', action='store_true', default=None,
                        help='torch.compile the PyTorch circuit simulator, the fallback where '
                             'the C kernel cannot be built (no C compiler)')
@@ -126,7 +130,7 @@ def run_train(args: argparse.Namespace) -> int:
 
     if args.resume:
         out = Path(args.resume)
-        expect = {key: getattr(args, key, None) for key in RESUME_KEYS}
+        expect = {key: getattr(args, key.removeprefix('ddpg.'), None) for key in RESUME_KEYS}
         # A run trained to the end but stopped before its evaluation (a sweep killed there)
         # is only evaluated; one already evaluated stays an error.
         unevaluated = not args.no_eval and not (out / 'eval.json').exists()

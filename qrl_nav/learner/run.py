@@ -49,9 +49,9 @@ from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.learner.tensorboard import TensorBoardLog
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
-                  'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s')
+                  'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s', 'actor_out_of_bounds')
 # What a resumed run must share with the command that resumes it.
-RESUME_KEYS = ('model', 'maze', 'seed', *MODEL_OPTIONS)
+RESUME_KEYS = ('model', 'maze', 'seed', *MODEL_OPTIONS, 'ddpg.actor_loss_clip')
 RECENT_EPISODES = 20  # episodes behind the progress figures
 
 
@@ -103,13 +103,16 @@ class RunDir:
         :param episodes: episode rows to keep
         :return: (file, csv.DictWriter); the header is written to a new log
         """
+        fields = None
         if self.log_path.exists():
             lines = self.log_path.read_text().splitlines(keepends=True)
             self.log_path.write_text(''.join(lines[:1 + episodes]))
-        new = not self.log_path.exists()
+            # a run from before a column existed keeps its columns when resumed
+            fields = next(csv.reader(lines[:1]), None)
         handle = open(self.log_path, 'a', newline='')  # noqa: SIM115 (closed by the caller)
-        writer = csv.DictWriter(handle, fieldnames=EPISODE_FIELDS)
-        if new:
+        writer = csv.DictWriter(handle, fieldnames=fields or EPISODE_FIELDS,
+                                extrasaction='ignore')
+        if not fields:
             writer.writeheader()
         return handle, writer
 
@@ -159,13 +162,15 @@ def check_resumable(saved: TrainConfig, wanted: dict, source: str) -> None:
     Refuse to resume a run whose identity differs from what the command asked for.
 
     :param saved: the configuration in the checkpoint
-    :param wanted: ``{key: value}`` asked for (None: not asked); keys of RESUME_KEYS
+    :param wanted: ``{key: value}`` asked for (None: not asked); keys of RESUME_KEYS,
+        ``ddpg.<field>`` for a DDPGConfig field
     :param source: the checkpoint, for the message
     :raises CheckpointError: naming the first key that differs
     """
     for key, value in wanted.items():
-        if value is not None and getattr(saved, key) != value:
-            raise CheckpointError(f'{source}: run has {key}={getattr(saved, key)!r}, the '
+        owner, name = (saved.ddpg, key[5:]) if key.startswith('ddpg.') else (saved, key)
+        if value is not None and getattr(owner, name) != value:
+            raise CheckpointError(f'{source}: run has {key}={getattr(owner, name)!r}, the '
                                   f'command asked for {value!r}')
 
 
@@ -272,7 +277,8 @@ class Learning:
                'qf1_loss': _fmt(losses.get('losses/qf1_loss')),
                'actor_loss': _fmt(losses.get('losses/actor_loss')),
                'qf1_values': _fmt(losses.get('losses/qf1_values')),
-               'wall_s': round(self.wall_s, 2)}
+               'wall_s': round(self.wall_s, 2),
+               'actor_out_of_bounds': _fmt(losses.get('charts/actor_out_of_bounds'))}
         self._log_writer.writerow(row)
         self._log.flush()  # a killed run keeps every episode it logged
         self.recent = (self.recent + [(episode_return, bool(success))])[-RECENT_EPISODES:]

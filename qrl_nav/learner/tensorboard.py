@@ -14,7 +14,12 @@ at each step and at each episode's end; it writes, with the global step as x:
 | ``losses/qf1_loss`` | every 100 steps, once learning | the critic's last TD loss |
 | ``losses/qf1_values`` | every 100 steps, once learning | its mean Q of the batch |
 | ``losses/actor_loss`` | every 100 steps, once learning | the actor's last loss |
+| ``charts/actor_out_of_bounds`` | every 100 steps, once learning | actions outside the bounds |
+| ``charts/actor_overshoot`` | every 100 steps, once learning | their mean excess (rad/s) |
 | ``charts/SPS`` | every 100 steps | environment steps per second of wall time |
+
+The last two (not CleanRL's) are the last actor update's fraction of the batch's action
+components outside the wheel bounds and their mean distance outside (0 for tanh actors).
 
 Resuming: a run continued from its checkpoint at step S opens the writer with
 ``purge_step = S + 1``, so TensorBoard (and its ``EventAccumulator``) drops what an
@@ -31,7 +36,8 @@ from pathlib import Path
 LOSS_EVERY = 100
 """Steps between loss and SPS scalars (CleanRL's ``global_step % 100 == 0``)."""
 
-LOSS_TAGS = ('losses/qf1_loss', 'losses/qf1_values', 'losses/actor_loss')
+LOSS_TAGS = ('losses/qf1_loss', 'losses/qf1_values', 'losses/actor_loss',
+             'charts/actor_out_of_bounds', 'charts/actor_overshoot')
 
 
 class TensorBoardLog:

@@ -316,7 +316,8 @@ class TopicTrainer(Learning):
     def load_checkpoint(self) -> None:
         state = self.run_dir.load_checkpoint()
         path = str(self.run_dir.checkpoint_path)
-        wanted = {key: getattr(self.config, key) for key in RESUME_KEYS}
+        wanted = {key: (getattr(self.config.ddpg, key[5:]) if key.startswith('ddpg.')
+                        else getattr(self.config, key)) for key in RESUME_KEYS}
         check_resumable(load_run_config(state), wanted, path)
         if state['global_step'] >= self.config.steps:
             raise CheckpointError(f'{path}: run is finished ({state["global_step"]} of '
