@@ -18,18 +18,14 @@ are views), so checkpoints read and write as before.
 
 import copy
 import ctypes
-import hashlib
-import os
 from pathlib import Path
-import subprocess
-import tempfile
 import threading
 
 import torch
 from torch import nn
 from torch.optim.optimizer import _get_scalar_dtype
 
-from qrl_nav.models.kernel import cache_dir, compiler
+from qrl_nav.models.native import build_and_load, cpu_signature
 
 SOURCE = Path(__file__).resolve().parents[1] / 'models' / 'adam_kernel.c'  # models/*.c ships
 FLAGS = ('-O3', '-march=native', '-ffp-contract=off', '-std=c11', '-shared', '-fPIC')
@@ -104,23 +100,8 @@ def soft_update_flat(targets: list[FlatWeights], sources: list[FlatWeights],
 
 
 def _build() -> ctypes.CDLL:
-    cc = compiler()
-    if cc is None:
-        raise OSError('no C compiler')
-    version = subprocess.run([cc, '--version'], capture_output=True, text=True, check=False)
-    key = hashlib.sha256('\0'.join([SOURCE.read_text(), cc, version.stdout, *FLAGS,
-                                    os.uname().machine]).encode()).hexdigest()[:16]
-    path = cache_dir() / f'adam_kernel_{key}.so'
-    if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
-            built = Path(scratch) / path.name
-            result = subprocess.run([cc, *FLAGS, '-o', str(built), str(SOURCE), '-lm'],
-                                    capture_output=True, text=True, check=False)
-            if result.returncode != 0:
-                raise OSError(result.stderr.strip())
-            os.replace(built, path)
-    library = ctypes.CDLL(str(path))
+    """Build (once per machine) and load the C Adam from the private kernel cache."""
+    library = build_and_load('adam_kernel', SOURCE, [FLAGS], cpu_signature())
     library.qrl_adam.argtypes = ([ctypes.c_long] + [ctypes.c_void_p] * 4
                                  + [ctypes.c_float] * 6 + [ctypes.c_void_p])
     library.qrl_adam.restype = None
@@ -151,10 +132,25 @@ def _adam_torch(param: torch.Tensor, grad: torch.Tensor, exp_avg: torch.Tensor,
 def _adam_kernel(library: ctypes.CDLL, sqrt: int, param: torch.Tensor, grad: torch.Tensor,
                  exp_avg: torch.Tensor, exp_avg_sq: torch.Tensor, step: float, lr: float,
                  beta1: float, beta2: float, eps: float) -> None:
-    """:func:`_adam_torch` in one pass of the C kernel (contiguous float32 tensors)."""
+    """
+    :func:`_adam_torch` in one pass of the C kernel (contiguous float32 tensors).
+
+    :raises ValueError: unless the four tensors are contiguous float32 CPU tensors of one
+        size (C reads and writes ``param.numel()`` elements of each)
+    """
+    size = param.numel()
+    for name, tensor in (('param', param), ('grad', grad), ('exp_avg', exp_avg),
+                         ('exp_avg_sq', exp_avg_sq)):
+        if tensor.numel() != size:
+            raise ValueError(f'C Adam: {name} has {tensor.numel()} elements, expected {size} '
+                             "(param's)")
+        if (tensor.dtype != torch.float32 or tensor.device.type != 'cpu'
+                or not tensor.is_contiguous()):
+            raise ValueError(f'C Adam: {name} must be a contiguous float32 CPU tensor, got '
+                             f'{tensor.dtype} on {tensor.device}, strides {tensor.stride()}')
     step_size = lr / (1 - beta1 ** step)
     bias_correction2_sqrt = (1 - beta2 ** step) ** 0.5
-    library.qrl_adam(param.numel(), param.data_ptr(), grad.data_ptr(), exp_avg.data_ptr(),
+    library.qrl_adam(size, param.data_ptr(), grad.data_ptr(), exp_avg.data_ptr(),
                      exp_avg_sq.data_ptr(), 1 - beta1, beta2, 1 - beta2,
                      bias_correction2_sqrt, eps, -step_size, sqrt)
 

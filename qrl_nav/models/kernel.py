@@ -5,26 +5,35 @@ The circuit as one fused C kernel: forward and adjoint backward, loaded through 
 ``circuit_kernel.c`` simulates a whole batch per call with the samples in SIMD lanes and
 differentiates it by the adjoint method (see its header), encoding trigonometry included.
 It has no Python or torch dependency, so it builds in about two seconds with the system's
-C compiler; the library is
-built on first use for this machine (``-O3 -march=native``) and cached under
-``$QRL_NAV_CACHE`` (default ``~/.cache/qrl_nav``), keyed by the source, the flags, the
-compiler and the CPU, so a shared home directory never hands one CPU another's build.
+C compiler; the library is built on first use for this machine (``-O3 -march=native``) and
+cached under ``$QRL_NAV_CACHE`` (default ``~/.cache/qrl_nav``), keyed by the source, the
+flags, the compiler and the CPU, so a shared home directory never hands one CPU another's
+build. :mod:`~qrl_nav.models.native` builds and loads it, from a private cache only.
+
+C trusts the sizes it is given: every call checks the shape, dtype and layout of every
+array it passes against those sizes (:func:`_header`), so a wrong tensor is a ValueError
+naming it and the shape expected, never a read or write past a buffer.
 
 :class:`KernelCircuitFunction` makes it an autograd node: ``x, lambdas, weights,
 initial_weights -> <Z>``.
 """
 
 import ctypes
-import hashlib
-import os
 from pathlib import Path
-import platform
-import shutil
-import subprocess
-import tempfile
 import threading
 
 import torch
+
+from qrl_nav.models.native import (
+    NativeUnavailable,
+    build_and_load,
+    cache_dir,
+    compiler,
+    cpu_signature,
+)
+
+__all__ = ['KernelCircuitFunction', 'KernelUnavailable', 'available', 'cache_dir', 'compiler',
+           'library', 'simulate_kernel']
 
 SOURCE = Path(__file__).with_name('circuit_kernel.c')
 FLAGS = ('-O3', '-march=native', '-std=c11', '-shared', '-fPIC')
@@ -33,6 +42,7 @@ PORTABLE_FLAGS = ('-O3', '-std=c11', '-shared', '-fPIC')
 VARIANTS = {torch.float32: (), torch.float64: ('-DREAL_IS_DOUBLE',)}
 MAX_QUBITS = 30
 """The light cone travels as one int32 bit mask per layer."""
+MAX_C_INT = 2 ** 31 - 1
 _LIBRARIES: dict = {}
 _FAILURES: dict = {}
 _LOCK = threading.Lock()
@@ -42,75 +52,15 @@ class KernelUnavailable(RuntimeError):
     """The C kernel could not be built or loaded (no compiler, unsupported dtype, ...)."""
 
 
-def cache_dir() -> Path:
-    """Return where built libraries are kept (``$QRL_NAV_CACHE`` or ``~/.cache/qrl_nav``)."""
-    root = os.environ.get('QRL_NAV_CACHE')
-    if root:
-        return Path(root)
-    base = os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache'
-    return Path(base) / 'qrl_nav'
-
-
-def compiler() -> str | None:
-    """Return the C compiler to use: ``$CC``, else the first of cc, gcc, clang found."""
-    if os.environ.get('CC'):
-        return os.environ['CC']
-    for name in ('cc', 'gcc', 'clang'):
-        if shutil.which(name):
-            return name
-    return None
-
-
-def _cpu_signature() -> str:
-    """Return the CPU's model and feature flags (what -march=native compiles for)."""
-    try:
-        lines = Path('/proc/cpuinfo').read_text().splitlines()
-    except OSError:
-        return platform.processor()
-    wanted = [line for line in lines if line.startswith(('model name', 'flags', 'Features'))]
-    return '\n'.join(sorted(set(wanted)))
-
-
-def _library_path(cc: str, flags: tuple[str, ...]) -> Path:
-    version = subprocess.run([cc, '--version'], capture_output=True, text=True, check=False)
-    key = hashlib.sha256('\0'.join([SOURCE.read_text(), cc, version.stdout, *flags,
-                                    platform.machine(), _cpu_signature()]).encode())
-    return cache_dir() / f'circuit_kernel_{key.hexdigest()[:16]}.so'
-
-
-def _compile(cc: str, flags: tuple[str, ...], path: Path) -> str | None:
-    """Build the library at ``path``; return the compiler's complaint, or None."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # build beside the target, then rename: concurrent processes never load a half file
-    with tempfile.TemporaryDirectory(dir=path.parent) as scratch:
-        built = Path(scratch) / path.name
-        result = subprocess.run([cc, *flags, '-o', str(built), str(SOURCE), '-lm'],
-                                capture_output=True, text=True, check=False)
-        if result.returncode != 0:
-            return result.stderr.strip()
-        os.replace(built, path)
-    return None
-
-
 def _build(dtype: torch.dtype) -> ctypes.CDLL:
     if dtype not in VARIANTS:
         raise KernelUnavailable(f'the C kernel handles float32 and float64, not {dtype}')
-    cc = compiler()
-    if cc is None:
-        raise KernelUnavailable('no C compiler (cc, gcc or clang, or $CC) was found')
-    errors = []
-    for base in (FLAGS, PORTABLE_FLAGS):
-        flags = base + VARIANTS[dtype]
-        path = _library_path(cc, flags)
-        if path.exists():
-            break
-        error = _compile(cc, flags, path)
-        if error is None:
-            break
-        errors.append(error)
-    else:
-        raise KernelUnavailable(f'{cc} failed to build {SOURCE.name}:\n{errors[0]}')
-    library = ctypes.CDLL(str(path))
+    try:
+        library = build_and_load('circuit_kernel', SOURCE,
+                                 [base + VARIANTS[dtype] for base in (FLAGS, PORTABLE_FLAGS)],
+                                 cpu_signature())
+    except NativeUnavailable as error:
+        raise KernelUnavailable(str(error)) from error
     # six sizes and layer0_ring, then pointers: measured, cones, axes, x, lambdas, weights,
     # initial, signs, ...
     header = [ctypes.c_int] * 7 + [ctypes.c_void_p] * 8
@@ -155,25 +105,83 @@ def _pointer(tensor: torch.Tensor | None) -> int | None:
     return None if tensor is None else tensor.data_ptr()
 
 
-def _header(circuit, tensors: list[torch.Tensor]) -> list:
+def _expect(name: str, tensor: torch.Tensor, shape: tuple[int, ...],
+            dtype: torch.dtype) -> None:
+    """Raise ValueError unless ``tensor`` is a contiguous CPU ``dtype`` tensor of ``shape``."""
+    if tensor.shape != shape:
+        raise ValueError(f'circuit kernel: {name} has shape {tuple(tensor.shape)}, '
+                         f'expected {shape}')
+    if tensor.dtype != dtype:
+        raise ValueError(f'circuit kernel: {name} is {tensor.dtype}, expected {dtype}')
+    if not (tensor.is_cpu and tensor.is_contiguous()):
+        raise ValueError(f'circuit kernel: {name} must be a contiguous CPU tensor, got one on '
+                         f'{tensor.device} with strides {tensor.stride()}')
+
+
+def _shapes(circuit, x: torch.Tensor) -> dict[str, tuple[int, ...]]:
     """
-    Return the leading arguments of both entry points.
+    Return the shape of every array the kernel reads or writes, from the circuit and x's batch.
+
+    A stack of N networks (``circuit.networks``) puts N first on x, the parameters and the
+    outputs; the circuit's buffers (measured, cones, axes, CZ signs) are shared.
+    """
+    networks = vars(circuit).get('networks')  # a StackedCircuit's N (getattr costs 3 us)
+    lead = () if networks is None else (networks,)
+    q, layers, features = circuit.n_qubits, circuit.n_layers, circuit.n_features
+    if x.dim() != len(lead) + 2:
+        raise ValueError(f'circuit kernel: x has shape {tuple(x.shape)}, expected '
+                         f'{(*lead, "batch", features)}')
+    batch = x.shape[-2]
+    if batch > MAX_C_INT:
+        raise ValueError(f'circuit kernel: a batch of {batch} exceeds {MAX_C_INT} samples')
+    return {'x': (*lead, batch, features), 'lambdas': (*lead, layers, q, features),
+            'weights': (*lead, layers, q, 3), 'initial_weights': (*lead, q, 3),
+            'out': (*lead, batch, len(circuit.measured)),
+            'kernel_measured': (len(circuit.measured),),
+            'kernel_cones': (layers + int(circuit.layer0 == 'entangled'),),
+            'kernel_axes': (features,), 'cz_signs': (2 ** q,)}
+
+
+INPUTS = ('x', 'lambdas', 'weights', 'initial_weights')
+BUFFERS = ('kernel_measured', 'kernel_cones', 'kernel_axes', 'cz_signs')
+
+
+def _header(circuit, tensors: list[torch.Tensor]) -> tuple[list, dict]:
+    """
+    Return the leading arguments of both entry points, every array checked against them.
 
     :param circuit: the circuit (or a stack of circuits of one shape)
     :param tensors: x, lambdas, weights, initial weights: contiguous, of the circuit's
         dtype, referenced until the call returns; stacked, each with a leading network axis
-    :return: ctypes arguments
+    :return: ctypes arguments, and the shapes of :func:`_shapes`
+    :raises ValueError: naming any array whose shape, dtype or layout the sizes passed to C
+        do not describe (C would read or write past it)
     """
-    for tensor in tensors:
-        if not tensor.is_contiguous():
-            raise ValueError('the circuit kernel needs contiguous tensors')
     x = tensors[0]
-    networks = x.shape[0] if x.dim() == 3 else 1
-    return [networks, x.shape[-2], circuit.n_qubits, circuit.n_layers, circuit.n_features,
-            len(circuit.measured), int(circuit.layer0 == 'entangled'),
-            _pointer(circuit.kernel_measured), _pointer(circuit.kernel_cones),
-            _pointer(circuit.kernel_axes), *[_pointer(t) for t in tensors],
-            _pointer(circuit.cz_signs)]
+    shapes = _shapes(circuit, x)
+    for name, tensor in zip(INPUTS, tensors, strict=True):
+        _expect(name, tensor, shapes[name], x.dtype)
+    buffers = circuit._buffers  # nn.Module's table: a buffer attribute costs 2 us a lookup
+    measured, cones, axes, signs = (buffers[name] for name in BUFFERS)
+    for name, tensor in zip(BUFFERS[:3], (measured, cones, axes), strict=True):
+        _expect(name, tensor, shapes[name], torch.int32)
+    _expect('cz_signs', signs, shapes['cz_signs'], x.dtype)
+    if any(not 0 <= qubit < circuit.n_qubits for qubit in measured.tolist()):
+        raise ValueError(f'circuit kernel: kernel_measured {measured.tolist()} must be in '
+                         f'0..{circuit.n_qubits - 1}')
+    if any(axis not in (0, 1, 2) for axis in axes.tolist()):
+        raise ValueError(f'circuit kernel: kernel_axes {axes.tolist()} must be 0 (X), 1 (Y) '
+                         'or 2 (Z)')
+    networks = shapes['x'][0] if len(shapes['x']) == 3 else 1
+    return [networks, shapes['x'][-2], circuit.n_qubits, circuit.n_layers, circuit.n_features,
+            len(circuit.measured), int(circuit.layer0 == 'entangled'), _pointer(measured),
+            _pointer(cones), _pointer(axes), *[_pointer(t) for t in tensors],
+            _pointer(signs)], shapes
+
+
+def _saved_shape(circuit, x: torch.Tensor, lanes: int) -> tuple[int, ...]:
+    """(N, chunks, 2**q, 2, lanes), without N for one network: the forward's final states."""
+    return (*x.shape[:-2], -(-x.shape[-2] // lanes), 2 ** circuit.n_qubits, 2, lanes)
 
 
 def _check(status: int, what: str) -> None:
@@ -195,9 +203,8 @@ class KernelCircuitFunction(torch.autograd.Function):
         saved = None
         if any(ctx.needs_input_grad[:4]):
             lanes = library(x.dtype).qrl_lanes()
-            # (N, chunks, 2**q, 2, lanes), without N for one network
-            saved = torch.empty(*x.shape[:-2], -(-x.shape[-2] // lanes), 2 ** circuit.n_qubits,
-                                2, lanes, dtype=x.dtype)
+            _shapes(circuit, x)  # x's rank, before its shape sizes the saved states
+            saved = torch.empty(_saved_shape(circuit, x, lanes), dtype=x.dtype)
             ctx.circuit = circuit
             ctx.save_for_backward(*tensors, saved)
         return _forward(circuit, tensors, saved)
@@ -211,7 +218,10 @@ class KernelCircuitFunction(torch.autograd.Function):
         grad_out = grad_out.to(x.dtype).contiguous()
         grad_x = torch.zeros_like(x) if ctx.needs_input_grad[0] else None
         grads = [torch.zeros_like(t) for t in (lambdas, weights, initial_weights)]
-        status = lib.qrl_backward(*_header(ctx.circuit, tensors), _pointer(saved),
+        header, shapes = _header(ctx.circuit, tensors)
+        _expect('saved', saved, _saved_shape(ctx.circuit, x, lib.qrl_lanes()), x.dtype)
+        _expect('grad_out', grad_out, shapes['out'], x.dtype)
+        status = lib.qrl_backward(*header, _pointer(saved),
                                   _pointer(grad_out), _pointer(grad_x),
                                   *[_pointer(g) for g in grads])
         _check(status, 'backward')
@@ -226,9 +236,12 @@ def _inputs(*tensors: torch.Tensor) -> list[torch.Tensor]:
 def _forward(circuit, tensors: list[torch.Tensor], saved: torch.Tensor | None) -> torch.Tensor:
     """Run qrl_forward; return <Z> of shape (..., B, m), the final states into ``saved``."""
     x = tensors[0]
-    out = torch.empty(*x.shape[:-1], len(circuit.measured), dtype=x.dtype)
-    _check(library(x.dtype).qrl_forward(*_header(circuit, tensors), _pointer(out),
-                                        _pointer(saved)), 'forward')
+    lib = library(x.dtype)
+    header, shapes = _header(circuit, tensors)
+    out = torch.empty(shapes['out'], dtype=x.dtype)
+    if saved is not None:
+        _expect('saved', saved, _saved_shape(circuit, x, lib.qrl_lanes()), x.dtype)
+    _check(lib.qrl_forward(*header, _pointer(out), _pointer(saved)), 'forward')
     return out
 
 
