@@ -28,12 +28,14 @@ setup(
         'PyYAML',
         'matplotlib',
         'mcap',
+        'zstandard',  # MCAP chunks, decompressed by bag/mcap_scan.py
+        'lz4',
         'cyclonedds>=11,<12',
         'tqdm',
     ],
     extras_require={
-        'test': ['pytest', 'rosbags', 'mcap-ros2-support', 'pennylane', 'pennylane-lightning',
-                 'ruff'],
+        'test': ['pytest', 'hypothesis', 'rosbags', 'mcap-ros2-support', 'pennylane',
+                 'pennylane-lightning', 'ruff'],
     },
     zip_safe=True,
     maintainer='qrl_nav developers',

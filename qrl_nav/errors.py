@@ -18,6 +18,10 @@ class BagError(QrlNavError):
     """A bag directory or MCAP file is missing, truncated or not a rosbag2 bag."""
 
 
+class CdrError(QrlNavError, ValueError):
+    """Serialized message bytes do not encode their type (a length runs past the end, ...)."""
+
+
 def check_keys(values: dict, allowed: list[str], where: str) -> None:
     """Raise a ConfigError naming unknown keys of a config mapping and the allowed ones."""
     unknown = sorted(set(values) - set(allowed))

@@ -74,6 +74,10 @@ def _run_info(args: argparse.Namespace) -> int:
     for number, (topic, entry) in enumerate(sorted(info['topics'].items())):
         label = 'Topic information: ' if number == 0 else ' ' * 19
         print(f'{label}Topic: {topic} | Type: {entry["type"]} | Count: {entry["count"]}')
+    for reason, count in sorted(info['skipped'].items()):
+        print(f'Skipped:          {count} {reason}')
+    for warning in info['warnings']:
+        print(f'Warning:          {warning}')
     return 0
 
 
@@ -81,7 +85,8 @@ def _run_recover(args: argparse.Namespace) -> int:
     result = recover_bag(args.path)
     print(f'recovered {result["messages"]} messages '
           f'({", ".join(f"{t}: {n}" for t, n in result["topics"].items())}); '
-          f'dropped {result["bytes_dropped"]} bytes of an incomplete chunk')
+          f'dropped {result["bytes_dropped"]} bytes of an incomplete chunk'
+          + ''.join(f'; skipped {n} {reason}' for reason, n in result['skipped'].items()))
     return 0
 
 
