@@ -11,6 +11,7 @@ seconds.
 """
 
 import contextlib
+import functools
 import math
 import os
 from pathlib import Path
@@ -20,6 +21,7 @@ import signal
 import struct
 import subprocess
 import sys
+import tempfile
 import textwrap
 import tracemalloc
 import warnings
@@ -234,15 +236,16 @@ def bag_bound(path: Path) -> int:
     return 16 * path.stat().st_size + (2 << 20)
 
 
-@pytest.fixture(scope='module')
-def real_bags(tmp_path_factory) -> dict[str, tuple[bytes, bytes, int]]:
-    """``{name: (mcap bytes, metadata.yaml bytes, messages)}``: the example bag, a fresh one."""
-    fresh = write_bag(tmp_path_factory.mktemp('fresh') / 'fresh')
+@functools.cache
+def real_bags() -> dict[str, tuple[bytes, bytes, int]]:
+    """Return ``{name: (mcap bytes, metadata.yaml bytes, messages)}`` of two real bags."""
     found = {}
-    for folder in (EXAMPLE, fresh):
-        (mcap_path,) = folder.glob('*.mcap')
-        found[folder.name] = (mcap_path.read_bytes(), (folder / 'metadata.yaml').read_bytes(),
-                              bag.BagReader(folder).info()['message_count'])
+    with tempfile.TemporaryDirectory() as scratch:
+        for folder in (EXAMPLE, write_bag(Path(scratch) / 'fresh')):
+            (mcap_path,) = folder.glob('*.mcap')
+            found[folder.name] = (mcap_path.read_bytes(),
+                                  (folder / 'metadata.yaml').read_bytes(),
+                                  bag.BagReader(folder).info()['message_count'])
     return found
 
 
@@ -262,8 +265,8 @@ def planted(tmp_path: Path, name: str, mcap: bytes, metadata: bytes | None = Non
     return folder
 
 
-def test_real_bags_read_clean(tmp_path: Path, real_bags) -> None:
-    for name, (mcap, metadata, _) in real_bags.items():
+def test_real_bags_read_clean(tmp_path: Path) -> None:
+    for name, (mcap, metadata, _) in real_bags().items():
         folder = planted(tmp_path, name, mcap, metadata)
         with bounded(bag_bound(folder / next(f.name for f in folder.glob('*.mcap')))):
             result = read_all(folder)
@@ -282,13 +285,15 @@ def test_random_files_are_a_bag_error_or_read(tmp_path: Path, data: bytes,
 
 
 @st.composite
-def mutated_bag(draw, real_bags) -> tuple[str, bytes]:
+def mutated_bag(draw) -> tuple[str, bytes]:
     """Draw a real bag's MCAP with bytes, words or records changed, cut or reordered."""
-    name = draw(st.sampled_from(sorted(real_bags)))
-    data = bytearray(real_bags[name][0])
+    name = draw(st.sampled_from(sorted(real_bags())))
+    data = bytearray(real_bags()[name][0])
     for _ in range(draw(st.integers(1, 3))):
         kind = draw(st.sampled_from(['byte', 'word', 'cut', 'swap', 'drop']))
         records = top_records(bytes(data)) if kind in ('swap', 'drop') else []
+        if kind in ('byte', 'word') and len(data) < 8:
+            continue  # cut short by an earlier mutation
         if kind == 'byte':
             data[draw(st.integers(0, len(data) - 1))] = draw(st.integers(0, 255))
         elif kind == 'word':  # a length, size, count or offset set to something huge
@@ -296,7 +301,7 @@ def mutated_bag(draw, real_bags) -> tuple[str, bytes]:
             data[offset:offset + 8] = struct.pack('<Q', draw(st.sampled_from(HUGE)))
         elif kind == 'cut':
             del data[draw(st.integers(0, len(data))):]
-        elif len(records) > 2:  # records of the data section reordered or dropped
+        elif len(records) > 3:  # records of the data section reordered or dropped
             first, second = sorted(draw(st.lists(st.integers(1, len(records) - 2), min_size=2,
                                                  max_size=2, unique=True)))
             (a, _, a_len), (b, _, b_len) = records[first], records[second]
@@ -308,16 +313,16 @@ def mutated_bag(draw, real_bags) -> tuple[str, bytes]:
 
 
 @SETTINGS
-@given(data=st.data())
-def test_mutated_bags_are_a_bag_error_or_read_with_counts(tmp_path: Path, real_bags,
-                                                          data) -> None:
-    name, mcap = data.draw(mutated_bag(real_bags))
-    folder = planted(tmp_path, name, mcap, real_bags[name][1])
+@given(sample=mutated_bag())
+def test_mutated_bags_are_a_bag_error_or_read_with_counts(tmp_path: Path,
+                                                          sample: tuple[str, bytes]) -> None:
+    name, mcap = sample
+    folder = planted(tmp_path, name, mcap, real_bags()[name][1])
     (mcap_path,) = folder.glob('*.mcap')
     with bounded(bag_bound(mcap_path)):
         result = read_all(folder)
     if 'info' in result:
-        lost = real_bags[name][2] - result['decoded']
+        lost = real_bags()[name][2] - result['decoded']
         # every message not read back is explained: a skip, or a count metadata disagrees on
         assert lost <= 0 or result['skipped'] or result['info']['warnings'], result
 
@@ -455,6 +460,7 @@ def test_metadata_lying_about_counts_is_read_with_warnings(tmp_path: Path, total
     if extra:
         topics.append({'topic_metadata': {'name': '/ghost', 'type': 'std_msgs/msg/Bool'},
                        'message_count': 7})
+        info['files'][0].update(path='other_0.mcap', message_count=3)
     (folder / 'metadata.yaml').write_text(yaml.safe_dump(document))
     result = read_all(folder)
     warned = ' '.join(result['info']['warnings'])
@@ -462,6 +468,8 @@ def test_metadata_lying_about_counts_is_read_with_warnings(tmp_path: Path, total
     assert ('message_count' in warned) == (total != 85 or isinstance(total, bool))
     assert ('on /scan' in warned) == (scans != 17)
     assert ('/ghost' in warned) == extra
+    assert ("files[0] names 'other_0.mcap'" in warned) == extra
+    assert ('files[0] says message_count 3,' in warned) == extra
 
 
 @pytest.mark.parametrize('text', ['[1, 2', 'just text', '- a list',

@@ -120,6 +120,15 @@ def metadata_differences(info: dict, counts: dict[str, int], total: int) -> list
     if _integer(info.get('message_count')) != total:
         found.append(f'metadata.yaml says message_count {info.get("message_count")!r:.40}, '
                      f'the MCAP holds {total}')
+    files = info.get('files')
+    if isinstance(files, list) and files:
+        entry = files[0] if isinstance(files[0], dict) else {}
+        if entry.get('path') != info['relative_file_paths'][0]:
+            found.append(f'metadata.yaml files[0] names {entry.get("path")!r:.80}, not '
+                         f'{info["relative_file_paths"][0]!r}')
+        if _integer(entry.get('message_count')) != total:
+            found.append(f'metadata.yaml files[0] says message_count '
+                         f'{entry.get("message_count")!r:.40}, the MCAP holds {total}')
     entries = info.get('topics_with_message_count')
     listed = {}
     for entry in entries if isinstance(entries, list) else []:
