@@ -35,6 +35,8 @@ WALL_THICKNESS_M = 0.04
 WALL_HEIGHT_M = 0.6
 OBSTACLE_HALF_HEIGHT_M = 0.3
 DEFAULT_GOAL_RADIUS_M = 0.4
+MAX_SIZE_M = 100.0
+"""The largest arena accepted: the LiDAR, the reward and PyBullet are tuned for metres."""
 
 
 @dataclass(frozen=True)
@@ -135,11 +137,12 @@ def _find_maze_file(name_or_path: str | os.PathLike) -> Path:
 
 def _mapping(value, key: str, allowed: tuple, required: tuple) -> dict:
     if not isinstance(value, dict):
-        raise ConfigError(f'maze key {key!r} must be a mapping, got {value!r}')
+        what = f'maze key {key!r}' if key else f'a maze (keys {", ".join(allowed)})'
+        raise ConfigError(f'{what} must be a mapping, got {value!r:.80}')
     unknown = sorted(set(value) - set(allowed))
     if unknown:
-        raise ConfigError(f'maze key {key}.{unknown[0]} is unknown; allowed: '
-                          + ', '.join(allowed))
+        raise ConfigError(f'maze key {f"{key}." if key else ""}{unknown[0]} is unknown; '
+                          'allowed: ' + ', '.join(allowed))
     for name in required:
         if name not in value:
             raise ConfigError(f'maze is missing key {key}.{name}' if key else
@@ -154,6 +157,14 @@ def _number(value, key: str, positive: bool = False) -> float:
     if positive and value <= 0:
         raise ConfigError(f'maze key {key} must be positive, got {value!r}')
     return float(value)
+
+
+def _list(value, key: str) -> list:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise ConfigError(f'maze key {key} must be a list, got {value!r:.80}')
+    return value
 
 
 def _pair(value, key: str, positive: bool = False) -> tuple[float, float]:
@@ -173,19 +184,23 @@ def maze_from_dict(data: dict, default_name: str = 'maze') -> Maze:
     """
     top = _mapping(data, '', ('name', 'size', 'start', 'goal', 'boxes', 'cylinders'),
                    ('size', 'start', 'goal'))
-    name = str(top.get('name', default_name))
+    name = top.get('name', default_name)
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f'maze key name must be a non-empty string, got {name!r:.80}')
     size = _number(top['size'], 'size', positive=True)
+    if size > MAX_SIZE_M:
+        raise ConfigError(f'maze key size must be in (0, {MAX_SIZE_M:g}] m, got {size:g}')
     start = _mapping(top['start'], 'start', ('xy', 'yaw_rad'), ('xy',))
     goal = _mapping(top['goal'], 'goal', ('xy', 'radius_m'), ('xy',))
     boxes = []
-    for index, item in enumerate(top.get('boxes') or []):
+    for index, item in enumerate(_list(top.get('boxes'), 'boxes')):
         key = f'boxes[{index}]'
         item = _mapping(item, key, ('center', 'half_extents'), ('center', 'half_extents'))
         boxes.append(Box(_pair(item['center'], f'{key}.center'),
                          _pair(item['half_extents'], f'{key}.half_extents', positive=True),
                          key))
     cylinders = []
-    for index, item in enumerate(top.get('cylinders') or []):
+    for index, item in enumerate(_list(top.get('cylinders'), 'cylinders')):
         key = f'cylinders[{index}]'
         item = _mapping(item, key, ('center', 'radius_m'), ('center', 'radius_m'))
         cylinders.append(Cylinder(_pair(item['center'], f'{key}.center'),
@@ -203,6 +218,11 @@ def maze_from_dict(data: dict, default_name: str = 'maze') -> Maze:
 
 
 def _check_placement(maze: Maze, base_radius_m: float = DiffDrive().base_radius_m) -> None:
+    for obstacle in maze.obstacles:
+        x, y = obstacle.center_xy
+        if not (0.0 <= x <= maze.size and 0.0 <= y <= maze.size):
+            raise ConfigError(f'maze {maze.name}: {obstacle.name}.center {obstacle.center_xy} '
+                              f'is outside the arena [0, {maze.size:g}]^2')
     goal_x, goal_y = maze.goal_xy
     if not (0.0 < goal_x < maze.size and 0.0 < goal_y < maze.size):
         raise ConfigError(f'maze {maze.name}: goal.xy {maze.goal_xy} is outside the arena '
@@ -238,6 +258,8 @@ def load_maze(name_or_path: str | os.PathLike) -> Maze:
     path = _find_maze_file(name_or_path)
     try:
         data = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f'maze file {path} cannot be read: {error}') from error
     except yaml.YAMLError as error:
         raise ConfigError(f'maze file {path} is not valid YAML: {error}') from error
     if data is None:

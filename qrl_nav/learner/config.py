@@ -7,12 +7,16 @@ from pathlib import Path
 import torch
 import yaml
 
-from qrl_nav.errors import ConfigError, check_keys
+from qrl_nav.errors import ConfigError, check_field_types, check_keys, check_range
 from qrl_nav.learner.checkpoint import model_options
 from qrl_nav.learner.ddpg import DDPG, DDPGConfig
+from qrl_nav.mdp.reward import REWARD_VARIANTS
 from qrl_nav.models.circuit import ENCODING_CHOICES, LAYER0_CHOICES
 from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
-from qrl_nav.models.zoo import FEATURE_SCALINGS
+from qrl_nav.models.zoo import FEATURE_SCALINGS, parse_model_name
+
+MAX_SEED = 2 ** 62
+"""Seeds go to numpy (>= 0) and torch (int64, after adding small offsets)."""
 
 
 @dataclass
@@ -41,35 +45,53 @@ class TrainConfig:
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
 
     def __post_init__(self) -> None:
+        """Check every field's type, range and choices (errors name the key)."""
         if isinstance(self.ddpg, dict):
             self.ddpg = DDPGConfig.from_dict(self.ddpg)
-        if self.circuit_actor_output not in CIRCUIT_ACTOR_OUTPUTS:
-            raise ConfigError(f'circuit_actor_output: {self.circuit_actor_output!r} is not one '
-                              f'of {list(CIRCUIT_ACTOR_OUTPUTS)}')
-        for key, choices in (('circuit_layer0', LAYER0_CHOICES),
-                             ('circuit_encoding', ENCODING_CHOICES)):
+        if not isinstance(self.ddpg, DDPGConfig):
+            raise ConfigError(f'ddpg: {self.ddpg!r:.80} is not a mapping of DDPG settings')
+        check_field_types(self)
+        for key, choices in (('circuit_actor_output', CIRCUIT_ACTOR_OUTPUTS),
+                             ('circuit_layer0', LAYER0_CHOICES),
+                             ('circuit_encoding', ENCODING_CHOICES),
+                             ('feature_scaling', FEATURE_SCALINGS),
+                             ('reward_variant', REWARD_VARIANTS)):
             if getattr(self, key) not in choices:
                 raise ConfigError(f'{key}: {getattr(self, key)!r} is not one of {list(choices)}')
-        if self.feature_scaling not in FEATURE_SCALINGS:
-            raise ConfigError(f'feature_scaling: {self.feature_scaling!r} is not one of '
-                              f'{list(FEATURE_SCALINGS)}')
-        if self.steps < 1 or self.checkpoint_every < 1 or self.max_episode_steps < 1:
-            raise ConfigError('steps, checkpoint_every and max_episode_steps must be >= 1')
+        for key, low in (('steps', 1), ('checkpoint_every', 1), ('max_episode_steps', 1),
+                         ('eval_episodes', 1), ('threads', 1), ('seed', 0), ('eval_seed', 0),
+                         ('eval_start_noise_m', 0.0), ('eval_start_noise_yaw_rad', 0.0)):
+            check_range(key, getattr(self, key), low, MAX_SEED if 'seed' in key else None)
+        if not self.maze:
+            raise ConfigError("maze: '' is empty; give a maze name (3x3, 4x4, 5x5) or a YAML path")
+        parse_model_name(self.model)
 
     @classmethod
     def from_dict(cls, values: dict) -> 'TrainConfig':
+        """Build from a mapping, naming any unknown key and the allowed ones."""
         check_keys(values, [f.name for f in fields(cls)], 'config: ')
         return cls(**values)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> 'TrainConfig':
+        """
+        Read a config file (``qrl-nav train --config``, a run's ``config.yaml``).
+
+        :raises ConfigError: naming the file, and the key and allowed values where one is
+            unknown, of the wrong type or out of range
+        """
         try:
             values = yaml.safe_load(Path(path).read_text()) or {}
-        except (OSError, yaml.YAMLError) as error:
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
             raise ConfigError(f'{path}: cannot read config ({error})') from None
         if not isinstance(values, dict):
             raise ConfigError(f'{path}: expected a mapping of config keys')
-        return cls.from_dict(values)
+        try:
+            return cls.from_dict(values)
+        except ConfigError as error:
+            raise ConfigError(f'{path}: {error}') from None
+        except TypeError as error:  # a key given twice or a non-string key
+            raise ConfigError(f'{path}: {error}') from None
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, fields
 import torch
 from torch import nn
 
-from qrl_nav.errors import ConfigError, check_keys
+from qrl_nav.errors import ConfigError, check_field_types, check_keys, check_range
 from qrl_nav.learner.optim import Adam, FlatWeights, soft_update_flat
 
 __all__ = ['Adam', 'DDPG', 'DDPGConfig', 'flat_parameters', 'load_flat_parameters',
@@ -45,6 +45,10 @@ class DDPGConfig:
     clip_actions: bool = True
 
     def __post_init__(self) -> None:
+        """Check every field's type, range and choices (errors name the key)."""
+        check_field_types(self, 'ddpg.')
+        for name in ('learning_rate', 'output_learning_rate'):
+            check_range(f'ddpg.{name}', getattr(self, name), 0.0, low_open=True)
         if self.noise_units not in NOISE_UNITS:
             raise ConfigError(
                 f'ddpg.noise_units: {self.noise_units!r} is not one of {list(NOISE_UNITS)}')

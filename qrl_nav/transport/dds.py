@@ -53,7 +53,7 @@ from qrl_nav.transport import dds_msgs as msgs
 from qrl_nav.transport.common import ExternalShutdownException
 from qrl_nav.transport.msg_defs import type_hash
 from qrl_nav.transport.node_parts import Clock, Logger, Parameter
-from qrl_nav.transport.ros_args import coerce_parameter, override_for, parse_ros_args
+from qrl_nav.transport.ros_args import check_declared, parse_ros_args, resolve_parameter
 
 LOOPBACK_CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'cyclonedds_loopback.xml'
 # spin waits in slices this long so that Python signal handlers get to run.
@@ -365,9 +365,7 @@ class Node:
     def declare_parameter(self, name: str, value: Any = None) -> Parameter:
         if name in self.parameters:
             raise ConfigError(f'{self.name}: parameter {name!r} is already declared')
-        found, override = override_for(name, self.name, _state.overrides)
-        if found:
-            value = coerce_parameter(name, override, value)
+        value = resolve_parameter(name, self.name, value, _state.overrides)
         self.parameters[name] = Parameter(name, value)
         return self.parameters[name]
 
@@ -442,6 +440,7 @@ def spin_once(node: Node, timeout_sec: float | None = None) -> None:
 
     Unlike rclpy, every ready callback runs, not just one.
     """
+    check_declared(node.name, node.parameters, _state.overrides)  # declared by now: typos?
     deadline_ns = None if timeout_sec is None else time.monotonic_ns() + int(timeout_sec * 1e9)
     _state.spinning += 1
     try:

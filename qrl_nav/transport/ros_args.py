@@ -6,6 +6,11 @@ The standalone transport reads parameters and remappings as rcl does: values are
 ``-p name:=value`` applies to every node (``/**``), ``-p node:name:=value`` and a parameter
 file's node section to one node, the node's own entries win over wildcards, and an
 integer given for a float parameter widens to a float (rclpy's rule).
+
+Stricter than rcl, where it costs a user nothing: a parameter file's value must be one a
+ROS 2 parameter can hold, a value of the wrong type names the file it came from, and a
+name given to one node (its file section, ``-p node:name:=v``) that the node never
+declares is an error naming the file and the node's parameters (rcl ignores such typos).
 """
 
 from typing import Any
@@ -13,6 +18,18 @@ from typing import Any
 import yaml
 
 from qrl_nav.errors import ConfigError
+
+PARAMETER_TYPES = {bool: 'bool', int: 'int', float: 'float', str: 'string'}
+"""What a ROS 2 parameter holds: one of these, or a list of one of them."""
+ALLOWED_VALUES = 'a bool, int, float, string, or a list of one of those'
+
+
+class ParamSection(dict):
+    """One node's (or ``/**``'s) parameters from one source, which errors name."""
+
+    def __init__(self, values: dict, source: str) -> None:
+        super().__init__(values)
+        self.source = source
 
 
 def _flatten(params: dict, prefix: str = '') -> dict:
@@ -27,28 +44,46 @@ def _flatten(params: dict, prefix: str = '') -> dict:
     return flat
 
 
+def _check_value(where: str, name: str, value: Any) -> None:
+    """Raise a ConfigError unless ``value`` is something a ROS 2 parameter can hold."""
+    kinds = {PARAMETER_TYPES.get(type(item)) for item in value} if isinstance(
+        value, list) else {PARAMETER_TYPES.get(type(value))}
+    if None in kinds or len(kinds) > 1:
+        raise ConfigError(f'{where}: parameter {name!r} is {value!r:.80} '
+                          f'({type(value).__name__}); a parameter is {ALLOWED_VALUES}')
+
+
 def load_params_file(path: str) -> list[tuple[str, dict]]:
     """
     Read a ROS 2 parameter file (``<node_name>: ros__parameters: ...``, ``/**`` wildcard).
 
     :param path: the YAML file.
-    :return: ``[(node name without leading '/' or '**', {param: value})]`` in file order.
+    :return: ``[(node name without leading '/' or '**', {param: value})]`` in file order;
+        each mapping is a :class:`ParamSection` that remembers the file.
+    :raises ConfigError: naming the file, and the node and parameter where one is wrong
     """
+    where = f'--params-file {path}'
     try:
         with open(path) as stream:
             content = yaml.safe_load(stream) or {}
     except OSError as error:
-        raise ConfigError(f'--params-file {path}: {error.strerror}') from error
-    except yaml.YAMLError as error:
-        raise ConfigError(f'--params-file {path}: not valid YAML ({error})') from error
+        raise ConfigError(f'{where}: {error.strerror}') from error
+    except (yaml.YAMLError, UnicodeDecodeError) as error:
+        raise ConfigError(f'{where}: not valid YAML ({error})') from error
     if not isinstance(content, dict):
-        raise ConfigError(f'--params-file {path}: expected a map of node names')
+        raise ConfigError(f'{where}: expected a map of node names')
     entries = []
     for node_key, body in content.items():
         if not isinstance(body, dict) or 'ros__parameters' not in body:
-            raise ConfigError(
-                f'--params-file {path}: node {node_key!r} has no ros__parameters key')
-        entries.append((str(node_key).lstrip('/'), _flatten(body['ros__parameters'] or {})))
+            raise ConfigError(f'{where}: node {node_key!r} has no ros__parameters key')
+        params = body['ros__parameters'] or {}
+        if not isinstance(params, dict):
+            raise ConfigError(f'{where}: {node_key}.ros__parameters is {params!r:.80}, '
+                              'expected a map of parameter names')
+        flat = _flatten(params)
+        for name, value in flat.items():
+            _check_value(f'{where}: {node_key}', name, value)
+        entries.append((str(node_key).lstrip('/'), ParamSection(flat, where)))
     return entries
 
 
@@ -88,31 +123,78 @@ def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
     return overrides, remaps
 
 
-def override_for(name: str, node_name: str, overrides: list) -> tuple[bool, Any]:
+def _is_for(key: str, node_name: str) -> bool:
+    """Return whether an override section names this node (not the ``/**`` wildcard)."""
+    return key == node_name or key.endswith('/' + node_name)
+
+
+def find_override(name: str, node_name: str, overrides: list) -> tuple[bool, Any, str]:
     """
     Find a parameter's override as rclpy does: wildcard entries, then the node's own.
 
     rcl files ``-p name:=value`` under ``/**``, so a node-specific entry in a parameter
     file beats it; among entries of one kind the later source wins.
 
-    :return: ``(found, value)``.
+    :return: ``(found, value, source)``; source names the file, or ``--ros-args -p``.
     """
-    found, value = False, None
+    found, value, source = False, None, ''
     for specific in (False, True):
         for key, params in overrides:
-            is_specific = key == node_name or key.endswith('/' + node_name)
-            if name in params and (is_specific if specific else key == '**'):
+            if name in params and (_is_for(key, node_name) if specific else key == '**'):
                 found, value = True, params[name]
-    return found, value
+                source = getattr(params, 'source', '--ros-args -p')
+    return found, value, source
 
 
-def coerce_parameter(name: str, value: Any, default: Any) -> Any:
-    """Check an override against the declared type, as rclpy does (int widens to float)."""
+def override_for(name: str, node_name: str, overrides: list) -> tuple[bool, Any]:
+    """Return ``(found, value)`` of :func:`find_override`."""
+    return find_override(name, node_name, overrides)[:2]
+
+
+def coerce_parameter(name: str, value: Any, default: Any, source: str = '') -> Any:
+    """
+    Check an override against the declared type, as rclpy does (int widens to float).
+
+    :param source: where the value came from, named in the error
+    """
     if default is None or value is None or type(value) is type(default):
         return value
     if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if isinstance(default, list) and isinstance(value, list):
         return value
-    raise ConfigError(f'parameter {name!r}: got {value!r} ({type(value).__name__}), '
+    where = f'{source}: ' if source else ''
+    raise ConfigError(f'{where}parameter {name!r}: got {value!r} ({type(value).__name__}), '
                       f'expected {type(default).__name__} like its default {default!r}')
+
+
+def resolve_parameter(name: str, node_name: str, default: Any, overrides: list) -> Any:
+    """Return a declared parameter's value: its override, type-checked, else ``default``."""
+    found, value, source = find_override(name, node_name, overrides)
+    return coerce_parameter(name, value, default, source) if found else default
+
+
+_CHECKED: set = set()
+
+
+def check_declared(node_name: str, declared, overrides: list) -> None:
+    """
+    Refuse parameters given to this node by name that it never declared (a typo).
+
+    rcl ignores them silently; a wildcard (``/**``, plain ``-p``) entry may be meant for
+    another node and is not checked.
+
+    :param declared: the names the node declared
+    :raises ConfigError: naming the source, the unknown names and the declared ones
+    """
+    key = (node_name, len(declared), len(overrides))
+    if key in _CHECKED:
+        return
+    for section_key, params in overrides:
+        unknown = sorted(set(params) - set(declared)) if _is_for(section_key,
+                                                                  node_name) else []
+        if unknown:
+            raise ConfigError(f'{getattr(params, "source", "--ros-args -p")}: {node_name} '
+                              f'has no parameter {", ".join(unknown)}; its parameters: '
+                              f'{", ".join(sorted(declared))}')
+    _CHECKED.add(key)
