@@ -29,14 +29,16 @@ setup(
         'PyYAML',
         'matplotlib',
         'mcap',
+        'zstandard',  # MCAP chunks, decompressed by bag/mcap_scan.py
+        'lz4',
         'cyclonedds>=11,<12',
         'tqdm',
         'tensorboard',  # every run's event files (torch.utils.tensorboard writes them)
     ],
     extras_require={
         'sweep': ['ray==2.60.0'],  # qrl-nav sweep
-        'test': ['pytest', 'rosbags', 'mcap-ros2-support', 'pennylane', 'pennylane-lightning',
-                 'ruff', 'ray==2.60.0'],
+        'test': ['pytest', 'hypothesis', 'rosbags', 'mcap-ros2-support', 'pennylane',
+                 'pennylane-lightning', 'ruff', 'ray==2.60.0'],
     },
     zip_safe=True,
     maintainer='qrl_nav developers',
