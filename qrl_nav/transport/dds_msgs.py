@@ -6,6 +6,7 @@ Each class is named ``<pkg>::msg::dds_::<Name>_`` like rosidl's DDS typesupport,
 ``@final`` (plain CDR in XCDR1, no DHEADER) and unkeyed, and constructs like rclpy's
 messages, by keyword with ROS defaults (``Twist()``, ``LaserScan(ranges=[...])``).
 Sequence and array fields hold plain lists (the serializer rejects numpy arrays).
+``service_struct`` builds the request and response structs of rclpy's parameter services.
 """
 
 import copy
@@ -15,7 +16,13 @@ import functools
 from cyclonedds.idl import IdlMeta, IdlStruct
 from cyclonedds.idl import types as idl_types
 
-from qrl_nav.transport.msg_defs import MSG_DEFINITIONS, FieldSpec, dds_type_name, parse_fields
+from qrl_nav.transport.msg_defs import (
+    MSG_DEFINITIONS,
+    FieldSpec,
+    dds_type_name,
+    definition_text,
+    parse_fields,
+)
 
 # ROS primitive -> (IDL annotation, Python default).
 PRIMITIVES = {
@@ -38,7 +45,7 @@ def _field_type_and_default(spec: FieldSpec):
         if spec.string_capacity:
             annotation = idl_types.bounded_str[spec.string_capacity]
         if spec.default is not None:
-            zero = type(zero)(spec.default)
+            zero = _literal(spec.default, zero)
         if spec.array_size is None:
             return annotation, dataclasses.field(default=zero)
         element_factory = functools.partial(copy.copy, zero)
@@ -47,7 +54,9 @@ def _field_type_and_default(spec: FieldSpec):
         if spec.array_size is None:
             return annotation, dataclasses.field(default_factory=element_factory)
     if spec.array_size == 0:
-        return idl_types.sequence[annotation], dataclasses.field(default_factory=list)
+        sequence = (idl_types.sequence[annotation, spec.sequence_bound] if spec.sequence_bound
+                    else idl_types.sequence[annotation])
+        return sequence, dataclasses.field(default_factory=list)
     factory = functools.partial(_filled_list, element_factory, spec.array_size)
     return idl_types.array[annotation, spec.array_size], dataclasses.field(default_factory=factory)
 
@@ -56,14 +65,31 @@ def _filled_list(element_factory, size: int) -> list:
     return [element_factory() for _ in range(size)]
 
 
-def _make_struct(type_name: str) -> type[IdlStruct]:
-    """Build the ``@final`` unkeyed ``IdlStruct`` dataclass of one ROS type."""
+def _literal(text: str, zero):
+    """Parse a ``.msg`` default literal as the type of ``zero`` ('false' is False)."""
+    if isinstance(zero, bool):
+        if text.lower() not in ('true', 'false'):
+            raise ValueError(f'bool default must be true or false, got {text!r}')
+        return text.lower() == 'true'
+    return type(zero)(text)
+
+
+def _make_struct(type_name: str, header: tuple = ()) -> type[IdlStruct]:
+    """
+    Build the ``@final`` unkeyed ``IdlStruct`` dataclass of one ROS type.
+
+    :param type_name: a message type, or a service part (see ``service_struct``).
+    :param header: ``(field name, IDL type)`` pairs that go before the type's own fields.
+    """
     class_name = type_name.rsplit('/', 1)[1]
     namespace = IdlMeta.__prepare__(class_name, (IdlStruct,), typename=dds_type_name(type_name))
     namespace['__module__'] = __name__
     namespace['__qualname__'] = class_name
-    namespace['__doc__'] = f'``{type_name}``:\n\n' + MSG_DEFINITIONS[type_name]
+    namespace['__doc__'] = f'``{type_name}``:\n\n' + definition_text(type_name)
     namespace['__idl_annotations__']['extensibility'] = 'final'
+    for name, annotation in header:
+        namespace['__annotations__'][name] = annotation
+        namespace[name] = dataclasses.field(default=0)
     for spec in parse_fields(type_name):
         annotation, field = _field_type_and_default(spec)
         namespace['__annotations__'][spec.name] = annotation
@@ -84,6 +110,24 @@ def _build(type_name: str) -> None:
 
 for _type_name in MSG_DEFINITIONS:
     _build(_type_name)
+
+# rmw_cyclonedds's cdds_request_header_t: the client's writer handle and a sequence number.
+REQUEST_HEADER = (('client_guid', idl_types.uint64), ('sequence_number', idl_types.int64))
+
+
+@functools.cache
+def service_struct(type_name: str) -> type[IdlStruct]:
+    """
+    Return the wire struct of a service's request or response, as rmw_cyclonedds writes it.
+
+    :param type_name: e.g. ``'rcl_interfaces/srv/ListParameters_Request'``.
+    :return: the struct ``<pkg>::srv::dds_::<Name>_Request_``: ``client_guid`` and
+        ``sequence_number`` (the request header), then the request's own fields.
+    """
+    struct = _make_struct(type_name, REQUEST_HEADER)
+    struct.ros_type_name = type_name
+    return struct
+
 
 Time = STRUCTS['builtin_interfaces/msg/Time']
 Header = STRUCTS['std_msgs/msg/Header']
