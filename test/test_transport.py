@@ -19,8 +19,9 @@ from types import SimpleNamespace
 import pytest
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.transport import dds, ros_args
+from qrl_nav.transport import dds, dds_params, ros_args
 from qrl_nav.transport.msg_defs import type_hash
+from qrl_nav.transport.parameters import ParameterStore
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -233,7 +234,10 @@ def test_round_trip_qos_typehash_and_sigterm(dds_env):
         cmd_back = report['endpoints']['rt/cmd_vel_back']
         assert cmd_back['user_data'] == f'typehash={type_hash("geometry_msgs/msg/Twist")};'
         assert not cmd_back['best_effort']
-        assert report['graph']['echo'] == sorted([scan_back['guid'], cmd_back['guid']])
+        # the node's writers: its two topics' and the reply writer of each parameter service
+        graph = report['graph']['echo']
+        assert {scan_back['guid'], cmd_back['guid']} <= set(graph)
+        assert len(graph) == 2 + len(dds_params.SERVICES)
         echo.send_signal(signal.SIGTERM)
         out, err = echo.communicate(timeout=10)
         assert echo.returncode == 0, err
@@ -321,8 +325,8 @@ def test_parse_ros_args_rejects_bad_input(tmp_path):
     bad.write_text('agent_node:\n  rate: 1\n')
     with pytest.raises(ConfigError, match='no ros__parameters'):
         ros_args.parse_ros_args(['--ros-args', '--params-file', str(bad)])
-    with pytest.raises(ConfigError, match="parameter 'rate'"):
-        ros_args.coerce_parameter('rate', 'fast', 1.0)
+    with pytest.raises(ConfigError, match='Wrong parameter type for rate'):
+        ParameterStore('node').declare('rate', 1.0, override=(True, 'fast'))
 
 
 def test_remaps_expand_both_names_as_rcl(monkeypatch):

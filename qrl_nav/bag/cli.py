@@ -37,8 +37,8 @@ def replay(path: str | os.PathLike, *, rate: float = 1.0, fast: bool = False,
     publishers = {}
     for topic in wanted:
         msg_type = transport.msgs.by_type_name(reader.topics()[topic])
-        qos = transport.SENSOR_QOS if reader.qos(topic) == 'sensor' else transport.RELIABLE_QOS
-        publishers[topic] = node.create_publisher(msg_type, topic, qos)
+        publishers[topic] = node.create_publisher(msg_type, topic,
+                                                  transport.common.qos_spec(reader.qos(topic)))
     published = 0
     try:
         time.sleep(delay_s)

@@ -100,13 +100,10 @@ class BagReader:
                 if type_name in MSG_DEFINITIONS}
 
     def qos(self, topic: str) -> str:
-        """Return ``'sensor'`` for a topic recorded as best effort, else ``'reliable'``."""
+        """Return how a topic was offered: ``'sensor'``, ``'latched'`` or ``'reliable'``."""
         for channel in self.summary.channels.values():
             if channel.topic == topic:
-                profiles = yaml.safe_load(channel.metadata.get('offered_qos_profiles', '')) or []
-                best_effort = any(str(p.get('reliability')) in ('best_effort', '2')
-                                  for p in profiles)
-                return 'sensor' if best_effort else 'reliable'
+                return qos_name(_profiles(channel))
         raise BagError(f'{self.path}: no topic {topic}')
 
     def raw_messages(self, topics: list[str] | None = None):
@@ -149,6 +146,20 @@ class BagReader:
                        for topic, type_name in self.topics().items()},
             'custom_data': self.metadata.get('custom_data') or {},
         }
+
+
+def _profiles(channel) -> list:
+    """Return a channel's offered QoS profiles (rosbag2's channel metadata)."""
+    return yaml.safe_load(channel.metadata.get('offered_qos_profiles', '')) or []
+
+
+def qos_name(profiles: list) -> str:
+    """Name offered QoS profiles (metadata v9 strings, or the enum numbers of older ones)."""
+    if any(str(p.get('reliability')) in ('best_effort', '2') for p in profiles):
+        return 'sensor'
+    if profiles and all(str(p.get('durability')) in ('transient_local', '1') for p in profiles):
+        return 'latched'
+    return 'reliable'
 
 
 def _read_complete_records(mcap_path: Path) -> tuple[list, int]:
@@ -199,10 +210,9 @@ def recover_bag(path: str | os.PathLike) -> dict:
         schema = schemas.get(channel.schema_id)
         if schema is None or schema.name not in MSG_DEFINITIONS:
             continue
-        best_effort = 'best_effort' in channel.metadata.get('offered_qos_profiles', '')
-        writer.add_topic(channel.topic, schema.name, 'sensor' if best_effort else 'reliable')
-        if qos_by_topic.get(channel.topic):
-            writer.topics[channel.topic]['qos'] = qos_by_topic[channel.topic]
+        # the channel's own profiles, so metadata.yaml and the MCAP agree (rosbags checks)
+        writer.add_topic(channel.topic, schema.name,
+                         _profiles(channel) or qos_by_topic.get(channel.topic) or 'reliable')
         topic_of[channel.id] = channel.topic
     # Topics whose channel record was in the lost chunk: metadata.yaml (written at
     # add_topic) still names them, so the recovered bag declares them with zero messages.

@@ -40,14 +40,17 @@ def offered_qos(qos: str) -> list[dict]:
     """
     Return rosbag2 Jazzy's offered QoS list (metadata version 9 spelling) for a topic.
 
-    :param qos: ``'sensor'`` (best effort, keep last 5) or ``'reliable'`` (keep last 10).
-    :return: one profile, as ``ros2 bag record`` stores a publisher's offered QoS.
+    :param qos: ``'sensor'`` (best effort, keep last 5), ``'reliable'`` (keep last 10),
+        ``'latched'`` (reliable, transient local, keep last 1) or a transport QoS.
+    :return: one profile, as ``ros2 bag record`` stores a publisher's offered QoS (``ros2
+        bag play`` offers it again, so latched topics stay latched).
     """
     spec = transport.common.qos_spec(qos)
     return [{
         'history': 'keep_last', 'depth': spec.depth,
         'reliability': 'reliable' if spec.reliable else 'best_effort',
-        'durability': 'volatile', 'deadline': dict(INFINITE), 'lifespan': dict(INFINITE),
+        'durability': 'transient_local' if spec.transient_local else 'volatile',
+        'deadline': dict(INFINITE), 'lifespan': dict(INFINITE),
         'liveliness': 'automatic', 'liveliness_lease_duration': dict(INFINITE),
         'avoid_ros_namespace_conventions': False,
     }]
@@ -183,7 +186,8 @@ class BagWriter:
         :param topic: e.g. ``'/scan'``.
         :param msg_type: a message class of either backend or a name like
             ``'sensor_msgs/msg/LaserScan'``.
-        :param qos: ``'sensor'``, ``'reliable'``, or a transport QoS: recorded as offered QoS.
+        :param qos: ``'sensor'``, ``'reliable'``, ``'latched'``, a transport QoS (recorded as
+            offered QoS), or a list of offered QoS profiles as another bag recorded them.
         """
         type_name = _type_name(msg_type)
         if topic in self.topics:
@@ -194,7 +198,7 @@ class BagWriter:
         if type_name not in self._schemas:
             self._schemas[type_name] = self._writer.register_schema(
                 name=type_name, encoding='ros2msg', data=msg_definition(type_name).encode())
-        profiles = offered_qos(qos)
+        profiles = qos if isinstance(qos, list) else offered_qos(qos)
         self._channels[topic] = self._writer.register_channel(
             topic=topic, message_encoding='cdr', schema_id=self._schemas[type_name],
             metadata={'offered_qos_profiles': yaml.safe_dump(profiles, sort_keys=False),

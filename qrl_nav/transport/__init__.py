@@ -24,9 +24,12 @@ The backend is, in order: ``init``'s ``backend`` argument, ``QRL_NAV_TRANSPORT``
 error, so call ``init`` first.
 """
 
+from collections.abc import Callable
+
 from qrl_nav.transport import msgs
 from qrl_nav.transport.backend import BACKENDS, backend_module, backend_name
 from qrl_nav.transport.common import (
+    LATCHED_QOS,
     RELIABLE_QOS,
     SENSOR_QOS,
     ExternalShutdownException,
@@ -34,12 +37,13 @@ from qrl_nav.transport.common import (
     time_to_ns,
 )
 from qrl_nav.transport.common import ns_to_time as _ns_to_time
+from qrl_nav.transport.parameters import Descriptor
 
 __all__ = [
-    'BACKENDS', 'ExternalShutdownException', 'Node', 'QosSpec', 'RELIABLE_QOS', 'SENSOR_QOS',
-    'backend_module', 'backend_name', 'deserialize', 'init', 'msgs', 'ns_to_time', 'ok',
-    'remove_ros_args', 'ros_type_name',
-    'serialize', 'shutdown', 'spin', 'spin_once', 'time_to_ns', 'try_shutdown',
+    'BACKENDS', 'Descriptor', 'ExternalShutdownException', 'LATCHED_QOS', 'Node', 'QosSpec',
+    'RELIABLE_QOS', 'SENSOR_QOS', 'backend_module', 'backend_name', 'deserialize', 'init',
+    'msgs', 'ns_to_time', 'ok', 'remove_ros_args', 'ros_type_name', 'serialize', 'shutdown',
+    'spin', 'spin_once', 'time_to_ns', 'try_shutdown', 'wait_for_acks',
 ]
 
 
@@ -101,6 +105,17 @@ def deserialize(data: bytes, msg_type):
     return backend_module().deserialize(data, msg_type)
 
 
+def wait_for_acks(publisher, timeout_s: float) -> bool:
+    """
+    Wait until every reliable subscriber acknowledged what ``publisher`` sent (a last word).
+
+    :param publisher: from ``Node.create_publisher``.
+    :param timeout_s: the longest wait.
+    :return: whether all were acknowledged in time.
+    """
+    return backend_module().wait_for_acks(publisher, timeout_s)
+
+
 def ns_to_time(ns: int):
     """Return a ``builtin_interfaces/Time`` of the backend's class for ``ns`` nanoseconds."""
     return _ns_to_time(ns, msgs.Time)
@@ -132,11 +147,31 @@ class Node:
     def get_name(self) -> str:
         return self.impl.get_name()
 
-    def declare_parameter(self, name: str, value=None):
-        return self.impl.declare_parameter(name, value)
+    def declare_parameter(self, name: str, value, descriptor: Descriptor | None = None):
+        """
+        Declare a parameter once, with its default and what ``ros2 param describe`` says.
+
+        An integer given for a float parameter widens to a float (both backends).
+
+        :param name: e.g. ``'max_range_m'``, ``'ddpg.gamma'``.
+        :param value: the default; its type is the parameter's type.
+        :param descriptor: description, range, choices, read-only.
+        :return: the parameter (``.value``: the command line's value, else the default).
+        :raises ConfigError: for a value of another type or one the descriptor refuses.
+        """
+        return backend_module().declare_parameter(self.impl, name, value,
+                                                  descriptor or Descriptor())
 
     def get_parameter(self, name: str):
         return self.impl.get_parameter(name)
+
+    def add_post_set_parameters_callback(self, callback: Callable[[list], None]) -> None:
+        """
+        Call ``callback(parameters)`` after a run-time set succeeded (``ros2 param set``).
+
+        :param callback: takes the list of changed parameters (``.name``, ``.value``).
+        """
+        self.impl.add_post_set_parameters_callback(callback)
 
     def create_publisher(self, msg_type, topic: str, qos):
         return self.impl.create_publisher(msg_type, topic, backend_module().qos_profile(qos))
@@ -146,7 +181,8 @@ class Node:
                                              backend_module().qos_profile(qos))
 
     def create_timer(self, timer_period_sec: float, callback):
-        return self.impl.create_timer(timer_period_sec, callback)
+        """Call ``callback`` every period of the steady (wall) clock, whatever use_sim_time."""
+        return backend_module().create_timer(self.impl, timer_period_sec, callback)
 
     def get_logger(self):
         return self.impl.get_logger()

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""What both backends share: QoS choices, the shutdown exception, time conversions."""
+"""What both backends share: QoS choices, the shutdown exception, signals, time."""
 
 import dataclasses
 
@@ -11,11 +11,15 @@ class QosSpec:
     name: str
     reliable: bool
     depth: int
+    transient_local: bool = False  # late joiners get the last ``depth`` samples
 
 
-# rclpy's qos_profile_sensor_data and QoSProfile(depth=10), as ROS 2 nodes use them.
+# rclpy's qos_profile_sensor_data and QoSProfile(depth=10), as ROS 2 nodes use them; and
+# the latched profile of /tf_static and /map (tf2's static broadcaster, nav2's map_server).
 SENSOR_QOS = QosSpec('sensor', reliable=False, depth=5)
 RELIABLE_QOS = QosSpec('reliable', reliable=True, depth=10)
+LATCHED_QOS = QosSpec('latched', reliable=True, depth=1, transient_local=True)
+_NAMED_QOS = {spec.name: spec for spec in (SENSOR_QOS, RELIABLE_QOS, LATCHED_QOS)}
 
 
 class ExternalShutdownException(Exception):
@@ -26,17 +30,18 @@ def qos_spec(qos) -> QosSpec:
     """
     Accept a ``QosSpec``, a history depth (reliable, like rclpy's int shorthand) or a name.
 
-    :param qos: ``SENSOR_QOS``, ``RELIABLE_QOS``, an int depth, ``'sensor'`` or ``'reliable'``.
+    :param qos: ``SENSOR_QOS``, ``RELIABLE_QOS``, ``LATCHED_QOS``, an int depth, or the
+        name of one of them (``'sensor'``, ``'reliable'``, ``'latched'``).
     :return: the spec.
     """
     if isinstance(qos, QosSpec):
         return qos
     if isinstance(qos, int) and not isinstance(qos, bool) and qos > 0:
         return QosSpec('reliable', reliable=True, depth=qos)
-    if qos in ('sensor', 'reliable'):
-        return SENSOR_QOS if qos == 'sensor' else RELIABLE_QOS
-    raise ValueError(f"qos must be SENSOR_QOS, RELIABLE_QOS, a depth > 0, 'sensor' or "
-                     f"'reliable', got {qos!r}")
+    if isinstance(qos, str) and qos in _NAMED_QOS:
+        return _NAMED_QOS[qos]
+    raise ValueError(f'qos must be a QosSpec, a depth > 0 or one of {sorted(_NAMED_QOS)}, '
+                     f'got {qos!r}')
 
 
 def time_to_ns(stamp) -> int:

@@ -14,10 +14,14 @@ Process rules: one participant per process, created on first use; never fork aft
 selected unless ``CYCLONEDDS_URI`` is set; SIGINT and SIGTERM end ``spin`` with
 ``ExternalShutdownException`` so ``finally`` blocks run and destroy the node.
 
+Parameters follow rclpy's rules (:mod:`~qrl_nav.transport.parameters`) and are served with
+rclpy's six parameter services (:mod:`~qrl_nav.transport.dds_params`), so ``ros2 param``
+works on these nodes too.
+
 This module is longer than the others because the participant, the node's endpoints and
 the executor share one process state (``_state``); the argument parser
-(:mod:`~qrl_nav.transport.ros_args`) and the node's parameters, logger and clock
-(:mod:`~qrl_nav.transport.node_parts`) live apart.
+(:mod:`~qrl_nav.transport.ros_args`), the parameter services and the node's logger, clock
+and timers (:mod:`~qrl_nav.transport.node_parts`) live apart.
 """
 
 from collections.abc import Callable
@@ -48,14 +52,16 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.transport import common
+from qrl_nav.transport import common, dds_params
 from qrl_nav.transport import dds_msgs as msgs
 from qrl_nav.transport.common import ExternalShutdownException
 from qrl_nav.transport.msg_defs import type_hash
-from qrl_nav.transport.node_parts import Clock, Logger, Parameter
-from qrl_nav.transport.ros_args import coerce_parameter, override_for, parse_ros_args
+from qrl_nav.transport.node_parts import Clock, Logger, Timer
+from qrl_nav.transport.parameters import Descriptor, Parameter, ParameterStore
+from qrl_nav.transport.ros_args import override_for, parse_ros_args
 
 LOOPBACK_CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'cyclonedds_loopback.xml'
+USE_SIM_TIME = Descriptor('follow /clock instead of the system clock (as rclpy nodes do)')
 # spin waits in slices this long so that Python signal handlers get to run.
 WAIT_SLICE_NS = 50_000_000
 TAKE_BATCH = 64
@@ -75,6 +81,7 @@ class _State:
     wake_conditions: list = dataclasses.field(default_factory=list)
     nodes: list = dataclasses.field(default_factory=list)
     graph_writer: DataWriter | None = None
+    services: int = 0  # services created by this participant (their ids count up)
 
 
 _state = _State()
@@ -175,22 +182,6 @@ def participant() -> DomainParticipant:
 
 # ---------------------------------------------------------------------------- node parts
 
-def _to_lists(msg: IdlStruct) -> IdlStruct:
-    """Turn numpy arrays (and tuples, array.array) in ``msg`` into lists, in place."""
-    for field in dataclasses.fields(msg):
-        value = getattr(msg, field.name)
-        if isinstance(value, IdlStruct):
-            _to_lists(value)
-        elif hasattr(value, 'tolist'):
-            setattr(msg, field.name, value.tolist())
-        elif isinstance(value, tuple):
-            setattr(msg, field.name, list(value))
-        elif isinstance(value, list) and value and isinstance(value[0], IdlStruct):
-            for item in value:
-                _to_lists(item)
-    return msg
-
-
 def serialize(msg: IdlStruct) -> bytes:
     """
     Serialize to CDR with the 4-byte encapsulation header, as ROS 2 and MCAP store it.
@@ -198,7 +189,7 @@ def serialize(msg: IdlStruct) -> bytes:
     :param msg: an instance of a ``msgs`` class; numpy arrays are converted to lists.
     :return: XCDR1 little-endian bytes.
     """
-    return _to_lists(msg).serialize(use_version_2=False)
+    return msgs.to_lists(msg).serialize(use_version_2=False)
 
 
 def deserialize(data: bytes, msg_type: type[IdlStruct]) -> IdlStruct:
@@ -216,8 +207,10 @@ def endpoint_qos(msg_type: type[IdlStruct], qos: common.QosSpec) -> Qos:
     """Return the reader/writer QoS ROS 2 matches, with XCDR1 pinned and the type hash."""
     reliability = (Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100))
                    if qos.reliable else Policy.Reliability.BestEffort)
+    durability = Policy.Durability.TransientLocal if qos.transient_local else \
+        Policy.Durability.Volatile
     user_data = f'typehash={type_hash(msg_type.ros_type_name)};'.encode()
-    return Qos(reliability, Policy.History.KeepLast(qos.depth), Policy.Durability.Volatile,
+    return Qos(reliability, Policy.History.KeepLast(qos.depth), durability,
                Policy.DataRepresentation(use_cdrv0_representation=True),
                Policy.Userdata(data=user_data))
 
@@ -254,9 +247,15 @@ def publish_graph() -> None:
     _state.graph_writer.write(info_type(gid=_gid(participant()), node_entities_info_seq=[
         msgs.NodeEntitiesInfo(
             node_namespace=node.namespace, node_name=node.name,
-            reader_gid_seq=[_gid(s.reader) for s in node.subscriptions],
-            writer_gid_seq=[_gid(p.writer) for p in node.publishers])
+            reader_gid_seq=[_gid(r) for r in node.readers()],
+            writer_gid_seq=[_gid(w) for w in node.writers()])
         for node in _state.nodes]))
+
+
+def next_service_id() -> str:
+    """Return a new service id of this participant (rmw_cyclonedds's form)."""
+    _state.services += 1
+    return dds_params.service_id_text(participant().guid.bytes, _state.services)
 
 
 class Publisher:
@@ -271,10 +270,16 @@ class Publisher:
         if not isinstance(msg, self.msg_type):
             raise TypeError(f'{self.topic_name}: expected {self.msg_type.__name__}, '
                             f'got {type(msg).__name__}')
-        self.writer.write(_to_lists(msg))
+        self.writer.write(msgs.to_lists(msg))
 
     def get_subscription_count(self) -> int:
         return self.writer.get_publication_matched_status().current_count
+
+    def wait_for_acks(self, timeout_s: float) -> bool:
+        """Wait for every matched reliable reader's acknowledgement; False on timeout."""
+        # DataWriter.wait_for_acks of cyclonedds 11.0.1 raises AttributeError on a timeout
+        # (it looks up Exception.DDS_RETCODE_TIMEOUT), so call dds_wait_for_acks directly.
+        return self.writer._wait_for_acks(self.writer._ref, int(timeout_s * 1e9)) == 0
 
 
 class Subscription:
@@ -296,25 +301,6 @@ class Subscription:
         return self.reader.get_subscription_matched_status().current_count
 
 
-class Timer:
-    """A periodic callback on the monotonic clock, run by ``spin``."""
-
-    def __init__(self, period_s: float, callback: Callable):
-        if not period_s > 0:
-            raise ConfigError(f'timer period must be > 0 s, got {period_s}')
-        self.period_ns = int(period_s * 1e9)
-        self.callback = callback
-        self.next_ns = time.monotonic_ns() + self.period_ns
-        self.cancelled = False
-
-    def cancel(self) -> None:
-        self.cancelled = True
-
-    def reset(self) -> None:
-        self.cancelled = False
-        self.next_ns = time.monotonic_ns() + self.period_ns
-
-
 class Node:
     """A node on the DDS backend; ``transport.Node`` forwards to it."""
 
@@ -323,7 +309,7 @@ class Node:
             init([])
         self.name = _state.remaps.get('__node', name)
         self.namespace = '/' + _state.remaps.get('__ns', namespace).strip('/')
-        self.parameters: dict[str, Parameter] = {}
+        self.parameters = ParameterStore(self.name)
         self.subscriptions: list[Subscription] = []
         self.timers: list[Timer] = []
         self.publishers: list[Publisher] = []
@@ -333,15 +319,42 @@ class Node:
         self.waitset.attach(self.wake)
         _state.wake_conditions.append(self.wake)
         _state.nodes.append(self)
-        use_sim_time = self.declare_parameter('use_sim_time', False).value
-        self.clock = Clock(use_sim_time)
-        if use_sim_time:
-            self.create_subscription(msgs.Clock, '/clock', self._clock_callback,
-                                     common.RELIABLE_QOS)
+        self.clock = Clock(False)
+        self.clock_subscription = None
+        self.declare_parameter('use_sim_time', False, USE_SIM_TIME)
+        self._use_sim_time(self.get_parameter('use_sim_time').value)
+        self.add_post_set_parameters_callback(self._on_set)
+        fqn = f'{self.namespace.rstrip("/")}/{self.name}'
+        self.parameter_server = dds_params.ParameterServer(participant(), fqn, self.parameters,
+                                                           next_service_id)
+        for condition in self.parameter_server.conditions:
+            self.waitset.attach(condition)
         publish_graph()
 
+    def _use_sim_time(self, enabled: bool) -> None:
+        """Follow /clock (rclpy's use_sim_time), subscribing on first use."""
+        if enabled and self.clock_subscription is None:
+            self.clock_subscription = self.create_subscription(
+                msgs.Clock, '/clock', self._clock_callback, common.RELIABLE_QOS)
+        self.clock.sim_time_ns = (self.clock.sim_time_ns or 0) if enabled else None
+
+    def _on_set(self, changed: list) -> None:
+        for parameter in changed:
+            if parameter.name == 'use_sim_time':
+                self._use_sim_time(parameter.value)
+
     def _clock_callback(self, msg) -> None:
-        self.clock.sim_time_ns = common.time_to_ns(msg.clock)
+        if self.clock.sim_time_ns is not None:
+            self.clock.sim_time_ns = common.time_to_ns(msg.clock)
+
+    def readers(self) -> list:
+        """Every DDS reader of the node: subscriptions and parameter-service requests."""
+        server = getattr(self, 'parameter_server', None)
+        return [s.reader for s in self.subscriptions] + (server.readers if server else [])
+
+    def writers(self) -> list:
+        server = getattr(self, 'parameter_server', None)
+        return [p.writer for p in self.publishers] + (server.writers if server else [])
 
     def expand_topic(self, topic: str) -> str:
         """Expand ``~/x`` and relative names against the node's namespace, as rcl does."""
@@ -362,19 +375,16 @@ class Node:
     def get_name(self) -> str:
         return self.name
 
-    def declare_parameter(self, name: str, value: Any = None) -> Parameter:
-        if name in self.parameters:
-            raise ConfigError(f'{self.name}: parameter {name!r} is already declared')
-        found, override = override_for(name, self.name, _state.overrides)
-        if found:
-            value = coerce_parameter(name, override, value)
-        self.parameters[name] = Parameter(name, value)
-        return self.parameters[name]
+    def declare_parameter(self, name: str, value: Any,
+                          descriptor: Descriptor | None = None) -> Parameter:
+        return self.parameters.declare(name, value, descriptor,
+                                       override_for(name, self.name, _state.overrides))
 
     def get_parameter(self, name: str) -> Parameter:
-        if name not in self.parameters:
-            raise ConfigError(f'{self.name}: parameter {name!r} is not declared')
-        return self.parameters[name]
+        return self.parameters.get(name)
+
+    def add_post_set_parameters_callback(self, callback: Callable) -> None:
+        self.parameters.post_set_callbacks.append(callback)
 
     def create_publisher(self, msg_type, topic: str, qos) -> Publisher:
         publisher = Publisher(msg_type, self.resolve_topic(topic), common.qos_spec(qos))
@@ -403,6 +413,9 @@ class Node:
         return self.clock
 
     def destroy_node(self) -> None:
+        for condition in self.parameter_server.conditions:
+            self.waitset.detach(condition)
+        self.parameter_server.services.clear()
         for subscription in self.subscriptions:
             self.waitset.detach(subscription.condition)
         self.subscriptions.clear()
@@ -416,7 +429,7 @@ class Node:
 
     def run_ready(self) -> int:
         """Run the callbacks of every sample taken and every due timer; return how many."""
-        count = 0
+        count = self.parameter_server.handle()
         for subscription in list(self.subscriptions):
             for sample in subscription.take():
                 subscription.callback(sample)
@@ -485,6 +498,18 @@ def message_class(type_name: str) -> type[IdlStruct]:
 
 def make_node(name: str, **kwargs) -> 'Node':
     return Node(name, **kwargs)
+
+
+def declare_parameter(node: Node, name: str, value: Any, descriptor: Descriptor) -> Parameter:
+    return node.declare_parameter(name, value, descriptor)
+
+
+def create_timer(node: Node, period_s: float, callback: Callable) -> Timer:
+    return node.create_timer(period_s, callback)
+
+
+def wait_for_acks(publisher: Publisher, timeout_s: float) -> bool:
+    return publisher.wait_for_acks(timeout_s)
 
 
 qos_profile = common.qos_spec

@@ -111,6 +111,22 @@ def _build(type_name: str) -> None:
 for _type_name in MSG_DEFINITIONS:
     _build(_type_name)
 
+def to_lists(msg: IdlStruct) -> IdlStruct:
+    """Turn numpy arrays (and tuples, array.array) in ``msg`` into lists, in place."""
+    for field in dataclasses.fields(msg):
+        value = getattr(msg, field.name)
+        if isinstance(value, IdlStruct):
+            to_lists(value)
+        elif hasattr(value, 'tolist'):
+            setattr(msg, field.name, value.tolist())
+        elif isinstance(value, tuple):
+            setattr(msg, field.name, list(value))
+        elif isinstance(value, list) and value and isinstance(value[0], IdlStruct):
+            for item in value:
+                to_lists(item)
+    return msg
+
+
 # rmw_cyclonedds's cdds_request_header_t: the client's writer handle and a sequence number.
 REQUEST_HEADER = (('client_guid', idl_types.uint64), ('sequence_number', idl_types.int64))
 

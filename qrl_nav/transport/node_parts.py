@@ -1,21 +1,14 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The rclpy-shaped pieces of a standalone DDS node: its parameters, logger and clock."""
+"""The rclpy-shaped pieces of a standalone DDS node: its logger, clock and timers."""
 
+from collections.abc import Callable
 import dataclasses
 import sys
 import time
-from typing import Any
 
+from qrl_nav.errors import ConfigError
 from qrl_nav.transport import common
 from qrl_nav.transport import dds_msgs as msgs
-
-
-@dataclasses.dataclass
-class Parameter:
-    """A declared parameter (rclpy's ``Parameter``: ``.name``, ``.value``)."""
-
-    name: str
-    value: Any
 
 
 class Logger:
@@ -82,3 +75,22 @@ class Clock:
         if self.sim_time_ns is not None:
             return TimePoint(self.sim_time_ns)
         return TimePoint(time.time_ns())
+
+
+class Timer:
+    """A periodic callback on the monotonic clock, run by ``spin``."""
+
+    def __init__(self, period_s: float, callback: Callable):
+        if not period_s > 0:
+            raise ConfigError(f'timer period must be > 0 s, got {period_s}')
+        self.period_ns = int(period_s * 1e9)
+        self.callback = callback
+        self.next_ns = time.monotonic_ns() + self.period_ns
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+    def reset(self) -> None:
+        self.cancelled = False
+        self.next_ns = time.monotonic_ns() + self.period_ns

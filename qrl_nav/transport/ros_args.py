@@ -4,8 +4,8 @@ ROS 2 command-line arguments without ROS 2: ``--ros-args -p``, ``--params-file``
 
 The standalone transport reads parameters and remappings as rcl does: values are YAML,
 ``-p name:=value`` applies to every node (``/**``), ``-p node:name:=value`` and a parameter
-file's node section to one node, the node's own entries win over wildcards, and an
-integer given for a float parameter widens to a float (rclpy's rule).
+file's node section to one node, and the node's own entries win over wildcards. The
+values are checked against the declarations by :mod:`~qrl_nav.transport.parameters`.
 """
 
 from typing import Any
@@ -105,14 +105,3 @@ def override_for(name: str, node_name: str, overrides: list) -> tuple[bool, Any]
                 found, value = True, params[name]
     return found, value
 
-
-def coerce_parameter(name: str, value: Any, default: Any) -> Any:
-    """Check an override against the declared type, as rclpy does (int widens to float)."""
-    if default is None or value is None or type(value) is type(default):
-        return value
-    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if isinstance(default, list) and isinstance(value, list):
-        return value
-    raise ConfigError(f'parameter {name!r}: got {value!r} ({type(value).__name__}), '
-                      f'expected {type(default).__name__} like its default {default!r}')
