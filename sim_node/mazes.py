@@ -88,6 +88,23 @@ class Maze:
         wall_m = min(x, y, self.size - x, self.size - y)
         return min([wall_m] + [obstacle.distance_m(x, y) for obstacle in self.obstacles])
 
+    def occupancy(self, resolution_m: float = 0.05) -> tuple[list[list[int]], float]:
+        """
+        Rasterise the maze as nav_msgs/OccupancyGrid does: 100 occupied, 0 free.
+
+        The grid covers ``[-resolution_m, size + resolution_m]`` on both axes, so the
+        boundary walls show; a cell is occupied when its centre is in a wall or obstacle.
+
+        :param resolution_m: cell side (m)
+        :return: (rows of cells, row j at y and column i at x from the origin; the origin,
+            the outer corner of cell (0, 0), at (origin, origin) in the maze frame (m))
+        """
+        origin_m = -resolution_m
+        cells = math.ceil((self.size + 2.0 * resolution_m) / resolution_m - 1e-9)
+        centres = [origin_m + (k + 0.5) * resolution_m for k in range(cells)]
+        return [[100 if self.clearance_m(x, y) <= 0.0 else 0 for x in centres]
+                for y in centres], origin_m
+
 
 def _source_maze_dir() -> Path:
     return Path(__file__).resolve().parents[1] / 'config' / 'mazes'

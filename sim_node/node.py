@@ -12,7 +12,7 @@ topic              type                                  QoS       meaning
                                                                    angle_min + i increment,
                                                                    angle_min = -pi, +inf = no
                                                                    return within range_max
-``odom``           nav_msgs/Odometry                     sensor    ``odom`` -> ``base_link``;
+``odom``           nav_msgs/Odometry                     reliable  ``odom`` -> ``base_link``;
                                                                    the odom frame is the maze
                                                                    frame (start at (0.5, 0.5));
                                                                    twist in ``base_link``
@@ -24,6 +24,14 @@ topic              type                                  QoS       meaning
                                                                    subscribed)
 ``/tf``            tf2_msgs/TFMessage                    reliable  odom -> base_link (only
                                                                    while subscribed)
+``/tf_static``     tf2_msgs/TFMessage                    latched   map -> odom (identity: the
+                                                                   odometry is exact) and
+                                                                   base_link -> base_scan
+``map``            nav_msgs/OccupancyGrid                latched   the maze, frame ``map``,
+                                                                   5 cm cells, 100 = wall
+``goal_marker``    visualization_msgs/Marker             latched   the goal disc (cylinder)
+``path``           nav_msgs/Path                         reliable  the episode's poses so far
+                                                                   (only while subscribed)
 ``cmd_vel``        geometry_msgs/Twist or TwistStamped   reliable  ``cmd_type`` 'twist' /
                                                                    'twist_stamped'; converted
                                                                    with the drive kinematics
@@ -33,9 +41,11 @@ topic              type                                  QoS       meaning
 ``initialpose``    geometry_msgs/PoseWithCovarianceSt.   reliable  reset the robot to this pose
 =================  ====================================  ========  ============================
 
-Commands are clipped to the wheel-speed bounds of :class:`~qrl_nav.mdp.kinematics.DiffDrive`
-and rounded to float32, the dtype of ``MazeEnv``'s action space, so a command over topics
-applies exactly the wheel speeds the in-process environment applies for the same action.
+Latched topics (reliable, transient local, depth 1) reach subscribers that join later,
+such as RViz, Foxglove or a recorder. Commands are clipped to the wheel-speed bounds of
+:class:`~qrl_nav.mdp.kinematics.DiffDrive` and rounded to float32, the dtype of
+``MazeEnv``'s action space, so a command over topics applies exactly the wheel speeds the
+in-process environment applies for the same action.
 A command with a NaN is ignored with a warning.
 
 Lockstep protocol (``lockstep: true``; what makes topic training reproducible):
@@ -67,6 +77,7 @@ Free-running (``lockstep: false``): the world advances one control period per
 """
 
 import array
+import dataclasses
 import inspect
 import math
 import time
@@ -74,12 +85,21 @@ import time
 import numpy as np
 
 from qrl_nav import transport
-from qrl_nav.mdp.features import FeatureConfig, yaw_from_quaternion
+from qrl_nav.mdp.features import yaw_from_quaternion
 from qrl_nav.mdp.kinematics import DiffDrive, clip_wheels, twist_command
-from qrl_nav.nodes.common import Throttle, declare_drive_parameters, run_node
+from qrl_nav.nodes.common import (
+    DRIVE_PARAMETERS,
+    MAX_RANGE,
+    Param,
+    Throttle,
+    declare_parameters,
+    drive_from,
+    on_live_change,
+    run_node,
+)
 from qrl_nav.transport import msgs
 from sim_node.mazes import load_maze
-from sim_node.world import PHYSICS_DT_S, World
+from sim_node.world import LIDAR_HEIGHT_M, PHYSICS_DT_S, World
 
 CMD_TYPES = ('twist', 'twist_stamped', 'wheels')
 NS_PER_S = 1_000_000_000
@@ -88,7 +108,28 @@ _WORLD_DEFAULTS = inspect.signature(World).parameters
 # A reset pose this close to the maze start is taken as the start itself (quaternion
 # round trips are not bit exact).
 _START_TOLERANCE = 1e-9
-_OPTIONAL_TOPICS = ('clock', 'tf')
+_OPTIONAL_TOPICS = ('clock', 'tf', 'path')
+MAP_RESOLUTION_M = 0.05
+GOAL_COLOR_RGBA = (0.1, 0.8, 0.2, 0.6)
+MARKER_CYLINDER = 3  # visualization_msgs/Marker.CYLINDER
+
+PARAMETERS = {
+    'maze': Param('3x3', 'maze name (3x3, 4x4, 5x5) or the path of a maze YAML file'),
+    'lockstep': Param(True, 'true: one control period of sim time per command (training); '
+                            'false: advance at the wall-clock rate, as a real robot'),
+    'control_period_s': Param(0.5, 'sim time per command (s; 10 ms physics steps)', 0.01, 10.0),
+    'scan_rays': Param(_WORLD_DEFAULTS['scan_rays'].default,
+                       'LiDAR rays over the full circle, the first at -pi', 3, 4096),
+    'max_range_m': dataclasses.replace(MAX_RANGE, description='LiDAR range (m); farther '
+                                                              'reads +inf'),
+    'cmd_type': Param('twist', "'twist' or 'twist_stamped' on cmd_vel, or 'wheels' on "
+                               'wheel_cmd', choices=CMD_TYPES),
+    **DRIVE_PARAMETERS,
+    'resend_period_s': Param(1.0, 'lockstep: resend an unanswered observation this often (s)',
+                             0.05, 60.0),
+    'cmd_timeout_s': Param(1.0, 'free-running: zero wheels after this long without a command '
+                                '(s)', 0.0, 60.0, live=True),
+}
 
 
 def yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
@@ -125,6 +166,7 @@ class Simulator:
         self.dropped = 0
         self.steps = 0
         self.last_observation: dict = {}
+        self.path: list = []  # PoseStamped of the episode so far
 
     # -- answers ------------------------------------------------------------------------
 
@@ -191,6 +233,7 @@ class Simulator:
         self.wheels = (0.0, 0.0)
         self.collided = False
         self.sim_time_ns += RESET_TICK_NS
+        self.path = []
         return self.observation()
 
     # -- observations -------------------------------------------------------------------
@@ -223,10 +266,42 @@ class Simulator:
         rotation = transform.transform.rotation
         rotation.x, rotation.y, rotation.z, rotation.w = qx, qy, qz, qw
         self.pending_stamp_ns, self.answered = self.sim_time_ns, False
+        self.path.append(msgs.PoseStamped(header=odom.header, pose=odom.pose.pose))
         self.last_observation = {
             'clock': msgs.Clock(clock=stamp), 'collision': msgs.Bool(data=bool(self.collided)),
             'scan': scan, 'odom': odom, 'tf': msgs.TFMessage(transforms=[transform])}
         return self.last_observation
+
+    def path_message(self):
+        """Return the episode's path so far (nav_msgs/Path, frame ``odom``)."""
+        path = msgs.Path(poses=list(self.path))
+        if self.path:
+            path.header = self.path[-1].header
+        return path
+
+    def static_messages(self) -> dict:
+        """Return what never changes: ``tf_static``, the ``map`` and the ``goal_marker``."""
+        stamp = transport.ns_to_time(self.sim_time_ns)
+        map_to_odom = msgs.TransformStamped(child_frame_id='odom')
+        map_to_odom.header.stamp, map_to_odom.header.frame_id = stamp, 'map'
+        scanner = msgs.TransformStamped(child_frame_id='base_scan')
+        scanner.header.stamp, scanner.header.frame_id = stamp, 'base_link'
+        # base_link is on the wheel axle, the LiDAR LIDAR_HEIGHT_M above the floor.
+        scanner.transform.translation.z = LIDAR_HEIGHT_M - self.drive.wheel_radius_m
+        rows, origin_m = self.maze.occupancy(MAP_RESOLUTION_M)
+        grid = msgs.OccupancyGrid(data=array.array('b', [cell for row in rows for cell in row]))
+        grid.header.stamp, grid.header.frame_id = stamp, 'map'
+        grid.info.map_load_time, grid.info.resolution = stamp, MAP_RESOLUTION_M
+        grid.info.width, grid.info.height = len(rows[0]), len(rows)
+        grid.info.origin.position.x = grid.info.origin.position.y = origin_m
+        goal = msgs.Marker(ns='goal', id=0, type=MARKER_CYLINDER, frame_locked=True)
+        goal.header.stamp, goal.header.frame_id = stamp, 'map'
+        goal.pose.position.x, goal.pose.position.y = map(float, self.maze.goal_xy)
+        goal.scale.x = goal.scale.y = 2.0 * self.maze.goal_radius_m
+        goal.scale.z = 0.02
+        goal.color.r, goal.color.g, goal.color.b, goal.color.a = GOAL_COLOR_RGBA
+        return {'tf_static': msgs.TFMessage(transforms=[map_to_odom, scanner]), 'map': grid,
+                'goal_marker': goal}
 
     def resend(self) -> dict:
         """Return the pending observation again (lockstep), without ``collision``."""
@@ -244,31 +319,28 @@ class SimNode(transport.Node):
 
     def __init__(self) -> None:
         super().__init__('sim_node')
-        maze = self.declare_parameter('maze', '3x3').value
-        lockstep = self.declare_parameter('lockstep', True).value
-        control_period_s = self.declare_parameter('control_period_s', 0.5).value
-        scan_rays = self.declare_parameter('scan_rays',
-                                           _WORLD_DEFAULTS['scan_rays'].default).value
-        max_range_m = self.declare_parameter('max_range_m', FeatureConfig.max_range_m).value
-        self.cmd_type = self.declare_parameter('cmd_type', 'twist').value
-        drive = declare_drive_parameters(
-            self, ('wheel_radius_m', 'wheel_separation_m', 'base_radius_m',
-                   'wheel_speed_min_radps', 'wheel_speed_max_radps'))
-        resend_period_s = self.declare_parameter('resend_period_s', 1.0).value
-        self.cmd_timeout_s = self.declare_parameter('cmd_timeout_s', 1.0).value
-        if self.cmd_type not in CMD_TYPES:
-            raise ValueError(f'cmd_type {self.cmd_type!r} is not one of {list(CMD_TYPES)}')
-        self.sim = Simulator(maze, scan_rays, max_range_m, control_period_s, drive, lockstep)
+        values = declare_parameters(self, PARAMETERS)
+        self.cmd_type, lockstep = values['cmd_type'], values['lockstep']
+        self.cmd_timeout_s = values['cmd_timeout_s']
+        on_live_change(self, {'cmd_timeout_s': lambda value: setattr(self, 'cmd_timeout_s',
+                                                                     value)})
+        self.sim = Simulator(values['maze'], values['scan_rays'], values['max_range_m'],
+                             values['control_period_s'], drive_from(values), lockstep)
         self.last_cmd_s = time.monotonic()
         self.throttle = Throttle(1.0)
 
         sensor_qos, reliable_qos = transport.SENSOR_QOS, transport.RELIABLE_QOS
+        latched_qos = transport.LATCHED_QOS
         self.pubs = {
             'clock': self.create_publisher(msgs.Clock, '/clock', reliable_qos),
             'collision': self.create_publisher(msgs.Bool, 'collision', reliable_qos),
             'scan': self.create_publisher(msgs.LaserScan, 'scan', sensor_qos),
-            'odom': self.create_publisher(msgs.Odometry, 'odom', sensor_qos),
+            'odom': self.create_publisher(msgs.Odometry, 'odom', reliable_qos),
             'tf': self.create_publisher(msgs.TFMessage, '/tf', reliable_qos),
+            'path': self.create_publisher(msgs.Path, 'path', reliable_qos),
+            'tf_static': self.create_publisher(msgs.TFMessage, '/tf_static', latched_qos),
+            'map': self.create_publisher(msgs.OccupancyGrid, 'map', latched_qos),
+            'goal_marker': self.create_publisher(msgs.Marker, 'goal_marker', latched_qos),
         }
         if self.cmd_type == 'wheels':
             self.create_subscription(msgs.Float32MultiArray, 'wheel_cmd', self.wheels_callback,
@@ -282,22 +354,26 @@ class SimNode(transport.Node):
                                  self.initialpose_callback, reliable_qos)
 
         if lockstep:
-            self.create_timer(resend_period_s, self.resend_callback)
+            self.create_timer(values['resend_period_s'], self.resend_callback)
         else:
-            self.create_timer(control_period_s, self.step_callback)
+            self.create_timer(values['control_period_s'], self.step_callback)
+        self.publish(self.sim.static_messages())
         start_x, start_y = self.sim.maze.start_xy
         self.publish(self.sim.reset(start_x, start_y, self.sim.maze.start_yaw))
         self.get_logger().info(
             f'maze {self.sim.maze.name}, {"lockstep" if lockstep else "free-running"}, '
-            f'{scan_rays} rays, cmd_type {self.cmd_type}')
+            f'{values["scan_rays"]} rays, cmd_type {self.cmd_type}')
 
     def publish(self, messages: dict) -> None:
+        """Publish messages by topic key; a new observation brings the path along."""
+        if 'collision' in messages:  # a new observation (resends carry no collision)
+            messages = {**messages, 'path': self.sim.path_message}
         for topic, msg in messages.items():
             publisher = self.pubs[topic]
-            # /clock and /tf only when someone listens: each write costs a lockstep step.
+            # /clock, /tf, path only when someone listens: each write costs a lockstep step.
             if topic in _OPTIONAL_TOPICS and not publisher.get_subscription_count():
                 continue
-            publisher.publish(msg)
+            publisher.publish(msg() if callable(msg) else msg)
 
     def twist_callback(self, msg) -> None:
         self.on_command(twist_command(msg.linear.x, msg.angular.z, self.sim.drive))

@@ -183,7 +183,7 @@ from qrl_nav.transport import msgs
 transport.init([])
 node = transport.Node('fault_driver')
 scan_pub = node.create_publisher(msgs.LaserScan, 'scan', transport.SENSOR_QOS)
-odom_pub = node.create_publisher(msgs.Odometry, 'odom', transport.SENSOR_QOS)
+odom_pub = node.create_publisher(msgs.Odometry, 'odom', transport.RELIABLE_QOS)
 commands = []
 node.create_subscription(
     msgs.Twist, 'cmd_vel',

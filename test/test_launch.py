@@ -75,7 +75,7 @@ from qrl_nav.nodes.trainer_node import TrainerNode
 declared = {}
 for cls in (SimNode, AgentNode, TrainerNode):
     node = cls()
-    declared[node.get_name()] = {k: p.value for k, p in node.impl.parameters.items()}
+    declared[node.get_name()] = {k: p.value for k, p in node.impl.parameters.parameters.items()}
     node.destroy_node()
 transport.try_shutdown()
 print(json.dumps(declared))

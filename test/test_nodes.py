@@ -21,7 +21,7 @@ from qrl_nav.errors import CheckpointError
 from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
 from qrl_nav.mdp.episode import EpisodeTracker, Observation
-from qrl_nav.mdp.features import FeatureConfig, observation_from_messages
+from qrl_nav.mdp.features import FeatureConfig, observation_from_messages, yaw_from_quaternion
 from qrl_nav.mdp.kinematics import DiffDrive, clip_wheels, twist_command, wheels_to_twist
 from qrl_nav.nodes.agent_node import Agent, load_actor
 from qrl_nav.nodes.topic_trainer import TopicTrainer
@@ -242,7 +242,9 @@ class Bus:
                                               stamp_of(msg)))
         elif topic == 'initialpose':
             pose = msg.pose.pose
-            self.post('sim', self.sim.reset(pose.position.x, pose.position.y, 0.0,
+            q = pose.orientation
+            self.post('sim', self.sim.reset(pose.position.x, pose.position.y,
+                                            yaw_from_quaternion(q.x, q.y, q.z, q.w),
                                             stamp_of(msg)))
         elif topic == 'policy_weights':
             self.agent.on_weights(msg)
@@ -442,3 +444,64 @@ def test_trainer_is_not_blocked_by_watchdog_commands(tmp_path):
         trainer.on_proposal(agent.command(0.0, 0.0, (1_700_000_000 + second) * 10**9), 1.0)
     out = trainer.on_proposal(agent.command(1.0, 1.0, 20), 1.0)
     assert stamp_of(out['command']) == 20 and trainer.state == 'step'
+
+
+def test_test_episodes_start_where_the_in_process_evaluation_starts(tmp_path):
+    """learn: false resets to MazeEnv's seeded perturbed starts, one per episode."""
+    from qrl_nav.learner.config import make_env
+    from qrl_nav.nodes.topic_trainer import StartPoses
+    from sim_node.node import Simulator
+
+    config = TrainConfig(model='c_7_7', maze='3x3', max_episode_steps=6)
+    env = make_env(config, evaluation=True)
+    env.reset(seed=config.eval_seed)
+    expected = [env.unwrapped.world.pose()]
+    for _ in range(2):
+        env.reset()
+        expected.append(env.unwrapped.world.pose())
+    env.close()
+    draws = StartPoses('3x3', config.eval_start_noise_m, config.eval_start_noise_yaw_rad,
+                       config.eval_seed)
+    np.testing.assert_allclose([draws.next() for _ in range(3)], expected, atol=1e-6)
+
+    sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True)
+    poses = StartPoses('3x3', config.eval_start_noise_m, config.eval_start_noise_yaw_rad,
+                       config.eval_seed)
+    trainer = TopicTrainer(config, tmp_path, FEATURES, learn=False, max_episodes=3,
+                           start_poses=poses)
+    starts = []
+    reset = sim.reset
+
+    def recording_reset(x, y, yaw, stamp_ns=None):
+        out = reset(x, y, yaw, stamp_ns)
+        if out and stamp_ns:
+            starts.append(sim.world.pose())
+        return out
+
+    sim.reset = recording_reset
+    bus = Bus(sim, agent, trainer, seed=2)
+    try:
+        bus.post('sim', reset(0.5, 0.5, 0.0))
+        bus.run()
+    finally:
+        sim.close()
+    assert trainer.episode == 3 and len(starts) == 3
+    np.testing.assert_allclose(starts, expected, atol=1e-6)
+    assert len({round(x, 9) for x, _, _ in starts}) == 3  # three distinct episodes
+
+
+def test_a_resent_reset_keeps_the_episode_start(tmp_path):
+    from qrl_nav.nodes.topic_trainer import StartPoses
+
+    config = TrainConfig(model='c_7_7', steps=10, ddpg=DDPGConfig(buffer_size=10))
+    trainer = TopicTrainer(config, tmp_path, FEATURES, learn=False,
+                           start_poses=StartPoses('3x3', 0.05, 0.05, 7))
+    ranges = np.full(360, 2.0)
+    trainer.on_scan(scan_msg(ranges, stamp=10), 100.0)
+    first = trainer.tick(100.5)['initialpose'].pose.pose
+    trainer.on_scan(scan_msg(ranges, stamp=20), 101.0)
+    again = trainer.tick(104.0)['initialpose'].pose.pose
+    assert (again.position.x, again.position.y, again.orientation.z) == (
+        first.position.x, first.position.y, first.orientation.z)
+    assert abs(first.position.x - 0.5) > 0 and abs(first.position.x - 0.5) <= 0.05

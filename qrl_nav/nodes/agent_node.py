@@ -15,10 +15,14 @@ drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
   observation gets the same command again (the sim drops duplicates by stamp).
 - Watchdog: when the last scan or odom arrived more than ``watchdog_timeout_s`` ago (wall
   time), the command is zero (free-running: every tick; lockstep: once, stamped with the
-  node's clock so that as a TwistStamped it answers no observation; an unstamped Twist
-  zero is a valid answer to a lockstep sim). The node never publishes NaN: a NaN ray, a
-  scan that does not cover the wanted angles, a bad orientation or a NaN action give a
-  zero command and a throttled warning.
+  wall clock, never an observation's sim time, so that as a TwistStamped it answers no
+  observation, ``use_sim_time`` or not; an unstamped Twist zero is a valid answer to a
+  lockstep sim). The node never publishes NaN: a NaN ray, a scan that does not cover the
+  wanted angles, a bad orientation or a NaN action give a zero command and a throttled
+  warning.
+- Shutdown (Ctrl-C, SIGTERM, the end of a launch): one last zero command, and a wait of
+  up to ``SHUTDOWN_ACK_S`` for reliable subscribers to acknowledge it, so a robot does not
+  keep driving on the last command.
 - ``exploration_noise`` > 0 (training) adds N(0, std) rad/s per wheel from a generator
   seeded with ``seed``, clipped to the actor's action bounds.
 - ``policy_weights`` (std_msgs/Float32MultiArray): a flat weight vector as
@@ -27,7 +31,9 @@ drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
 
 ``policy`` is a shipped policy name, a ``policy.pt``, a run directory, a ``checkpoint.pt``,
 or a zoo model name (``c_7_7``, ``q_8_5``: fresh weights, for training where
-``policy_weights`` brings the learner's).
+``policy_weights`` brings the learner's). Every parameter is in ``PARAMETERS`` (``ros2
+param describe /agent_node <name>``); ``exploration_noise`` and ``watchdog_timeout_s``
+can change while the node runs, the others are read at start.
 """
 
 import math
@@ -50,11 +56,51 @@ from qrl_nav.learner.checkpoint import (
 from qrl_nav.learner.ddpg import load_flat_parameters
 from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig, observation_from_messages
 from qrl_nav.mdp.kinematics import wheels_to_twist
-from qrl_nav.nodes.common import Throttle, declare_drive_parameters, run_node
+from qrl_nav.models.quantum import ACTOR_OUTPUTS
+from qrl_nav.models.zoo import FEATURE_SCALINGS
+from qrl_nav.nodes.common import (
+    MAX_RANGE,
+    WHEEL_PARAMETERS,
+    Param,
+    Throttle,
+    declare_parameters,
+    drive_from,
+    on_live_change,
+    run_node,
+)
 from qrl_nav.transport import msgs
 
 CMD_TYPES = ('twist', 'twist_stamped')
 WATCHDOG_TICK_S = 0.05
+SHUTDOWN_ACK_S = 0.5
+
+PARAMETERS = {
+    'policy': Param('', 'shipped policy name (qrl-nav policies), policy.pt, run directory, '
+                        'checkpoint.pt, or a zoo model name with fresh weights (training)'),
+    'lidar_angles_rad': Param(list(LIDAR_ANGLES_RAD),
+                              'directions of the LiDAR features f1..f3 (rad, counter-clockwise '
+                              'from straight ahead)'),
+    'max_range_m': MAX_RANGE,
+    **WHEEL_PARAMETERS,
+    'cmd_type': Param('twist', 'message type on cmd_vel', choices=CMD_TYPES),
+    'rate_hz': Param(2.0, 'command rate when free-running (Hz; the paper: 0.5 s per action)',
+                     0.1, 100.0),
+    'lockstep': Param(False, 'true: one command per new scan/odom pair with equal stamps '
+                             '(training with sim_node); false: rate_hz on wall time'),
+    'watchdog_timeout_s': Param(0.5, 'zero command when scan or odom is older than this (s)',
+                                0.05, 60.0, live=True),
+    'exploration_noise': Param(0.0, 'std of the Gaussian noise added per wheel (rad/s); '
+                                    'training only', 0.0, 10.0, live=True),
+    'seed': Param(0, 'seed of the exploration noise and of fresh model weights', 0, 2**31 - 1),
+    'threads': Param(1, 'torch threads', 1, 256),
+    # For a bare model name only (trainer_node's learner): they must match trainer_node's.
+    'feature_scaling': Param(MODEL_OPTIONS['feature_scaling'],
+                             "circuit input of a bare q_/h_ model: 'raw' features or [-pi, pi]",
+                             choices=FEATURE_SCALINGS),
+    'circuit_actor_output': Param(MODEL_OPTIONS['circuit_actor_output'],
+                                  "circuit actor of a bare q_/h_ model: 'linear' w<Z> (paper) "
+                                  "or 'tanh'", choices=ACTOR_OUTPUTS),
+}
 
 
 def load_actor(policy: str, seed: int = 0,
@@ -247,44 +293,52 @@ class AgentNode(transport.Node):
 
     def __init__(self) -> None:
         super().__init__('agent_node')
-        policy = self.declare_parameter('policy', '').value
-        lidar_angles = self.declare_parameter('lidar_angles_rad', list(LIDAR_ANGLES_RAD)).value
-        max_range_m = self.declare_parameter('max_range_m', FeatureConfig.max_range_m).value
-        drive = declare_drive_parameters(self)
-        cmd_type = self.declare_parameter('cmd_type', 'twist').value
-        rate_hz = self.declare_parameter('rate_hz', 2.0).value
-        lockstep = self.declare_parameter('lockstep', False).value
-        watchdog_timeout_s = self.declare_parameter('watchdog_timeout_s', 0.5).value
-        exploration_noise = self.declare_parameter('exploration_noise', 0.0).value
-        seed = self.declare_parameter('seed', 0).value
-        torch.set_num_threads(self.declare_parameter('threads', 1).value)
-        # Only for a bare model name (trainer_node's learner): they must match the trainer's.
-        options = {name: self.declare_parameter(name, default).value
-                   for name, default in MODEL_OPTIONS.items()}
-        actor, description = load_actor(policy, seed, options)
-        features = FeatureConfig(max_range_m=max_range_m,
-                                 lidar_angles_rad=tuple(float(a) for a in lidar_angles),
-                                 drive=drive)
-        self.agent = Agent(actor, features, cmd_type, lockstep, watchdog_timeout_s,
-                           exploration_noise, seed, warn=self.get_logger().warn)
+        values = declare_parameters(self, PARAMETERS)
+        torch.set_num_threads(values['threads'])
+        options = {name: values[name] for name in MODEL_OPTIONS}
+        actor, description = load_actor(values['policy'], values['seed'], options)
+        features = FeatureConfig(max_range_m=values['max_range_m'],
+                                 lidar_angles_rad=tuple(values['lidar_angles_rad']),
+                                 drive=drive_from(values))
+        cmd_type, lockstep = values['cmd_type'], values['lockstep']
+        self.agent = Agent(actor, features, cmd_type, lockstep, values['watchdog_timeout_s'],
+                           values['exploration_noise'], values['seed'],
+                           warn=self.get_logger().warn)
+        on_live_change(self, {
+            'exploration_noise': lambda value: setattr(self.agent, 'exploration_noise', value),
+            'watchdog_timeout_s': lambda value: setattr(self.agent, 'watchdog_timeout_s',
+                                                        value)})
 
         self.weights_updates = 0
         msg_type = msgs.TwistStamped if cmd_type == 'twist_stamped' else msgs.Twist
         self.cmd_pub = self.create_publisher(msg_type, 'cmd_vel', transport.RELIABLE_QOS)
         self.create_subscription(msgs.LaserScan, 'scan', self.scan_callback,
                                  transport.SENSOR_QOS)
-        self.create_subscription(msgs.Odometry, 'odom', self.odom_callback, transport.SENSOR_QOS)
+        # Odometry is reliable in ROS 2 (nav2, robot_localization); only scans are sensor data.
+        self.create_subscription(msgs.Odometry, 'odom', self.odom_callback,
+                                 transport.RELIABLE_QOS)
+        self.subscribe_weights()
+
+        rate_hz = values['rate_hz']
+        if not lockstep:
+            self.create_timer(1.0 / rate_hz, self.control_callback)
+        self.create_timer(min(WATCHDOG_TICK_S, values['watchdog_timeout_s'] / 4.0),
+                          self.watchdog_callback)
+        self.get_logger().info(f'{description}, {"lockstep" if lockstep else f"{rate_hz} Hz"}, '
+                               f'cmd_type {cmd_type}, exploration noise '
+                               f'{values["exploration_noise"]}')
+
+    def subscribe_weights(self) -> None:
+        """Take new actor weights on ``policy_weights`` (trainer_node's learner)."""
         self.create_subscription(msgs.Float32MultiArray, 'policy_weights', self.weights_callback,
                                  transport.RELIABLE_QOS)
 
-        if not lockstep:
-            self.create_timer(1.0 / rate_hz, self.control_callback)
-        self.create_timer(min(WATCHDOG_TICK_S, watchdog_timeout_s / 4.0), self.watchdog_callback)
-        self.get_logger().info(f'{description}, {"lockstep" if lockstep else f"{rate_hz} Hz"}, '
-                               f'cmd_type {cmd_type}, exploration noise {exploration_noise}')
-
     def now(self) -> tuple[float, int]:
-        return time.monotonic(), self.get_clock().now().nanoseconds
+        """Return (monotonic s, stamp ns): the node's clock, or wall time in lockstep."""
+        # In lockstep a stamp of the node's clock under use_sim_time would be the pending
+        # observation's, and a watchdog zero would answer it; wall time answers none.
+        stamp_ns = time.time_ns() if self.agent.lockstep else self.get_clock().now().nanoseconds
+        return time.monotonic(), stamp_ns
 
     def publish(self, command) -> None:
         if command is not None:
@@ -306,6 +360,14 @@ class AgentNode(transport.Node):
 
     def watchdog_callback(self) -> None:
         self.publish(self.agent.watchdog(*self.now()))
+
+    def destroy_node(self) -> None:
+        """Stop the robot: a zero command, acknowledged if possible, then close."""
+        try:
+            self.cmd_pub.publish(self.agent.command(0.0, 0.0, self.now()[1]))
+            transport.wait_for_acks(self.cmd_pub, SHUTDOWN_ACK_S)
+        finally:
+            super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -38,7 +38,11 @@ episode ends race-free: for each observation ``S`` it sends exactly one answer, 
 With ``learn: false`` the node only runs episodes (evaluation, the demo): it forwards
 agent_node's commands unchanged, resets at episode ends, records the bag and
 ``episodes.csv``, sends no weights, and stops after ``episodes`` episodes (0: after
-``steps`` steps), writing ``summary.json`` with successes, mean return and steps.
+``steps`` steps), writing ``summary.json`` with successes, mean return and steps. Its
+episodes start where the in-process evaluation's do (:class:`StartPoses`): the maze start
+plus a uniform offset of ``eval_start_noise_m`` / ``eval_start_noise_yaw_rad`` drawn from
+``eval_seed``, so N deterministic episodes are N different trajectories, the same N as
+``qrl-nav evaluate``'s. Training episodes start at the maze start, as in-process.
 
 Checkpoints (``output_dir/checkpoint.pt``, written atomically at episode ends every
 ``checkpoint_every`` steps) hold the learner, buffer, RNG states and counters; a trainer
@@ -75,13 +79,44 @@ START_SETTLE_S = 0.3
 _KEEP_STAMPS = 8
 
 
+class StartPoses:
+    """
+    Start poses of test episodes, drawn as ``MazeEnv.reset`` draws them for an evaluation.
+
+    The maze start plus a uniform offset in ``[-noise_m, noise_m]`` per axis, then in
+    ``[-noise_yaw_rad, noise_yaw_rad]`` for the yaw, from a generator seeded once with
+    ``seed`` (Gymnasium's ``np_random``: PCG64 of a SeedSequence), one pose per episode.
+    """
+
+    def __init__(self, maze, noise_m: float = 0.0, noise_yaw_rad: float = 0.0,
+                 seed: int | None = None) -> None:
+        self.maze = load_maze(maze)
+        self.noise_m, self.noise_yaw_rad = float(noise_m), float(noise_yaw_rad)
+        self.rng = np.random.default_rng(seed)
+
+    def next(self) -> tuple[float, float, float]:
+        """Return the next episode's (x m, y m, yaw rad)."""
+        x, y = (float(value) for value in self.maze.start_xy)
+        yaw = float(self.maze.start_yaw)
+        if self.noise_m > 0.0:
+            dx, dy = self.rng.uniform(-self.noise_m, self.noise_m, 2)
+            x, y = x + float(dx), y + float(dy)
+        if self.noise_yaw_rad > 0.0:
+            yaw += float(self.rng.uniform(-self.noise_yaw_rad, self.noise_yaw_rad))
+        return x, y, yaw
+
+
 class TopicTrainer(Learning):
     """The trainer's learning and lockstep protocol, free of any middleware."""
 
     def __init__(self, config: TrainConfig, out_dir: str | Path, features: FeatureConfig,
                  publish_weights_every: int = 10, answer_timeout_s: float = 3.0,
-                 log=None, learn: bool = True, max_episodes: int = 0) -> None:
+                 log=None, learn: bool = True, max_episodes: int = 0,
+                 start_poses: StartPoses | None = None) -> None:
         super().__init__(config, out_dir)
+        # None: every episode starts at the maze start (training).
+        self.start_poses = start_poses
+        self.next_pose: tuple[float, float, float] | None = None
         self.learn = learn
         self.max_episodes = int(max_episodes)
         self.results: list[dict] = []
@@ -190,6 +225,7 @@ class TopicTrainer(Learning):
         observation = Observation(stamp, features, pose, collided)
         if self.state == 'reset':
             self.tracker.start(observation)
+            self.next_pose = None  # this episode has its start; the next draws anew
             self.episode_return = 0.0
             self.state = 'act'
             return (self._weights_message() if self.learn else {}) | self._maybe_act(now_s)
@@ -234,10 +270,13 @@ class TopicTrainer(Learning):
     def _send_reset(self, stamp: int | None, now_s: float) -> dict:
         if stamp is None:
             return {}
+        if self.next_pose is None:  # a reset resent for the same episode keeps its pose
+            self.next_pose = (self.start_poses.next() if self.start_poses is not None else
+                              (*map(float, self.maze.start_xy), float(self.maze.start_yaw)))
+        x, y, yaw = self.next_pose
         pose = msgs.PoseWithCovarianceStamped()
         pose.header.stamp, pose.header.frame_id = transport.ns_to_time(stamp), 'odom'
-        pose.pose.pose.position.x, pose.pose.pose.position.y = map(float, self.maze.start_xy)
-        yaw = float(self.maze.start_yaw)
+        pose.pose.pose.position.x, pose.pose.pose.position.y = x, y
         pose.pose.pose.orientation.z = math.sin(yaw / 2.0)
         pose.pose.pose.orientation.w = math.cos(yaw / 2.0)
         self.state = 'reset'

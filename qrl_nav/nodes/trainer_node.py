@@ -9,8 +9,9 @@ Data flow (``launch/train.launch.py``)::
     trainer_node --trainer/cmd_vel (TwistStamped) or initialpose--> sim_node
     trainer_node --policy_weights--> agent_node
 
-This module is the ROS shell: parameters (the TrainConfig's fields and ``ddpg.*``, with
-their defaults), topics and the bag. The protocol, the learning and the checkpoints are
+This module is the ROS shell: parameters (``PARAMETERS``: TrainConfig's fields and
+``ddpg.*`` with their defaults; ``publish_weights_every`` and ``answer_timeout_s`` can
+change while it runs), topics and the bag. The protocol, the learning and the checkpoints are
 :class:`~qrl_nav.nodes.topic_trainer.TopicTrainer`'s (see its module for the lockstep
 protocol). Every message received or sent is recorded to a rosbag2 MCAP bag
 ``output_dir/bag_<n>``.
@@ -21,13 +22,94 @@ import time
 
 from qrl_nav import transport
 from qrl_nav.learner.config import TrainConfig
-from qrl_nav.learner.ddpg import DDPGConfig
+from qrl_nav.learner.ddpg import NOISE_UNITS, DDPGConfig
 from qrl_nav.mdp.features import FeatureConfig
-from qrl_nav.nodes.common import declare_drive_parameters, run_node
-from qrl_nav.nodes.topic_trainer import TopicTrainer
+from qrl_nav.mdp.reward import REWARD_VARIANTS
+from qrl_nav.models.quantum import ACTOR_OUTPUTS
+from qrl_nav.models.zoo import FEATURE_SCALINGS
+from qrl_nav.nodes.common import (
+    MAX_RANGE,
+    WHEEL_PARAMETERS,
+    Param,
+    declare_parameters,
+    drive_from,
+    on_live_change,
+    run_node,
+)
+from qrl_nav.nodes.topic_trainer import StartPoses, TopicTrainer
 from qrl_nav.transport import msgs
 
 COMMAND_TOPIC = 'trainer/cmd_vel'
+_TRAIN, _DDPG = TrainConfig(), DDPGConfig()
+# TrainConfig's fields that are parameters (the others do not apply over topics).
+TRAIN_PARAMETERS = {
+    'model': Param(_TRAIN.model, 'zoo model: q_<qubits>_<layers>, h_<q>_<l>, c_<h1>_<h2>'),
+    'maze': Param(_TRAIN.maze, "maze name or YAML path; must be sim_node's"),
+    'seed': Param(_TRAIN.seed, 'seed of the learner, its replay sampling and random actions',
+                  0, 2**31 - 1),
+    'steps': Param(_TRAIN.steps, 'environment steps to train (learn) or to run at most',
+                   1, 10**9),
+    'checkpoint_every': Param(_TRAIN.checkpoint_every,
+                              'steps between checkpoints (taken at episode ends)', 1, 10**9),
+    'feature_scaling': Param(_TRAIN.feature_scaling,
+                             "circuit input: 'raw' features or rescaled to [-pi, pi]",
+                             choices=FEATURE_SCALINGS),
+    'circuit_actor_output': Param(_TRAIN.circuit_actor_output,
+                                  "circuit actor: 'linear' w<Z> (paper) or 'tanh' tanh(w<Z>)",
+                                  choices=ACTOR_OUTPUTS),
+    'reward_variant': Param(_TRAIN.reward_variant, "reading of the paper's reward (eq. 1)",
+                            choices=REWARD_VARIANTS),
+    'max_episode_steps': Param(_TRAIN.max_episode_steps, 'steps before an episode is cut off',
+                               1, 10**6),
+    'threads': Param(_TRAIN.threads, 'torch threads', 1, 256),
+    'eval_seed': Param(_TRAIN.eval_seed,
+                       "learn: false: seed of the episodes' start offsets (as qrl-nav evaluate)",
+                       0, 2**31 - 1),
+    'eval_start_noise_m': Param(_TRAIN.eval_start_noise_m,
+                                'learn: false: uniform start offset per axis, +- (m)', 0.0, 0.5),
+    'eval_start_noise_yaw_rad': Param(_TRAIN.eval_start_noise_yaw_rad,
+                                      'learn: false: uniform start yaw offset, +- (rad)',
+                                      0.0, 3.1416),
+}
+DDPG_PARAMETERS = {
+    'ddpg.gamma': Param(_DDPG.gamma, 'discount factor', 0.0, 1.0),
+    'ddpg.tau': Param(_DDPG.tau, 'target smoothing coefficient of the soft updates', 0.0, 1.0),
+    'ddpg.batch_size': Param(_DDPG.batch_size, 'transitions per gradient step', 1, 10**6),
+    'ddpg.buffer_size': Param(_DDPG.buffer_size, 'replay buffer capacity (transitions)',
+                              1, 10**8),
+    'ddpg.learning_starts': Param(_DDPG.learning_starts,
+                                  'uniform random actions and no updates before this step',
+                                  0, 10**9),
+    'ddpg.learning_rate': Param(_DDPG.learning_rate, 'Adam step size of circuit and NN weights',
+                                0.0, 1.0),
+    'ddpg.output_learning_rate': Param(_DDPG.output_learning_rate,
+                                       'Adam step size of circuit output weights', 0.0, 1.0),
+    'ddpg.exploration_noise': Param(_DDPG.exploration_noise,
+                                    "unused over topics: agent_node's exploration_noise adds "
+                                    'the noise', 0.0, 10.0),
+    'ddpg.noise_units': Param(_DDPG.noise_units, "exploration noise in 'wheel' rad/s or "
+                                                 "'action_scale' units", choices=NOISE_UNITS),
+    'ddpg.policy_frequency': Param(_DDPG.policy_frequency,
+                                   'actor and target updates every n-th critic update',
+                                   1, 1000),
+    'ddpg.clip_actions': Param(_DDPG.clip_actions, "clip the actor's actions to the wheel "
+                                                   'bounds in the TD target and actor loss'),
+}
+PARAMETERS = {
+    **TRAIN_PARAMETERS, **DDPG_PARAMETERS,
+    'output_dir': Param('runs/trainer_node', 'run directory: checkpoint, policy, episodes.csv, '
+                                             'summary, bag_<n>/'),
+    'max_range_m': MAX_RANGE,
+    **WHEEL_PARAMETERS,
+    'publish_weights_every': Param(10, 'DDPG updates between policy_weights messages', 1, 10**6,
+                                   live=True),
+    'answer_timeout_s': Param(3.0, 'resend the reset after this long without an observation '
+                                   '(s)', 0.1, 600.0, live=True),
+    'record_bag': Param(True, 'record every topic to output_dir/bag_<n> (rosbag2 MCAP)'),
+    'learn': Param(True, "false: only run episodes of agent_node's policy (evaluation), "
+                         'from seeded start offsets'),
+    'episodes': Param(0, 'stop after this many episodes (0: after steps)', 0, 10**6),
+}
 
 
 class TrainingDone(Exception):
@@ -42,14 +124,20 @@ def _next_bag_path(out_dir: Path) -> Path:
 
 
 # Topic -> (message class name, QoS) for the bag; own outputs are written as they are sent.
+# The map, goal, static transforms and path make a bag show the maze and the robot's way in
+# Foxglove or RViz.
 BAG_TOPICS = {
-    '/scan': ('LaserScan', 'sensor'), '/odom': ('Odometry', 'sensor'),
+    '/scan': ('LaserScan', 'sensor'), '/odom': ('Odometry', 'reliable'),
     '/collision': ('Bool', 'reliable'), '/clock': ('Clock', 'reliable'),
     '/tf': ('TFMessage', 'reliable'), '/cmd_vel': ('TwistStamped', 'reliable'),
     '/' + COMMAND_TOPIC: ('TwistStamped', 'reliable'),
     '/initialpose': ('PoseWithCovarianceStamped', 'reliable'),
     '/policy_weights': ('Float32MultiArray', 'reliable'),
+    '/tf_static': ('TFMessage', 'latched'), '/map': ('OccupancyGrid', 'latched'),
+    '/goal_marker': ('Marker', 'latched'), '/path': ('Path', 'reliable'),
 }
+# Topics recorded as they arrive, with nothing else to do (the others feed the trainer).
+_RECORD_ONLY = ('/clock', '/tf', '/tf_static', '/map', '/goal_marker', '/path')
 _OUTPUT_TOPICS = {'command': '/' + COMMAND_TOPIC, 'initialpose': '/initialpose',
                   'policy_weights': '/policy_weights'}
 
@@ -59,28 +147,26 @@ class TrainerNode(transport.Node):
 
     def __init__(self) -> None:
         super().__init__('trainer_node')
-        defaults, ddpg_defaults = TrainConfig(), DDPGConfig()
-        values = {name: self.declare_parameter(name, getattr(defaults, name)).value
-                  for name in ('model', 'maze', 'seed', 'steps', 'checkpoint_every',
-                               'feature_scaling', 'circuit_actor_output', 'reward_variant',
-                               'max_episode_steps',
-                               'threads')}
-        values['ddpg'] = {name: self.declare_parameter(f'ddpg.{name}', value).value
-                          for name, value in ddpg_defaults.to_dict().items()}
-        out_dir = Path(self.declare_parameter('output_dir', 'runs/trainer_node').value)
-        max_range_m = self.declare_parameter('max_range_m', FeatureConfig.max_range_m).value
-        publish_weights_every = self.declare_parameter('publish_weights_every', 10).value
-        answer_timeout_s = self.declare_parameter('answer_timeout_s', 3.0).value
-        record_bag = self.declare_parameter('record_bag', True).value
-        learn = self.declare_parameter('learn', True).value
-        episodes = self.declare_parameter('episodes', 0).value
-        drive = declare_drive_parameters(self)
-        self.trainer = TopicTrainer(TrainConfig.from_dict(values), out_dir,
-                                    FeatureConfig(max_range_m=max_range_m, drive=drive),
-                                    publish_weights_every, answer_timeout_s,
+        values = declare_parameters(self, PARAMETERS)
+        config = TrainConfig.from_dict(
+            {name: values[name] for name in TRAIN_PARAMETERS}
+            | {'ddpg': {name.split('.', 1)[1]: values[name] for name in DDPG_PARAMETERS}})
+        out_dir = Path(values['output_dir'])
+        learn, episodes = values['learn'], values['episodes']
+        start_poses = None if learn else StartPoses(
+            config.maze, config.eval_start_noise_m, config.eval_start_noise_yaw_rad,
+            config.eval_seed)
+        self.trainer = TopicTrainer(config, out_dir,
+                                    FeatureConfig(max_range_m=values['max_range_m'],
+                                                  drive=drive_from(values)),
+                                    values['publish_weights_every'], values['answer_timeout_s'],
                                     log=self.get_logger().info, learn=learn,
-                                    max_episodes=episodes)
-        self.bag = self._open_bag(out_dir) if record_bag else None
+                                    max_episodes=episodes, start_poses=start_poses)
+        on_live_change(self, {
+            'publish_weights_every': lambda value: setattr(self.trainer,
+                                                           'publish_weights_every', value),
+            'answer_timeout_s': lambda value: setattr(self.trainer, 'answer_timeout_s', value)})
+        self.bag = self._open_bag(out_dir) if values['record_bag'] else None
 
         sensor_qos, reliable_qos = transport.SENSOR_QOS, transport.RELIABLE_QOS
         self.pubs = {
@@ -93,18 +179,20 @@ class TrainerNode(transport.Node):
         # collision first: within one batch of samples it is handled before scan and odom.
         self.create_subscription(msgs.Bool, 'collision', self.collision_callback, reliable_qos)
         self.create_subscription(msgs.LaserScan, 'scan', self.scan_callback, sensor_qos)
-        self.create_subscription(msgs.Odometry, 'odom', self.odom_callback, sensor_qos)
+        self.create_subscription(msgs.Odometry, 'odom', self.odom_callback, reliable_qos)
         self.create_subscription(msgs.TwistStamped, 'cmd_vel', self.proposal_callback,
                                  reliable_qos)
-        self.create_subscription(msgs.Clock, '/clock', self.record('/clock'), reliable_qos)
-        self.create_subscription(msgs.TFMessage, '/tf', self.record('/tf'), reliable_qos)
+        if self.bag is not None:
+            for topic in _RECORD_ONLY:
+                type_name, qos = BAG_TOPICS[topic]
+                self.create_subscription(getattr(msgs, type_name), topic, self.record(topic),
+                                         transport.common.qos_spec(qos))
 
         self.create_timer(0.1, self.tick_callback)
-        config = self.trainer.config
         self.get_logger().info(
             f'training {config.model} on {config.maze} for {config.steps} steps -> {out_dir}'
-            if learn else f'running {episodes or "unlimited"} episodes on {config.maze} -> '
-                          f'{out_dir}')
+            if learn else f'running {episodes or "unlimited"} episodes on {config.maze} from '
+                          f'seeded start offsets -> {out_dir}')
 
     def _open_bag(self, out_dir: Path):
         from qrl_nav.bag import BagWriter
