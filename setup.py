@@ -32,8 +32,9 @@ setup(
         'tqdm',
     ],
     extras_require={
+        # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
         'test': ['pytest', 'rosbags', 'mcap-ros2-support', 'pennylane', 'pennylane-lightning',
-                 'ruff'],
+                 'ruff', 'colcon-common-extensions'],
     },
     zip_safe=True,
     maintainer='qrl_nav developers',

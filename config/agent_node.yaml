@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-# agent_node: policy inference for a differential-drive robot (see qrl_nav/agent_node.py).
+# agent_node: policy inference for a differential-drive robot (see qrl_nav/nodes/agent_node.py).
 #   ros2 run qrl_nav agent_node --ros-args --params-file config/agent_node.yaml \
 #     -p policy:=<shipped name | policy.pt | run dir | checkpoint.pt | model name>
 # On another robot: remap scan, odom and cmd_vel, and set the LiDAR range the policy was

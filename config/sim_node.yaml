@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 # sim_node: the maze world behind topics (see sim_node/node.py for the lockstep protocol).
 #   ros2 run qrl_nav sim_node --ros-args --params-file config/sim_node.yaml
-# Geometry and range defaults are those of qrl_nav.kinematics.DiffDrive and
-# qrl_nav.features.FeatureConfig (test/test_launch.py checks they agree).
+# Geometry and range defaults are those of qrl_nav.mdp.kinematics.DiffDrive and
+# qrl_nav.mdp.features.FeatureConfig (test/test_launch.py checks they agree).
 sim_node:
   ros__parameters:
     maze: '3x3'              # maze name (3x3, 4x4, 5x5) or a maze YAML path

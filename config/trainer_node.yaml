@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
-# trainer_node: DDPG over topics (see qrl_nav/trainer_node.py); defaults are TrainConfig's
-# and DDPGConfig's (qrl_nav/train.py, qrl_nav/ddpg.py), the paper's settings.
+# trainer_node: DDPG over topics (see qrl_nav/nodes/trainer_node.py); defaults are TrainConfig's
+# and DDPGConfig's (qrl_nav/learner/config.py, qrl_nav/learner/ddpg.py), the paper's settings.
 #   ros2 run qrl_nav trainer_node --ros-args --params-file config/trainer_node.yaml
 trainer_node:
   ros__parameters:

@@ -9,7 +9,9 @@ Deploy a policy: agent_node against a robot, or against sim_node in free-running
 (the second command on one line).
 
 With ``sim:=false`` only agent_node starts; point its topics at the robot's driver and
-LiDAR. It publishes a zero command whenever scan or odom is older than the watchdog.
+LiDAR. It publishes a zero command whenever scan or odom is older than the watchdog, and
+one when it shuts down. With ``sim:=true`` both nodes run on sim time (``use_sim_time``);
+on a robot, on its clock.
 """
 
 # ruff sees the launch/ folder as first-party; launch is the ROS package.
@@ -39,14 +41,15 @@ def generate_launch_description() -> LaunchDescription:
         package='qrl_nav', executable='sim_node', name='sim_node', output='screen',
         condition=IfCondition(arg['sim']),
         parameters=[PathJoinSubstitution([config, 'sim_node.yaml']),
-                    {'maze': arg['maze'], 'lockstep': False, 'cmd_type': arg['cmd_type']}],
+                    {'maze': arg['maze'], 'lockstep': False, 'cmd_type': arg['cmd_type'],
+                     'use_sim_time': arg['sim']}],
         remappings=[('scan', arg['scan_topic']), ('odom', arg['odom_topic']),
                     ('cmd_vel', arg['cmd_vel_topic'])])
     agent = Node(
         package='qrl_nav', executable='agent_node', name='agent_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'agent_node.yaml']),
                     {'policy': arg['policy'], 'cmd_type': arg['cmd_type'],
-                     'rate_hz': arg['rate_hz'], 'lockstep': False}],
+                     'rate_hz': arg['rate_hz'], 'lockstep': False, 'use_sim_time': arg['sim']}],
         remappings=[('scan', arg['scan_topic']), ('odom', arg['odom_topic']),
                     ('cmd_vel', arg['cmd_vel_topic'])])
     return LaunchDescription([

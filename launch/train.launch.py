@@ -6,8 +6,9 @@ Train over topics: sim_node, agent_node and trainer_node in lockstep.
 
 The trainer answers every observation (sim_node's ``cmd_vel`` is remapped to
 ``/trainer/cmd_vel``): it forwards agent_node's exploring command, or a uniform random
-one before ``learning_starts``, or resets the episode (see ``qrl_nav/trainer_node.py``).
-The launch ends when the trainer has spent its steps.
+one before ``learning_starts``, or resets the episode (see ``qrl_nav/nodes/topic_trainer.py``).
+Every node runs on sim time (``use_sim_time``: sim_node's ``/clock``). The launch ends
+when the trainer has spent its steps.
 """
 
 # ruff sees the launch/ folder as first-party; launch is the ROS package.
@@ -25,6 +26,7 @@ ARGUMENTS = {
     'seed': ('1', 'seed of the learner, its random actions and the exploration noise'),
     'steps': ('120000', 'environment steps to train'),
     'exploration_noise': ('1.0', 'agent_node Gaussian noise std, rad/s per wheel'),
+    'learning_starts': ('5000', 'uniform random actions and no updates before this step'),
     'feature_scaling': ('raw', "circuit input: 'raw' or 'pi'"),
     'circuit_actor_output': ('linear', "circuit actor: 'linear' (paper) or 'tanh'"),
     'output_dir': ('runs/trainer_node', 'run directory: checkpoint, policy, log, bags'),
@@ -37,7 +39,8 @@ def generate_launch_description() -> LaunchDescription:
     sim = Node(
         package='qrl_nav', executable='sim_node', name='sim_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'sim_node.yaml']),
-                    {'maze': arg['maze'], 'lockstep': True, 'cmd_type': 'twist_stamped'}],
+                    {'maze': arg['maze'], 'lockstep': True, 'cmd_type': 'twist_stamped',
+                     'use_sim_time': True}],
         remappings=[('cmd_vel', '/trainer/cmd_vel')])
     agent = Node(
         package='qrl_nav', executable='agent_node', name='agent_node', output='screen',
@@ -45,14 +48,16 @@ def generate_launch_description() -> LaunchDescription:
                     {'policy': arg['model'], 'lockstep': True, 'cmd_type': 'twist_stamped',
                      'exploration_noise': arg['exploration_noise'], 'seed': arg['seed'],
                      'feature_scaling': arg['feature_scaling'],
-                     'circuit_actor_output': arg['circuit_actor_output']}])
+                     'circuit_actor_output': arg['circuit_actor_output'],
+                     'use_sim_time': True}])
     trainer = Node(
         package='qrl_nav', executable='trainer_node', name='trainer_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'trainer_node.yaml']),
                     {'model': arg['model'], 'maze': arg['maze'], 'seed': arg['seed'],
                      'steps': arg['steps'], 'output_dir': arg['output_dir'],
                      'feature_scaling': arg['feature_scaling'],
-                     'circuit_actor_output': arg['circuit_actor_output']}])
+                     'circuit_actor_output': arg['circuit_actor_output'],
+                     'ddpg.learning_starts': arg['learning_starts'], 'use_sim_time': True}])
     return LaunchDescription([
         *(DeclareLaunchArgument(name, default_value=default, description=description)
           for name, (default, description) in ARGUMENTS.items()),

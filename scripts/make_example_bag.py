@@ -5,9 +5,12 @@ Record the example bag ``bags/example_3x3``: one scripted episode on the 3x3 maz
 
 The scripted shortest-path driver of ``sim_node.calibrate`` drives ``MazeEnv``; each
 control step is written as a lockstep ``sim_node`` publishes it: ``/clock``, ``/scan``
-(full 360-ray LaserScan), ``/odom``, ``/collision`` (std_msgs/Bool) and the ``/cmd_vel``
-that caused it, plus ``/initialpose`` at the reset. Header stamps are sim time (from 0);
-log times are a fixed wall-clock base plus sim time, so the file is reproducible.
+(full 360-ray LaserScan), ``/odom``, ``/tf``, ``/collision`` (std_msgs/Bool), the
+episode's ``/path`` and the ``/cmd_vel`` that caused it, plus ``/initialpose`` at the
+reset and, first, sim_node's latched ``/tf_static``, ``/map`` and ``/goal_marker``, so
+Foxglove or RViz show the maze, the robot, its scan and its path. Header stamps are sim
+time (from 0); log times are a fixed wall-clock base plus sim time, so the file is
+reproducible.
 
 Usage: ``.venv/bin/python scripts/make_example_bag.py [--out bags/example_3x3]``
 """
@@ -25,6 +28,7 @@ from qrl_nav.transport import msgs
 from sim_node import calibrate
 from sim_node.env import MazeEnv
 from sim_node.mazes import load_maze
+from sim_node.node import Simulator
 
 WALL_BASE_NS = 1_767_225_600 * 10**9  # 2026-01-01T00:00:00Z
 CONTROL_PERIOD_NS = 500_000_000
@@ -58,6 +62,15 @@ def odom_msg(env: MazeEnv, sim_ns: int):
     return odom
 
 
+def static_messages(maze_name: str) -> dict:
+    """Return sim_node's latched messages of a maze: tf_static, map, goal_marker."""
+    sim = Simulator(maze_name, 360, 5.0, 0.5, DiffDrive(), lockstep=True)
+    try:
+        return sim.static_messages()
+    finally:
+        sim.close()
+
+
 def record_episode(out: Path, maze_name: str = '3x3') -> dict:
     """Drive one scripted episode and write it as a bag; return the bag's info."""
     maze = load_maze(maze_name)
@@ -73,6 +86,12 @@ def record_episode(out: Path, maze_name: str = '3x3') -> dict:
             writer.add_topic('/odom', msgs.Odometry)
             writer.add_topic('/collision', msgs.Bool)
             writer.add_topic('/cmd_vel', msgs.Twist)
+            writer.add_topic('/tf', msgs.TFMessage)
+            writer.add_topic('/path', msgs.Path)
+            for topic, msg in static_messages(maze_name).items():
+                writer.add_topic('/' + topic, type(msg), 'latched')
+                writer.write('/' + topic, msg, WALL_BASE_NS)
+            path = msgs.Path(header=header(0, 'odom'))
             _, info = env.reset(seed=0)
             start = msgs.PoseWithCovarianceStamped(header=header(0, 'map'))
             start.pose.pose.position = msgs.Point(x=info['pose'][0], y=info['pose'][1])
@@ -83,8 +102,17 @@ def record_episode(out: Path, maze_name: str = '3x3') -> dict:
                 log_ns = WALL_BASE_NS + sim_ns + 1_000_000  # the sim answers 1 ms later
                 writer.write('/clock', msgs.Clock(clock=transport.ns_to_time(sim_ns)), log_ns)
                 writer.write('/scan', scan_msg(env, sim_ns), log_ns)
-                writer.write('/odom', odom_msg(env, sim_ns), log_ns)
+                odom = odom_msg(env, sim_ns)
+                writer.write('/odom', odom, log_ns)
+                transform = msgs.TransformStamped(header=odom.header, child_frame_id='base_link')
+                transform.transform.translation = msgs.Vector3(x=odom.pose.pose.position.x,
+                                                               y=odom.pose.pose.position.y)
+                transform.transform.rotation = odom.pose.pose.orientation
+                writer.write('/tf', msgs.TFMessage(transforms=[transform]), log_ns)
                 writer.write('/collision', msgs.Bool(data=collision), log_ns)
+                path.header = odom.header
+                path.poses.append(msgs.PoseStamped(header=odom.header, pose=odom.pose.pose))
+                writer.write('/path', path, log_ns)
 
             write_observation(False)
             while True:

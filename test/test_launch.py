@@ -120,7 +120,8 @@ def load_launch_file(name: str):
     ('deploy.launch.py', {'sim_node', 'agent_node'}),
 ])
 def test_launch_files_describe_the_nodes(name, executables):
-    pytest.importorskip('launch_ros')
+    pytest.importorskip('launch_ros', reason='launch_ros is not importable from this venv; '
+                        'test_ros2.py runs both launch files under ros2 launch')
     from launch_ros.actions import Node
 
     description = load_launch_file(name).generate_launch_description()
