@@ -309,20 +309,25 @@ def test_ros2_launch_deploy_drives_to_the_goal_and_the_cli_sees_it(ros, tmp_path
 FEEDER = """
 import json, math, os, sys, time
 import rclpy
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 rclpy.init()
 node = rclpy.create_node('robot')
-scan_pub = node.create_publisher(LaserScan, '/scan', qos_profile_sensor_data)
-odom_pub = node.create_publisher(Odometry, '/odom', 10)
+stop, scan_topic, odom_topic, cmd_topic, cmd_type = sys.argv[1:6]
+scan_pub = node.create_publisher(LaserScan, scan_topic, qos_profile_sensor_data)
+odom_pub = node.create_publisher(Odometry, odom_topic, 10)
 commands = []
-node.create_subscription(Twist, '/cmd_vel', lambda m: commands.append(
-    (time.monotonic(), m.linear.x, m.angular.z)), 10)
+
+def on_command(msg):
+    twist = msg.twist if cmd_type == 'twist_stamped' else msg
+    commands.append((time.monotonic(), twist.linear.x, twist.angular.z))
+
+node.create_subscription(TwistStamped if cmd_type == 'twist_stamped' else Twist, cmd_topic,
+                         on_command, 10)
 scan = LaserScan(angle_min=-math.pi, angle_increment=2 * math.pi / 360,
                  angle_max=math.pi - 2 * math.pi / 360, range_max=5.0, ranges=[2.0] * 360)
-stop = sys.argv[1]
 while not os.path.exists(stop):
     scan_pub.publish(scan)
     odom_pub.publish(Odometry())
@@ -334,12 +339,29 @@ print(json.dumps({'commands': commands, 'now': time.monotonic()}), flush=True)
 """
 
 
-def test_agent_node_stops_the_robot_when_it_shuts_down(ros, tmp_path):
-    """Ctrl-C on ``ros2 run qrl_nav agent_node``: its last command is zero, sent at exit."""
+ROBOT_TOPICS = ('/front/scan', '/wheel/odom', '/base/cmd_vel', 'twist_stamped')
+
+
+@pytest.mark.parametrize('how', ['run', 'launch'])
+def test_agent_node_drives_a_robot_and_stops_it_when_it_shuts_down(ros, tmp_path, how):
+    """
+    Drive a robot's topics with agent_node; at Ctrl-C its last command is zero.
+
+    ``run``: ``ros2 run qrl_nav agent_node`` on /scan, /odom, /cmd_vel. ``launch``: the
+    README's robot deploy, ``deploy.launch.py sim:=false`` remapped to other topic names
+    and TwistStamped commands.
+    """
     stop = tmp_path / 'stop'
-    ros.start('robot', sys.executable, '-c', textwrap.dedent(FEEDER), str(stop))
-    ros.start('agent', 'ros2', 'run', 'qrl_nav', 'agent_node', '--ros-args',
-              '-p', 'policy:=c_256_256_3x3', '-p', 'rate_hz:=10')
+    topics = ('/scan', '/odom', '/cmd_vel', 'twist') if how == 'run' else ROBOT_TOPICS
+    ros.start('robot', sys.executable, '-c', textwrap.dedent(FEEDER), str(stop), *topics)
+    if how == 'run':
+        ros.start('agent', 'ros2', 'run', 'qrl_nav', 'agent_node', '--ros-args',
+                  '-p', 'policy:=c_256_256_3x3', '-p', 'rate_hz:=10')
+    else:
+        ros.start('agent', 'ros2', 'launch', 'qrl_nav', 'deploy.launch.py',
+                  'policy:=c_256_256_3x3', 'sim:=false', f'scan_topic:={topics[0]}',
+                  f'odom_topic:={topics[1]}', f'cmd_vel_topic:={topics[2]}',
+                  f'cmd_type:={topics[3]}', 'rate_hz:=10')
     wait_for(lambda: 'c_256_256_3x3' in ros.log('agent'), 60, 'agent_node', ros)
     time.sleep(3.0)  # driving: sensors fresh, the policy's commands
     interrupted = time.monotonic()
