@@ -74,6 +74,9 @@ Lockstep protocol (``lockstep: true``; what makes topic training reproducible):
 Free-running (``lockstep: false``): the world advances one control period per
 ``control_period_s`` of wall time with the latest command (zero wheels after
 ``cmd_timeout_s`` without one), as a real robot would; resets apply at once.
+
+The module is a little over the usual length: this docstring is the node's interface (the
+topic table and the protocol), and the parameter table sits next to the code that reads it.
 """
 
 import array

@@ -14,7 +14,8 @@ does, and a file missing from the install fails here. ``ros2 run`` and ``ros2 la
 their own process group so a SIGINT reaches the nodes as Ctrl-C in a terminal does.
 Traffic stays on loopback: every process uses the project's loopback Cyclone config with a
 Discovery Tag and a domain id per test, and the ``ros2`` verbs run with ``--no-daemon``, so
-no daemon outlives a test.
+no daemon outlives a test. One module, longer than most, because every test shares the one
+colcon build.
 """
 
 import json
