@@ -162,6 +162,25 @@ node.destroy_node()
 transport.shutdown()
 """
 
+# Its cleanup takes a while; a second SIGINT (ros2 launch sends one after the terminal's)
+# must not cut it short.
+SLOW_CLEANUP_NODE = """
+import time
+from qrl_nav import transport
+transport.init()
+node = transport.Node('slow')
+print('ready', flush=True)
+try:
+    transport.spin(node)
+except (KeyboardInterrupt, transport.ExternalShutdownException):
+    print('spin ended', flush=True)
+finally:
+    time.sleep(1.0)
+    node.destroy_node()
+    transport.try_shutdown()
+    print('cleanup done', flush=True)
+"""
+
 # Reports what the reader took (Twist or InvalidSample) and what reached the callback.
 COUNTING_NODE = """
 import json, time
@@ -246,6 +265,24 @@ def test_round_trip_qos_typehash_and_sigterm(dds_env):
         if echo.poll() is None:
             echo.kill()
             echo.communicate()
+
+
+@pytest.mark.dds
+def test_a_second_sigint_does_not_cut_the_cleanup_short(dds_env):
+    slow = start(SLOW_CLEANUP_NODE, dds_env)
+    try:
+        wait_for_line(slow, 'ready')
+        time.sleep(0.5)  # spinning now
+        slow.send_signal(signal.SIGINT)
+        time.sleep(0.3)  # in the finally block now
+        slow.send_signal(signal.SIGINT)
+        out, err = slow.communicate(timeout=20)
+        assert slow.returncode == 0, err
+        assert out.split('\n')[-3:-1] == ['spin ended', 'cleanup done'], out + err
+    finally:
+        if slow.poll() is None:
+            slow.kill()
+            slow.communicate()
 
 
 @pytest.mark.dds

@@ -120,8 +120,13 @@ def _on_signal(signum, frame) -> None:
     SIGINT/SIGTERM: inside ``spin``, end it (it raises ``ExternalShutdownException``).
 
     Outside ``spin`` raise at once, as Python's default SIGINT does, so that ``finally``
-    blocks still run (the default SIGTERM would kill the process without them).
+    blocks still run (the default SIGTERM would kill the process without them). A signal
+    after the first is ignored, so it cannot cut the cleanup short: Ctrl-C under ``ros2
+    launch`` sends two (the terminal's to the process group, then launch's own), and
+    launch ends a node that hangs with SIGTERM and SIGKILL.
     """
+    if _state.shutdown_requested:
+        return
     _request_shutdown()
     if not _state.spinning:
         if signum == signal.SIGINT:

@@ -47,7 +47,14 @@ _STEADY_CLOCK = Clock(clock_type=ClockType.STEADY_TIME)
 
 
 def _on_signal(signum, frame) -> None:
-    """SIGINT/SIGTERM: end ``spin``; outside it, raise at once (``finally`` still runs)."""
+    """
+    SIGINT/SIGTERM: end ``spin``; outside it, raise at once (``finally`` still runs).
+
+    A signal after the first is ignored, so it cannot cut the cleanup short (Ctrl-C under
+    ``ros2 launch`` delivers two; launch escalates to SIGTERM and SIGKILL on a hung node).
+    """
+    if _state.stop:
+        return
     _state.stop = True
     if not _state.spinning:
         if signum == signal.SIGINT:
