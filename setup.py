@@ -37,8 +37,9 @@ setup(
     ],
     extras_require={
         'sweep': ['ray==2.60.0'],  # qrl-nav sweep
+        # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
         'test': ['pytest', 'hypothesis', 'rosbags', 'mcap-ros2-support', 'pennylane',
-                 'pennylane-lightning', 'ruff', 'ray==2.60.0'],
+                 'pennylane-lightning', 'ruff', 'ray==2.60.0', 'colcon-common-extensions'],
     },
     zip_safe=True,
     maintainer='qrl_nav developers',

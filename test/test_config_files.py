@@ -167,13 +167,20 @@ def test_ros_parameters_must_be_a_mapping(tmp_path: Path) -> None:
 
 
 def test_a_parameter_of_the_wrong_type_names_its_file(tmp_path: Path) -> None:
+    """The DDS node's declare path: the override from a file, checked, names the file."""
+    from qrl_nav.transport.parameters import ParameterStore
+
     path = params_file(tmp_path / 'p.yaml', 'agent_node', {'rate_hz': 'fast', 'seed': 3})
     overrides = ros_args.load_params_file(str(path))
-    with pytest.raises(ConfigError, match=rf"^--params-file {path}: parameter 'rate_hz': "
-                                          r"got 'fast' \(str\), expected float"):
-        ros_args.resolve_parameter('rate_hz', 'agent_node', 2.0, overrides)
-    assert ros_args.resolve_parameter('seed', 'agent_node', 0, overrides) == 3
-    assert ros_args.resolve_parameter('absent', 'agent_node', 1.5, overrides) == 1.5
+    found, value, source = ros_args.find_override('rate_hz', 'agent_node', overrides)
+    assert (found, value, source) == (True, 'fast', f'--params-file {path}')
+    store = ParameterStore('agent_node')
+    with pytest.raises(ConfigError, match=r"Wrong parameter type for rate_hz: expected "
+                                          r"double, got string 'fast'"):
+        store.declare('rate_hz', 2.0, override=(found, value))
+    found, value, _ = ros_args.find_override('seed', 'agent_node', overrides)
+    assert store.declare('seed', 0, override=(found, value)).value == 3
+    assert ros_args.find_override('absent', 'agent_node', overrides)[0] is False
 
 
 def test_a_parameter_the_node_never_declares_is_an_error(tmp_path: Path) -> None:

@@ -75,7 +75,7 @@ from qrl_nav.nodes.trainer_node import TrainerNode
 declared = {}
 for cls in (SimNode, AgentNode, TrainerNode):
     node = cls()
-    declared[node.get_name()] = {k: p.value for k, p in node.impl.parameters.items()}
+    declared[node.get_name()] = {k: p.value for k, p in node.impl.parameters.parameters.items()}
     node.destroy_node()
 transport.try_shutdown()
 print(json.dumps(declared))
@@ -120,7 +120,8 @@ def load_launch_file(name: str):
     ('deploy.launch.py', {'sim_node', 'agent_node'}),
 ])
 def test_launch_files_describe_the_nodes(name, executables):
-    pytest.importorskip('launch_ros')
+    pytest.importorskip('launch_ros', reason='launch_ros is not importable from this venv; '
+                        'test_ros2.py runs both launch files under ros2 launch')
     from launch_ros.actions import Node
 
     description = load_launch_file(name).generate_launch_description()

@@ -309,8 +309,8 @@ GOOD = {'models': ['q_4_3'], 'mazes': ['3x3'], 'seeds': [1], 'steps': 100}
     ({'overrides': {'ddpg': {'tau': 'fast'}}}, "overrides.ddpg.tau: 'fast' is not a float"),
     ({'overrides': {'ddpg': {'lr': 1}}}, "overrides.ddpg: unknown key 'lr'; allowed: ['gamma'"),
     ({'overrides': {'ddpg': {'tau': 2.0}}}, 'overrides: ddpg.tau: 2.0 is outside [0, 1]'),
-    ({'overrides': {'reward_variant': 'best'}}, "overrides: reward variant 'best' is unknown; "
-                                                "allowed: 'progress'"),
+    ({'overrides': {'reward_variant': 'best'}}, "overrides: reward_variant: 'best' is not one "
+                                                "of ['progress'"),
 ])
 def test_sweep_file_errors_name_the_file_the_key_and_the_allowed(tmp_path, change, message):
     path = tmp_path / 'bad.yaml'

@@ -19,8 +19,9 @@ from types import SimpleNamespace
 import pytest
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.transport import dds, ros_args
+from qrl_nav.transport import dds, dds_params, ros_args
 from qrl_nav.transport.msg_defs import type_hash
+from qrl_nav.transport.parameters import ParameterStore
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -161,6 +162,25 @@ node.destroy_node()
 transport.shutdown()
 """
 
+# Its cleanup takes a while; a second SIGINT (ros2 launch sends one after the terminal's)
+# must not cut it short.
+SLOW_CLEANUP_NODE = """
+import time
+from qrl_nav import transport
+transport.init()
+node = transport.Node('slow')
+print('ready', flush=True)
+try:
+    transport.spin(node)
+except (KeyboardInterrupt, transport.ExternalShutdownException):
+    print('spin ended', flush=True)
+finally:
+    time.sleep(1.0)
+    node.destroy_node()
+    transport.try_shutdown()
+    print('cleanup done', flush=True)
+"""
+
 # Reports what the reader took (Twist or InvalidSample) and what reached the callback.
 COUNTING_NODE = """
 import json, time
@@ -233,7 +253,10 @@ def test_round_trip_qos_typehash_and_sigterm(dds_env):
         cmd_back = report['endpoints']['rt/cmd_vel_back']
         assert cmd_back['user_data'] == f'typehash={type_hash("geometry_msgs/msg/Twist")};'
         assert not cmd_back['best_effort']
-        assert report['graph']['echo'] == sorted([scan_back['guid'], cmd_back['guid']])
+        # the node's writers: its two topics' and the reply writer of each parameter service
+        graph = report['graph']['echo']
+        assert {scan_back['guid'], cmd_back['guid']} <= set(graph)
+        assert len(graph) == 2 + len(dds_params.SERVICES)
         echo.send_signal(signal.SIGTERM)
         out, err = echo.communicate(timeout=10)
         assert echo.returncode == 0, err
@@ -242,6 +265,24 @@ def test_round_trip_qos_typehash_and_sigterm(dds_env):
         if echo.poll() is None:
             echo.kill()
             echo.communicate()
+
+
+@pytest.mark.dds
+def test_a_second_sigint_does_not_cut_the_cleanup_short(dds_env):
+    slow = start(SLOW_CLEANUP_NODE, dds_env)
+    try:
+        wait_for_line(slow, 'ready')
+        time.sleep(0.5)  # spinning now
+        slow.send_signal(signal.SIGINT)
+        time.sleep(0.3)  # in the finally block now
+        slow.send_signal(signal.SIGINT)
+        out, err = slow.communicate(timeout=20)
+        assert slow.returncode == 0, err
+        assert out.split('\n')[-3:-1] == ['spin ended', 'cleanup done'], out + err
+    finally:
+        if slow.poll() is None:
+            slow.kill()
+            slow.communicate()
 
 
 @pytest.mark.dds
@@ -321,8 +362,8 @@ def test_parse_ros_args_rejects_bad_input(tmp_path):
     bad.write_text('agent_node:\n  rate: 1\n')
     with pytest.raises(ConfigError, match='no ros__parameters'):
         ros_args.parse_ros_args(['--ros-args', '--params-file', str(bad)])
-    with pytest.raises(ConfigError, match="parameter 'rate'"):
-        ros_args.coerce_parameter('rate', 'fast', 1.0)
+    with pytest.raises(ConfigError, match='Wrong parameter type for rate'):
+        ParameterStore('node').declare('rate', 1.0, override=(True, 'fast'))
 
 
 def test_remaps_expand_both_names_as_rcl(monkeypatch):

@@ -199,17 +199,10 @@ class BagReader:
                 and channel.message_encoding == 'cdr'}
 
     def qos(self, topic: str) -> str:
-        """Return ``'sensor'`` for a topic recorded as best effort, else ``'reliable'``."""
+        """Return how a topic was offered: ``'sensor'``, ``'latched'`` or ``'reliable'``."""
         for channel in self.channels.values():
             if channel.topic == topic:
-                try:
-                    profiles = yaml.safe_load(channel.metadata.get('offered_qos_profiles', ''))
-                except yaml.YAMLError:
-                    profiles = None
-                best_effort = isinstance(profiles, list) and any(
-                    isinstance(p, dict) and str(p.get('reliability')) in ('best_effort', '2')
-                    for p in profiles)
-                return 'sensor' if best_effort else 'reliable'
+                return qos_name(_profiles(channel))
         raise BagError(f'{self.path}: no topic {topic}')
 
     def _skip(self, reason: str, error: Exception) -> None:
@@ -310,6 +303,24 @@ def _listed_topics(info: dict) -> dict[str, dict]:
     return listed
 
 
+def _profiles(channel) -> list:
+    """Return a channel's offered QoS profiles (rosbag2's channel metadata), [] if unreadable."""
+    try:
+        profiles = yaml.safe_load(channel.metadata.get('offered_qos_profiles', ''))
+    except yaml.YAMLError:
+        return []
+    return [p for p in profiles if isinstance(p, dict)] if isinstance(profiles, list) else []
+
+
+def qos_name(profiles: list) -> str:
+    """Name offered QoS profiles (metadata v9 strings, or the enum numbers of older ones)."""
+    if any(str(p.get('reliability')) in ('best_effort', '2') for p in profiles):
+        return 'sensor'
+    if profiles and all(str(p.get('durability')) in ('transient_local', '1') for p in profiles):
+        return 'latched'
+    return 'reliable'
+
+
 def recover_bag(path: str | os.PathLike) -> dict:
     """
     Rebuild a bag whose recorder died: keep every complete chunk, rewrite index and summary.
@@ -344,10 +355,9 @@ def recover_bag(path: str | os.PathLike) -> dict:
         schema = found.schemas.get(channel.schema_id)
         if schema is None or schema.name not in MSG_DEFINITIONS:
             continue
-        best_effort = 'best_effort' in channel.metadata.get('offered_qos_profiles', '')
-        writer.add_topic(channel.topic, schema.name, 'sensor' if best_effort else 'reliable')
-        if listed.get(channel.topic, {}).get('qos'):
-            writer.topics[channel.topic]['qos'] = listed[channel.topic]['qos']
+        # the channel's own profiles, so metadata.yaml and the MCAP agree (rosbags checks)
+        writer.add_topic(channel.topic, schema.name, _profiles(channel)
+                         or listed.get(channel.topic, {}).get('qos') or 'reliable')
         topic_of[channel.id] = channel.topic
     # Topics whose channel record was in the lost chunk: metadata.yaml (written at
     # add_topic) still names them, so the recovered bag declares them with zero messages.

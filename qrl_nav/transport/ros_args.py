@@ -4,8 +4,8 @@ ROS 2 command-line arguments without ROS 2: ``--ros-args -p``, ``--params-file``
 
 The standalone transport reads parameters and remappings as rcl does: values are YAML,
 ``-p name:=value`` applies to every node (``/**``), ``-p node:name:=value`` and a parameter
-file's node section to one node, the node's own entries win over wildcards, and an
-integer given for a float parameter widens to a float (rclpy's rule).
+file's node section to one node, and the node's own entries win over wildcards. The
+values are checked against the declarations by :mod:`~qrl_nav.transport.parameters`.
 
 Stricter than rcl, where it costs a user nothing: a parameter file's value must be one a
 ROS 2 parameter can hold, a value of the wrong type names the file it came from, and a
@@ -149,29 +149,6 @@ def find_override(name: str, node_name: str, overrides: list) -> tuple[bool, Any
 def override_for(name: str, node_name: str, overrides: list) -> tuple[bool, Any]:
     """Return ``(found, value)`` of :func:`find_override`."""
     return find_override(name, node_name, overrides)[:2]
-
-
-def coerce_parameter(name: str, value: Any, default: Any, source: str = '') -> Any:
-    """
-    Check an override against the declared type, as rclpy does (int widens to float).
-
-    :param source: where the value came from, named in the error
-    """
-    if default is None or value is None or type(value) is type(default):
-        return value
-    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if isinstance(default, list) and isinstance(value, list):
-        return value
-    where = f'{source}: ' if source else ''
-    raise ConfigError(f'{where}parameter {name!r}: got {value!r} ({type(value).__name__}), '
-                      f'expected {type(default).__name__} like its default {default!r}')
-
-
-def resolve_parameter(name: str, node_name: str, default: Any, overrides: list) -> Any:
-    """Return a declared parameter's value: its override, type-checked, else ``default``."""
-    found, value, source = find_override(name, node_name, overrides)
-    return coerce_parameter(name, value, default, source) if found else default
 
 
 _CHECKED: set = set()
