@@ -454,6 +454,7 @@ def test_metadata_lying_about_counts_is_read_with_warnings(tmp_path: Path, total
     folder = planted(tmp_path, 'bag', *EXAMPLE_FILES)
     document = yaml.safe_load((folder / 'metadata.yaml').read_text())
     info = document['rosbag2_bagfile_information']
+    true_total = info['message_count']  # what the example bag holds (its metadata is true)
     info['message_count'] = total
     topics = info['topics_with_message_count']
     next(t for t in topics if t['topic_metadata']['name'] == '/scan')['message_count'] = scans
@@ -464,8 +465,8 @@ def test_metadata_lying_about_counts_is_read_with_warnings(tmp_path: Path, total
     (folder / 'metadata.yaml').write_text(yaml.safe_dump(document))
     result = read_all(folder)
     warned = ' '.join(result['info']['warnings'])
-    assert result['decoded'] == 85 and result['skipped'] == {}
-    assert ('message_count' in warned) == (total != 85 or isinstance(total, bool))
+    assert result['decoded'] == true_total and result['skipped'] == {}
+    assert ('message_count' in warned) == (total != true_total or isinstance(total, bool))
     assert ('on /scan' in warned) == (scans != 17)
     assert ('/ghost' in warned) == extra
     assert ("files[0] names 'other_0.mcap'" in warned) == extra

@@ -130,8 +130,10 @@ def test_a_planted_library_is_refused_and_nothing_is_loaded(
                        match=rf'refusing to load .*{target.name}.*{expected}.*remove it'):
         kernel._build(F64)
     assert not marker.exists(), 'the planted library was loaded'
-    assert not any(target.name in line for line in Path('/proc/self/maps').read_text()
-                   .splitlines())
+    # by path (a link's target too): the real cache's kernel of the same name may be mapped
+    planted_paths = {str(target), str(target.resolve())}
+    assert not any(path in line for line in Path('/proc/self/maps').read_text().splitlines()
+                   for path in planted_paths)
 
 
 def test_a_refused_library_falls_back_to_torch_with_the_reason(private_cache: Path,
