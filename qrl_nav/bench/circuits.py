@@ -319,45 +319,6 @@ def bench_model(name: str, backends: tuple[str, ...], repeats: dict[str, int], *
     return record
 
 
-def bench_stacked(name: str, networks: int, repeats: int) -> dict:
-    """
-    One DDPG update per network: N single learners against one stack of N, interleaved.
-
-    :param name: a circuit model (q_*)
-    :param networks: stack size N
-    :param repeats: measurements of each
-    :return: ``{'model': 'stacked:<name>', 'networks', 'update_ms_single',
-        'update_ms_stacked_per_network', 'ratio'}`` (ratio: single over stacked per network)
-    """
-    from qrl_nav.learner.ddpg import DDPG, DDPGConfig
-    from qrl_nav.models.stacked import stack_actors, stack_critics
-
-    config = DDPGConfig(policy_frequency=1)
-    pairs = [build_actor_critic(name, generator=torch.Generator().manual_seed(seed))
-             for seed in range(networks)]
-    single = DDPG(*pairs[0], config)
-    stacked = DDPG(stack_actors([a for a, _ in pairs]), stack_critics([c for _, c in pairs]),
-                   config)
-    batches = [random_batch(BATCH, seed) for seed in range(networks)]
-    stacked_batch = {key: torch.stack([b[key] for b in batches]) for key in batches[0]}
-    single.update(batches[0])
-    stacked.update(stacked_batch)
-    single_ms, stacked_ms = [], []
-    with no_gc():
-        for _ in range(repeats):
-            start = time.perf_counter()
-            single.update(batches[0])
-            single_ms.append(1e3 * (time.perf_counter() - start))
-            start = time.perf_counter()
-            stacked.update(stacked_batch)
-            stacked_ms.append(1e3 * (time.perf_counter() - start) / networks)
-    single_median, stacked_median = statistics.median(single_ms), statistics.median(stacked_ms)
-    return {'model': f'stacked:{name}', 'networks': networks,
-            'update_ms_single': round(single_median, 3),
-            'update_ms_stacked_per_network': round(stacked_median, 3),
-            'ratio': round(single_median / stacked_median, 2)}
-
-
 def scaling(qubits: tuple[int, ...], layers: tuple[int, ...], repeats: int,
             with_pennylane: bool, log=None,
             own_backends: tuple[str, ...] = tuple(OWN_METHODS)) -> list[dict]:

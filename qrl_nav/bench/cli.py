@@ -19,12 +19,11 @@ from qrl_nav.bench.circuits import (
     SCALING_QUBITS,
     _peak_rss_mb,
     bench_model,
-    bench_stacked,
     pennylane_available,
     scaling,
 )
 from qrl_nav.bench.env import env_steps_per_s
-from qrl_nav.bench.update import bench_mlp_update
+from qrl_nav.bench.update import bench_mlp_update, bench_stacked_update
 from qrl_nav.models import kernel
 from qrl_nav.models.circuit import DEFAULT_METHOD
 from qrl_nav.models.zoo import parse_model_name
@@ -110,8 +109,9 @@ def _bench_command(args: argparse.Namespace) -> int:
             compare_with_cleanrl(record, 20 if args.quick else 60)
     extra = []
     if args.stacked > 1 and kernel.available(torch.float32):
-        extra += [bench_stacked(name, args.stacked, 10 if args.quick else 40) for name in models
-                  if parse_model_name(name).family == 'quantum']
+        extra += [{**bench_stacked_update(name, args.stacked, 10 if args.quick else 40),
+                   'model': f'stacked:{name}'}
+                  for name in models if parse_model_name(name).family == 'quantum']
     environment = env_steps_per_s(200 if args.quick else 1000)
     if args.plot:
         qubits = (4, 8, 12) if args.quick else SCALING_QUBITS

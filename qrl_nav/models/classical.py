@@ -59,6 +59,26 @@ def mlp(sizes: tuple[int, ...], *, dtype: torch.dtype,
     return nn.Sequential(*layers)
 
 
+def register_action_bounds(module: nn.Module, size: int, action_low: float,
+                           action_high: float, dtype: torch.dtype) -> None:
+    """
+    Give ``module`` CleanRL's ``action_scale`` and ``action_bias`` buffers.
+
+    ``action_scale = (high - low) / 2`` and ``action_bias = (high + low) / 2`` map [-1, 1]
+    onto the wheel bounds.
+
+    :param module: the actor or critic
+    :param size: the buffers' length (the action size)
+    :param action_low: lower action bound (wheel units)
+    :param action_high: upper action bound
+    :param dtype: buffer dtype
+    """
+    module.register_buffer('action_scale', torch.full(
+        (size,), (action_high - action_low) / 2.0, dtype=dtype))
+    module.register_buffer('action_bias', torch.full(
+        (size,), (action_high + action_low) / 2.0, dtype=dtype))
+
+
 class ClassicalActor(nn.Module):
     """Actor ``obs -> action_bias + action_scale * tanh(MLP(obs))`` (wheel units)."""
 
@@ -83,10 +103,7 @@ class ClassicalActor(nn.Module):
         self.model_name = model_name
         self.input_scaling = input_scaling or nn.Identity()
         self.net = mlp((obs_dim, *hidden, action_dim), dtype=dtype, generator=generator)
-        self.register_buffer('action_scale', torch.full(
-            (action_dim,), (action_high - action_low) / 2.0, dtype=dtype))
-        self.register_buffer('action_bias', torch.full(
-            (action_dim,), (action_high + action_low) / 2.0, dtype=dtype))
+        register_action_bounds(self, action_dim, action_low, action_high, dtype)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """
@@ -150,10 +167,7 @@ class ClassicalCritic(nn.Module):
         self.model_name = model_name
         self.input_scaling = input_scaling or nn.Identity()
         self.net = mlp((obs_dim + action_dim, *hidden, 1), dtype=dtype, generator=generator)
-        self.register_buffer('action_scale', torch.full(
-            (action_dim,), (action_high - action_low) / 2.0, dtype=dtype))
-        self.register_buffer('action_bias', torch.full(
-            (action_dim,), (action_high + action_low) / 2.0, dtype=dtype))
+        register_action_bounds(self, action_dim, action_low, action_high, dtype)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """

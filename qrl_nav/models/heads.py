@@ -10,6 +10,8 @@ weights, the action scaling and an optional classical pre-layer (hybrids).
 import torch
 from torch import nn
 
+from qrl_nav.models.classical import register_action_bounds
+
 ACTOR_OUTPUTS = ('linear', 'tanh')
 """How a circuit actor maps ``y = w * <Z>`` to [-1, 1] before CleanRL's scale and bias."""
 
@@ -51,12 +53,7 @@ class QuantumActor(nn.Module):
         dtype = circuit.lambdas.dtype
         self.output_weights = nn.Parameter(
             torch.full((len(circuit.measured),), float(output_init), dtype=dtype))
-        scale = (action_high - action_low) / 2.0
-        bias = (action_high + action_low) / 2.0
-        self.register_buffer('action_scale', torch.full((len(circuit.measured),), scale,
-                                                        dtype=dtype))
-        self.register_buffer('action_bias', torch.full((len(circuit.measured),), bias,
-                                                       dtype=dtype))
+        register_action_bounds(self, len(circuit.measured), action_low, action_high, dtype)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """
@@ -108,10 +105,7 @@ class QuantumCritic(nn.Module):
         dtype = circuit.lambdas.dtype
         self.output_weights = nn.Parameter(
             torch.full((len(circuit.measured),), float(output_init), dtype=dtype))
-        scale = (action_high - action_low) / 2.0
-        bias = (action_high + action_low) / 2.0
-        self.register_buffer('action_scale', torch.full((action_dim,), scale, dtype=dtype))
-        self.register_buffer('action_bias', torch.full((action_dim,), bias, dtype=dtype))
+        register_action_bounds(self, action_dim, action_low, action_high, dtype)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """
