@@ -331,3 +331,18 @@ def test_missing_keys_and_a_non_mapping_are_named(tmp_path, capsys):
     assert 'expected a mapping with keys' in capsys.readouterr().err
     assert main(['sweep', '--status', str(tmp_path)]) == 2
     assert 'no sweep.json (not a sweep directory)' in capsys.readouterr().err
+
+
+def test_a_started_sweep_is_continued_only_by_its_own_commit(tmp_path, capsys):
+    from qrl_nav.sweep.task import code_version
+    if code_version() is None:
+        pytest.skip('the checkout is not a git repository: its commit is unknown')
+    out = tmp_path / 'sweep'
+    (out / 'q_4_3_3x3_s1').mkdir(parents=True)
+    (out / 'q_4_3_3x3_s1' / 'eval.json').write_text('{}')  # a finished run of the grid
+    (out / 'sweep.json').write_text(json.dumps({'sessions': [], 'code': 'f00d' * 10}))
+    assert main(['sweep', str(TINY), '--out', str(out)]) == 2
+    error = capsys.readouterr().err
+    assert f'were trained by code {"f00d" * 10}' in error
+    assert f'git worktree add --detach ../sweep-code {"f00d" * 10}' in error
+    assert json.loads((out / 'sweep.json').read_text())['code'] == 'f00d' * 10  # untouched

@@ -258,15 +258,29 @@ def follow(ray, pending: dict, state: dict, session: dict, out: Path,
     return failed
 
 
+def check_code(spec: SweepSpec, out: Path, before: str | None, code: str | None) -> None:
+    """Refuse to continue a started sweep with other code: one table, one commit."""
+    started = [run.name for run in spec.runs() if run_phase(out / run.name) != 'new']
+    if not started or before is None or code is None or before == code:
+        return  # nothing trained yet, or a checkout outside git that cannot tell
+    raise ConfigError(f'{out}: its {len(started)} started run(s) were trained by code '
+                      f'{before}, this checkout is {code}; continue the sweep from its '
+                      f'commit (`git worktree add --detach ../sweep-code '
+                      f'{before.split("+")[0]}`, a venv there) or pass --other-code to mix '
+                      f'them knowingly')
+
+
 def begin_session(spec: SweepSpec, out: Path, args: argparse.Namespace) -> tuple:
     """Check DIR, plan the tasks and open this session in sweep.json."""
     check_runs(spec, out)
     code = code_version()
-    tasks, runs = plan(spec, out, write_configs(spec, out), code, stack=not args.no_stack)
     try:
         state = read_state(out)
     except ValueError:
         state = {'sessions': []}
+    if not args.other_code:
+        check_code(spec, out, state.get('code'), code)
+    tasks, runs = plan(spec, out, write_configs(spec, out), code, stack=not args.no_stack)
     session = {'started': time.strftime('%Y-%m-%d %H:%M:%S'), 'tasks': [],
                'driver': {'pid': os.getpid(), 'host': socket.gethostname()}}
     state.update(spec=spec.to_dict(), code=code, runs=runs, cpus_per_run=args.cpus_per_run)
@@ -383,4 +397,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--no-stack', action='store_true',
                         help='one process per seed even where seeds stack (more parallel, '
                              'more CPU)')
+    parser.add_argument('--other-code', action='store_true',
+                        help='continue a sweep whose started runs came from another commit '
+                             '(refused otherwise)')
     parser.set_defaults(func=run_command)
