@@ -79,8 +79,8 @@ def register_action_bounds(module: nn.Module, size: int, action_low: float,
         (size,), (action_high + action_low) / 2.0, dtype=dtype))
 
 
-class ClassicalActor(nn.Module):
-    """Actor ``obs -> action_bias + action_scale * tanh(MLP(obs))`` (wheel units)."""
+class MLPHead(nn.Module):
+    """What the classical actor and critic share: input scaling, the MLP, the action bounds."""
 
     def __init__(self, obs_dim: int, action_dim: int, hidden: tuple[int, int], *,
                  action_low: float, action_high: float, dtype: torch.dtype = torch.float32,
@@ -96,14 +96,34 @@ class ClassicalActor(nn.Module):
         :param action_high: upper action bound
         :param dtype: parameter dtype
         :param generator: random source of the initialisation
-        :param input_scaling: fixed feature scaling before the network, or None
+        :param input_scaling: fixed scaling of the network's input (the actor's features,
+            the critic's features and normalised action), or None
         :param model_name: architecture name, checked when loading checkpoints
         """
         super().__init__()
         self.model_name = model_name
         self.input_scaling = input_scaling or nn.Identity()
-        self.net = mlp((obs_dim, *hidden, action_dim), dtype=dtype, generator=generator)
+        self.net = mlp(self.layer_sizes(obs_dim, action_dim, hidden), dtype=dtype,
+                       generator=generator)
         register_action_bounds(self, action_dim, action_low, action_high, dtype)
+
+    @staticmethod
+    def layer_sizes(obs_dim: int, action_dim: int, hidden: tuple[int, int]) -> tuple[int, ...]:
+        """Return the MLP's layer sizes, input first."""
+        raise NotImplementedError
+
+    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
+        """All weights share one learning rate: no output scaling weights."""
+        return {'output': [], 'body': list(self.parameters())}
+
+
+class ClassicalActor(MLPHead):
+    """Actor ``obs -> action_bias + action_scale * tanh(MLP(obs))`` (wheel units)."""
+
+    @staticmethod
+    def layer_sizes(obs_dim: int, action_dim: int, hidden: tuple[int, int]) -> tuple[int, ...]:
+        """Return ``(obs_dim, *hidden, action_dim)``."""
+        return (obs_dim, *hidden, action_dim)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """
@@ -114,10 +134,6 @@ class ClassicalActor(nn.Module):
         """
         return self.action_bias + self.action_scale * torch.tanh(
             self.net(self.input_scaling(obs)))
-
-    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
-        """All weights share one learning rate: no output scaling weights."""
-        return {'output': [], 'body': list(self.parameters())}
 
     def forward_cached(self, obs: torch.Tensor) -> tuple[torch.Tensor, tuple]:
         """
@@ -143,31 +159,13 @@ class ClassicalActor(nn.Module):
         mlp_backward(self.net, inputs, grad_z, weights=True, input_grad=False)
 
 
-class ClassicalCritic(nn.Module):
+class ClassicalCritic(MLPHead):
     """Critic ``(obs, action) -> MLP(obs, (action - bias) / scale)``, linear output."""
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden: tuple[int, int], *,
-                 action_low: float, action_high: float, dtype: torch.dtype = torch.float32,
-                 generator: torch.Generator | None = None,
-                 input_scaling: nn.Module | None = None, model_name: str = '') -> None:
-        """
-        Build the network.
-
-        :param obs_dim: observation size
-        :param action_dim: action size
-        :param hidden: the two hidden layer widths
-        :param action_low: lower action bound (wheel units)
-        :param action_high: upper action bound
-        :param dtype: parameter dtype
-        :param generator: random source of the initialisation
-        :param input_scaling: fixed scaling of (obs, normalised action), or None
-        :param model_name: architecture name, checked when loading checkpoints
-        """
-        super().__init__()
-        self.model_name = model_name
-        self.input_scaling = input_scaling or nn.Identity()
-        self.net = mlp((obs_dim + action_dim, *hidden, 1), dtype=dtype, generator=generator)
-        register_action_bounds(self, action_dim, action_low, action_high, dtype)
+    @staticmethod
+    def layer_sizes(obs_dim: int, action_dim: int, hidden: tuple[int, int]) -> tuple[int, ...]:
+        """Return ``(obs_dim + action_dim, *hidden, 1)``."""
+        return (obs_dim + action_dim, *hidden, 1)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """
@@ -179,10 +177,6 @@ class ClassicalCritic(nn.Module):
         """
         normalised = (action - self.action_bias) / self.action_scale
         return self.net(self.input_scaling(torch.cat([obs, normalised], dim=-1)))
-
-    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
-        """All weights share one learning rate: no output scaling weights."""
-        return {'output': [], 'body': list(self.parameters())}
 
     def forward_cached(self, obs: torch.Tensor,
                        action: torch.Tensor) -> tuple[torch.Tensor, tuple]:
