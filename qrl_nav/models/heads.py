@@ -16,7 +16,36 @@ ACTOR_OUTPUTS = ('linear', 'tanh')
 """How a circuit actor maps ``y = w * <Z>`` to [-1, 1] before CleanRL's scale and bias."""
 
 
-class QuantumActor(nn.Module):
+class CircuitHead(nn.Module):
+    """What the circuit actor and critic share: scaling, pre-layer, circuit, output weights."""
+
+    def __init__(self, circuit: nn.Module, bounds_size: int, *, action_low: float,
+                 action_high: float, pre_layer: nn.Module | None,
+                 input_scaling: nn.Module | None, output_init: float, model_name: str) -> None:
+        """
+        Hold the circuit and its trainable output weights, one per measured qubit.
+
+        :param circuit: a ReuploadingCircuit or StackedCircuit
+        :param bounds_size: length of the action bounds buffers (the action size)
+        :param action_low: lower action bound (wheel units)
+        :param action_high: upper action bound
+        :param pre_layer: trainable classical layer before the circuit (hybrid), or None
+        :param input_scaling: fixed scaling before everything, or None
+        :param output_init: initial value of the output weights
+        :param model_name: architecture name, checked when loading checkpoints
+        """
+        super().__init__()
+        self.model_name = model_name
+        self.input_scaling = input_scaling or nn.Identity()
+        self.pre_layer = pre_layer or nn.Identity()
+        self.circuit = circuit
+        dtype = circuit.lambdas.dtype
+        self.output_weights = nn.Parameter(
+            torch.full((len(circuit.measured),), float(output_init), dtype=dtype))
+        register_action_bounds(self, bounds_size, action_low, action_high, dtype)
+
+
+class QuantumActor(CircuitHead):
     """
     Actor ``obs -> action_bias + action_scale * y``, ``y = w * <Z_0, Z_1>`` (wheel units).
 
@@ -42,18 +71,13 @@ class QuantumActor(nn.Module):
             'tanh' (``tanh(w * <Z>)``, always within the action bounds)
         :param model_name: architecture name, checked when loading checkpoints
         """
-        super().__init__()
         if output not in ACTOR_OUTPUTS:
             raise ValueError(f'output {output!r} is not one of {ACTOR_OUTPUTS}')
-        self.model_name = model_name
+        super().__init__(circuit, len(circuit.measured), action_low=action_low,
+                         action_high=action_high, pre_layer=pre_layer,
+                         input_scaling=input_scaling, output_init=output_init,
+                         model_name=model_name)
         self.output = output
-        self.input_scaling = input_scaling or nn.Identity()
-        self.pre_layer = pre_layer or nn.Identity()
-        self.circuit = circuit
-        dtype = circuit.lambdas.dtype
-        self.output_weights = nn.Parameter(
-            torch.full((len(circuit.measured),), float(output_init), dtype=dtype))
-        register_action_bounds(self, len(circuit.measured), action_low, action_high, dtype)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """
@@ -74,7 +98,7 @@ class QuantumActor(nn.Module):
                 'body': [p for n, p in self.named_parameters() if n != 'output_weights']}
 
 
-class QuantumCritic(nn.Module):
+class QuantumCritic(CircuitHead):
     """
     Critic ``(obs, action) -> w * <Z_0>`` with the action rescaled to [-1, 1] first.
 
@@ -97,15 +121,9 @@ class QuantumCritic(nn.Module):
         :param output_init: initial value of the output weight
         :param model_name: architecture name, checked when loading checkpoints
         """
-        super().__init__()
-        self.model_name = model_name
-        self.input_scaling = input_scaling or nn.Identity()
-        self.pre_layer = pre_layer or nn.Identity()
-        self.circuit = circuit
-        dtype = circuit.lambdas.dtype
-        self.output_weights = nn.Parameter(
-            torch.full((len(circuit.measured),), float(output_init), dtype=dtype))
-        register_action_bounds(self, action_dim, action_low, action_high, dtype)
+        super().__init__(circuit, action_dim, action_low=action_low, action_high=action_high,
+                         pre_layer=pre_layer, input_scaling=input_scaling,
+                         output_init=output_init, model_name=model_name)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """
