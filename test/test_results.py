@@ -141,10 +141,13 @@ def test_seed_band_averages_on_a_common_grid(tmp_path):
 def test_paper_figures_from_a_sweep(tmp_path, capsys):
     for model in ('q_4_3', 'h_4_3', 'c_7_7', 'q_8_5', 'c_256_256'):
         for seed in (1, 2):
-            write_run(tmp_path / 'sweep', model, '3x3', seed, None,
+            write_run(tmp_path / 'sweep', model, '3x3', seed, ALL,
                       [float(i % 7) + seed for i in range(60)])
+    write_run(tmp_path / 'sweep', 'q_8_5', '3x3', 3, None, [1.0] * 30)  # still training
     assert main(['plot', str(tmp_path / 'sweep'), '--paper', '--out',
                  str(tmp_path / 'figures')]) == 0
+    assert 'left out 1 unfinished run(s) (no eval.json): q_8_5_3x3_s3' in \
+        capsys.readouterr().err
     for name in ('figure3.png', 'figure4.png'):
         assert (tmp_path / 'figures' / name).stat().st_size > 10_000
     with pytest.raises(ConfigError, match='no run of the figures'):

@@ -18,10 +18,12 @@ standard deviation over seeds, grouped as the paper groups them:
 
 import argparse
 from pathlib import Path
+import sys
 
 import numpy as np
 
 from qrl_nav.errors import ConfigError
+from qrl_nav.learner.config import TrainConfig
 from qrl_nav.results.runs import find_runs, read_episodes
 
 FIGURE3_GROUPS = (('q_4_3', 'h_4_3', 'c_7_7'), ('q_4_5', 'h_4_5', 'c_10_10'),
@@ -155,6 +157,10 @@ def _figure(cells: dict, rows: tuple[tuple[str, ...], ...], window: int, title: 
     for models, row in zip(rows, axes):
         for maze, ax in zip(MAZES, row):
             _panel(ax, cells, models, maze, window)
+    drawn = [ax.get_xlim()[1] for ax in axes.flat if ax.get_legend_handles_labels()[0]]
+    for ax in axes.flat:  # an empty panel spans the runs' steps, or the paper's 120k
+        if not ax.get_legend_handles_labels()[0]:
+            ax.set_xlim(0, max(drawn, default=TrainConfig.steps))
     for ax in axes[-1]:
         ax.set_xlabel('environment step')
     for ax in axes[:, 0]:
@@ -195,6 +201,10 @@ def run_plot(args: argparse.Namespace) -> int:
     if not run_dirs:
         raise ConfigError(f'{" ".join(args.runs)}: no run with episodes.csv to plot')
     if args.paper:
+        run_dirs, unfinished = find_runs(args.runs, require='eval.json')
+        if unfinished:
+            print(f'left out {len(unfinished)} unfinished run(s) (no eval.json): '
+                  f'{", ".join(p.name for p in unfinished)}', file=sys.stderr)
         for path in paper_figures(run_dirs, args.out, args.window):
             print(f'wrote {path}')
         return 0
