@@ -8,7 +8,8 @@
 # would shadow -p policy:=... on the command line. The same holds for the model options
 # feature_scaling ('raw'), circuit_actor_output ('linear'), circuit_layer0 ('entangled')
 # and circuit_encoding ('xyz'), which apply to a bare model name only and must match
-# trainer_node's.
+# trainer_node's, and for accept_policy_weights (false: weights on /policy_weights are
+# refused; train.launch.py or -p accept_policy_weights:=true for training).
 agent_node:
   ros__parameters:
     lidar_angles_rad: [-0.7853981633974483, 0.0, 0.7853981633974483]  # f1..f3 directions

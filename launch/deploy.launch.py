@@ -10,8 +10,9 @@ Deploy a policy: agent_node against a robot, or against sim_node in free-running
 
 With ``sim:=false`` only agent_node starts; point its topics at the robot's driver and
 LiDAR. It publishes a zero command whenever scan or odom is older than the watchdog, and
-one when it shuts down. With ``sim:=true`` both nodes run on sim time (``use_sim_time``);
-on a robot, on its clock.
+one when it shuts down. It refuses weights on ``/policy_weights`` (``accept_policy_weights:
+false``): the policy it loaded is the one it runs. With ``sim:=true`` both nodes run on sim
+time (``use_sim_time``); on a robot, on its clock.
 """
 
 # ruff sees the launch/ folder as first-party; launch is the ROS package.
@@ -49,7 +50,8 @@ def generate_launch_description() -> LaunchDescription:
         package='qrl_nav', executable='agent_node', name='agent_node', output='screen',
         parameters=[PathJoinSubstitution([config, 'agent_node.yaml']),
                     {'policy': arg['policy'], 'cmd_type': arg['cmd_type'],
-                     'rate_hz': arg['rate_hz'], 'lockstep': False, 'use_sim_time': arg['sim']}],
+                     'rate_hz': arg['rate_hz'], 'lockstep': False, 'use_sim_time': arg['sim'],
+                     'accept_policy_weights': False}],  # nobody replaces a deployed policy
         remappings=[('scan', arg['scan_topic']), ('odom', arg['odom_topic']),
                     ('cmd_vel', arg['cmd_vel_topic'])])
     return LaunchDescription([

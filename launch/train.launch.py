@@ -7,8 +7,9 @@ Train over topics: sim_node, agent_node and trainer_node in lockstep.
 The trainer answers every observation (sim_node's ``cmd_vel`` is remapped to
 ``/trainer/cmd_vel``): it forwards agent_node's exploring command, or a uniform random
 one before ``learning_starts``, or resets the episode (see ``qrl_nav/nodes/topic_trainer.py``).
-Every node runs on sim time (``use_sim_time``: sim_node's ``/clock``). The launch ends
-when the trainer has spent its steps.
+Every node runs on sim time (``use_sim_time``: sim_node's ``/clock``). agent_node takes
+the trainer's weights on ``/policy_weights`` (``accept_policy_weights: true``, which
+only this launch sets). The launch ends when the trainer has spent its steps.
 """
 
 # ruff sees the launch/ folder as first-party; launch is the ROS package.
@@ -52,6 +53,7 @@ def generate_launch_description() -> LaunchDescription:
         parameters=[PathJoinSubstitution([config, 'agent_node.yaml']),
                     {'policy': arg['model'], 'lockstep': True, 'cmd_type': 'twist_stamped',
                      'exploration_noise': arg['exploration_noise'], 'seed': arg['seed'],
+                     'accept_policy_weights': True,  # the trainer's learner drives it
                      **model_options, 'use_sim_time': True}])
     trainer = Node(
         package='qrl_nav', executable='trainer_node', name='trainer_node', output='screen',

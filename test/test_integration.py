@@ -11,6 +11,7 @@ import json
 import math
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -109,7 +110,8 @@ def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
                 '-p', 'cmd_type:=twist_stamped', '-r', 'cmd_vel:=/trainer/cmd_vel')
     procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
                 '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
-                '-p', 'exploration_noise:=1.0', '-p', 'seed:=3')
+                '-p', 'exploration_noise:=1.0', '-p', 'seed:=3',
+                '-p', 'accept_policy_weights:=true')
     trainer = procs.start('trainer', 'qrl_nav.nodes.trainer_node', '--ros-args',
                           '--params-file', str(params))
     checkpoint = run / 'checkpoint.pt'
@@ -167,7 +169,10 @@ def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
         assert sum(1 for _ in reader.messages()) == recovered['messages']
 
     agent_log = (procs.log_dir / 'agent.err').read_text()
-    assert 'policy weights received' in agent_log and 'ignoring' not in agent_log
+    # every update is logged with its publisher: a DDS writer GUID (32 hex digits)
+    assert re.search(r'policy weights update 1 \(121 values\) from writer [0-9a-f]{32} '
+                     r'of participant [0-9a-f]{32}', agent_log), agent_log[-2000:]
+    assert 'refused' not in agent_log and 'dropped' not in agent_log
 
     # Clean exit on SIGTERM.
     assert procs.stop('agent') == 0, procs.logs()

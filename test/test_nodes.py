@@ -158,16 +158,35 @@ def test_agent_watchdog_zeroes_stale_sensors():
 
 def test_agent_takes_weights_of_the_right_length_only():
     warnings = []
-    agent = make_agent(warn=warnings.append)
+    agent = make_agent(warn=warnings.append, accept_weights=True)
     other, _ = load_actor('c_7_7', seed=9)
     flat = flat_parameters(other)
-    assert not agent.on_weights(msgs.Float32MultiArray(data=flat[:-1].tolist()))
-    assert 'ignoring policy_weights' in warnings[-1]
+    assert not agent.on_weights(msgs.Float32MultiArray(data=flat[:-1].tolist()),
+                                lambda: 'writer 42')
+    assert 'refused policy_weights from writer 42' in warnings[-1]
+    assert '120 values, the actor c_7_7 has 121' in warnings[-1]
     bad = flat.clone()
     bad[0] = math.nan
     assert not agent.on_weights(msgs.Float32MultiArray(data=bad.tolist()))
+    assert len(warnings) == 1 and agent.weights_refused == 2  # counted, logged once
+    agent.weights_throttle.last.clear()  # as if WEIGHTS_WARN_PERIOD_S had passed
+    bad[0] = math.inf
+    assert not agent.on_weights(msgs.Float32MultiArray(data=bad.tolist()))
+    assert 'NaN or inf' in warnings[-1] and '(3 refused so far)' in warnings[-1]
     assert agent.on_weights(msgs.Float32MultiArray(data=flat.tolist()))
-    assert torch.equal(flat_parameters(agent.actor), flat)
+    assert torch.equal(flat_parameters(agent.actor), flat) and agent.weights_taken == 1
+
+
+def test_agent_refuses_weights_unless_enabled():
+    warnings = []
+    agent = make_agent(warn=warnings.append)  # the default, as ros2 run and deploy
+    before = flat_parameters(agent.actor).clone()
+    other, _ = load_actor('c_7_7', seed=9)
+    for _ in range(3):
+        assert not agent.on_weights(msgs.Float32MultiArray(data=flat_parameters(other).tolist()))
+    assert torch.equal(flat_parameters(agent.actor), before)
+    assert agent.weights_refused == 3 and agent.weights_taken == 0
+    assert len(warnings) == 1 and 'accept_policy_weights is false' in warnings[0]
 
 
 def test_load_actor_errors_name_the_choices():
@@ -279,7 +298,8 @@ def test_lockstep_transitions_equal_the_env(tmp_path):
                          max_episode_steps=30,
                          ddpg=DDPGConfig(learning_starts=60, batch_size=8, buffer_size=500))
     sim = Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)
-    agent = make_agent(cmd_type='twist_stamped', lockstep=True, exploration_noise=1.0)
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True, exploration_noise=1.0,
+                       accept_weights=True)
     trainer = TopicTrainer(config, tmp_path / 'run', FEATURES, publish_weights_every=5)
     bus = Bus(sim, agent, trainer, seed=1)
     try:
@@ -289,6 +309,7 @@ def test_lockstep_transitions_equal_the_env(tmp_path):
         sim.close()
     buffer = trainer.buffer
     assert trainer.global_step == len(buffer) == 160 and trainer.episode >= 5
+    assert agent.weights_taken > 0 and agent.weights_refused == 0
     assert (tmp_path / 'run' / 'checkpoint.pt').exists()
     assert (tmp_path / 'run' / 'policy.pt').exists()
     # Random actions before learning_starts come from the trainer's own seeded generator.

@@ -22,6 +22,7 @@ import json
 import math
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -193,7 +194,7 @@ def test_ros2_run_lockstep_training_equals_the_environment(ros, tmp_path):
     # integers for float parameters, as a user types them
     ros.start('agent', 'ros2', 'run', 'qrl_nav', 'agent_node', '--ros-args', *LOCKSTEP,
               '-p', 'policy:=c_7_7', '-p', 'exploration_noise:=1', '-p', 'max_range_m:=5',
-              '-p', 'seed:=3', '-p', 'use_sim_time:=true')
+              '-p', 'seed:=3', '-p', 'use_sim_time:=true', '-p', 'accept_policy_weights:=true')
     ros.start('trainer', 'ros2', 'run', 'qrl_nav', 'trainer_node', '--ros-args',
               '--params-file', str(params))
     assert ros.wait('trainer', 240) == 0, ros.logs()
@@ -204,7 +205,9 @@ def test_ros2_run_lockstep_training_equals_the_environment(ros, tmp_path):
                            buffer['next_obs'], buffer['dones'], '3x3', 25)
     assert errors['transitions'] == 300 and errors['done_mismatches'] == 0, errors
     assert max(errors['obs_error'], errors['next_obs_error'], errors['reward_error']) <= 1e-6
-    assert 'policy weights received' in ros.log('agent')
+    # every update is logged with its publisher as the rclpy graph shows it
+    assert re.search(r'policy weights update 1 \(121 values\) from /trainer_node \(gid '
+                     r'[0-9a-f]+\)', ros.log('agent')), ros.log('agent')[-2000:]
     assert ros.interrupt('agent') == 0, ros.logs()
     assert ros.interrupt('sim') == 0, ros.logs()
     # the trainer's bag, as ros2 bag sees it
@@ -225,6 +228,7 @@ def test_ros2_launch_train(ros, tmp_path):
     assert (run / 'episodes.csv').is_file() and (run / 'bag_0' / 'metadata.yaml').is_file()
     log = ros.log('launch')
     assert 'exploration noise 1.0' in log  # the launch file's '1' reached it as a float
+    assert 'policy_weights accepted' in log and 'policy weights update 1 ' in log
 
 
 # -- deploy under rclpy -----------------------------------------------------------------
@@ -294,6 +298,17 @@ def test_ros2_launch_deploy_drives_to_the_goal_and_the_cli_sees_it(ros, tmp_path
         'param', 'set', '/agent_node', 'watchdog_timeout_s', '1', '--no-daemon')
     refused = ros.ros2('param', 'set', '/agent_node', 'max_range_m', '4.0', '--no-daemon')
     assert 'read-only' in refused.stdout + refused.stderr
+    # a deployed agent refuses new weights, and names who sent them (read-only switch)
+    ros.ros2_ok('param', 'get', '/agent_node', 'accept_policy_weights', '--no-daemon',
+                expect='Boolean value is: False')
+    refused = ros.ros2('param', 'set', '/agent_node', 'accept_policy_weights', 'true',
+                       '--no-daemon')
+    assert 'read-only' in refused.stdout + refused.stderr
+    ros.ros2_ok('topic', 'pub', '--once', '-n', 'weights_intruder', '/policy_weights',
+                'std_msgs/msg/Float32MultiArray', '{data: [1.0, 2.0]}')
+    wait_for(lambda: re.search(r'refused policy_weights from /weights_intruder \(gid '
+                               r'[0-9a-f]+\): accept_policy_weights is false',
+                               ros.log('launch')), 30, 'the refusal', ros)
     wait_for(lambda: 'reached the goal' in ros.log('probe'), 90, 'the robot at the goal', ros)
     assert ros.interrupt('launch') == 0, ros.logs()
     stop.touch()

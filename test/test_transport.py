@@ -190,12 +190,13 @@ transport.init()
 node = transport.Node('counting')
 callbacks, taken = [], []
 subscription = node.create_subscription(msgs.Twist, '/cmd_vel', callbacks.append, 10)
-reader_take = subscription.reader.take
-def take(N):
-    samples = reader_take(N=N)
-    taken.extend(type(sample).__name__ for sample in samples)
-    return samples
-subscription.reader.take = take
+from qrl_nav.transport import dds
+raw_take = dds.ddspy_take  # what the subscription takes: (bytes, sample info) pairs
+def take(reader, mask, n):
+    pairs = raw_take(reader, mask, n)
+    taken.extend('Twist' if info.valid_data else 'InvalidSample' for _, info in pairs)
+    return pairs
+dds.ddspy_take = take
 deadline = time.monotonic() + 15
 while 'InvalidSample' not in taken and time.monotonic() < deadline:
     transport.spin_once(node, 0.05)

@@ -26,8 +26,15 @@ drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
 - ``exploration_noise`` > 0 (training) adds N(0, std) rad/s per wheel from a generator
   seeded with ``seed``, clipped to the actor's action bounds.
 - ``policy_weights`` (std_msgs/Float32MultiArray): a flat weight vector as
-  :func:`qrl_nav.learner.ddpg.flat_parameters` writes it replaces the actor's weights; a vector of
-  the wrong length or with NaN is ignored with a warning.
+  :func:`qrl_nav.learner.ddpg.flat_parameters` writes it replaces the actor's weights, only
+  with ``accept_policy_weights: true`` (``train.launch.py`` sets it; the default, the
+  deploy launch and a bare ``ros2 run`` refuse them, so nobody on the DDS domain can
+  replace a deployed policy). It is read-only: ``ros2 param set`` cannot open it. Every
+  accepted update is logged with its publisher as the transport knows it (DDS: the
+  writer's GUID; rclpy: the node and gid the graph shows on the topic). A refused vector
+  (not enabled, wrong length, NaN or inf) is counted and logged at most once per
+  ``WEIGHTS_WARN_PERIOD_S``; a message larger than the actor's vector is dropped before
+  it is decoded.
 
 ``policy`` is a shipped policy name, a ``policy.pt``, a run directory, a ``checkpoint.pt``,
 or a zoo model name (``c_7_7``, ``q_8_5``: fresh weights, for training where
@@ -36,6 +43,7 @@ param describe /agent_node <name>``); ``exploration_noise`` and ``watchdog_timeo
 can change while the node runs, the others are read at start.
 """
 
+from collections.abc import Callable
 import math
 from pathlib import Path
 import time
@@ -72,6 +80,10 @@ from qrl_nav.transport import msgs
 CMD_TYPES = ('twist', 'twist_stamped')
 WATCHDOG_TICK_S = 0.05
 SHUTDOWN_ACK_S = 0.5
+WEIGHTS_WARN_PERIOD_S = 10.0
+# A Float32MultiArray of n floats with an empty layout takes 16 + 4 n bytes; the rest is
+# room for a layout (dimension labels) a publisher may add.
+WEIGHTS_LAYOUT_BYTES = 4096
 
 PARAMETERS = {
     'policy': Param('', 'shipped policy name (qrl-nav policies), policy.pt, run directory, '
@@ -91,6 +103,9 @@ PARAMETERS = {
     'exploration_noise': Param(0.0, 'std of the Gaussian noise added per wheel (rad/s); '
                                     'training only', 0.0, 10.0, live=True),
     'seed': Param(0, 'seed of the exploration noise and of fresh model weights', 0, 2**31 - 1),
+    'accept_policy_weights': Param(False, 'take new actor weights on policy_weights (training '
+                                          'with trainer_node; train.launch.py sets true); '
+                                          'false: refuse them, whoever publishes'),
     'threads': Param(1, 'torch threads', 1, 256),
     # For a bare model name only (trainer_node's learner): they must match trainer_node's.
     **MODEL_OPTION_PARAMETERS,
@@ -142,7 +157,8 @@ class Agent:
 
     def __init__(self, actor: torch.nn.Module, features: FeatureConfig, cmd_type: str = 'twist',
                  lockstep: bool = False, watchdog_timeout_s: float = 0.5,
-                 exploration_noise: float = 0.0, seed: int = 0, warn=None) -> None:
+                 exploration_noise: float = 0.0, seed: int = 0, warn=None,
+                 accept_weights: bool = False) -> None:
         if cmd_type not in CMD_TYPES:
             raise ConfigError(f'cmd_type {cmd_type!r} is not one of {list(CMD_TYPES)}')
         self.actor = actor
@@ -156,6 +172,9 @@ class Agent:
         self.warn = warn or (lambda message: None)
         self.throttle = Throttle(1.0)
         self.stale_throttle = Throttle(10.0)  # lockstep: a paused sim is stale too
+        self.weights_throttle = Throttle(WEIGHTS_WARN_PERIOD_S)
+        self.accept_weights = accept_weights
+        self.weights_taken = self.weights_refused = 0
         self.n_weights = sum(p.numel() for p in actor.parameters())
         low = (actor.action_bias - actor.action_scale).float()
         high = (actor.action_bias + actor.action_scale).float()
@@ -186,22 +205,33 @@ class Agent:
             return None
         return self._lockstep_answer(now_ns)
 
-    def on_weights(self, msg) -> bool:
+    def on_weights(self, msg, sender: Callable[[], str] = lambda: 'unknown') -> bool:
         """
         Replace the actor's weights with a flat vector (``ddpg.flat_parameters`` order).
 
-        :return: whether the weights were taken
+        :param msg: std_msgs/Float32MultiArray
+        :param sender: returns who published it (for the log)
+        :return: whether the weights were taken (refusals are counted and logged rarely)
         """
+        if not self.accept_weights:
+            return self._refuse_weights('accept_policy_weights is false', sender)
+        if len(msg.data) != self.n_weights:  # before any copy: it may be huge
+            return self._refuse_weights(f'{len(msg.data)} values, the actor '
+                                        f'{getattr(self.actor, "model_name", "?")} has '
+                                        f'{self.n_weights}', sender)
         flat = np.asarray(msg.data, dtype=np.float32)
-        if flat.size != self.n_weights:
-            self.warn(f'ignoring policy_weights: {flat.size} values, the actor '
-                      f'{getattr(self.actor, "model_name", "?")} has {self.n_weights}')
-            return False
         if not np.isfinite(flat).all():
-            self.warn('ignoring policy_weights with NaN or inf')
-            return False
+            return self._refuse_weights('NaN or inf among the values', sender)
         load_flat_parameters(self.actor, torch.from_numpy(flat))
+        self.weights_taken += 1
         return True
+
+    def _refuse_weights(self, reason: str, sender: Callable[[], str]) -> bool:
+        self.weights_refused += 1
+        if self.weights_throttle('weights'):
+            self.warn(f'refused policy_weights from {sender()}: {reason} '
+                      f'({self.weights_refused} refused so far)')
+        return False
 
     def _lockstep_answer(self, now_ns: int):
         if self.scan is None or self.odom is None:
@@ -297,13 +327,13 @@ class AgentNode(transport.Node):
         cmd_type, lockstep = values['cmd_type'], values['lockstep']
         self.agent = Agent(actor, features, cmd_type, lockstep, values['watchdog_timeout_s'],
                            values['exploration_noise'], values['seed'],
-                           warn=self.get_logger().warn)
+                           warn=self.get_logger().warn,
+                           accept_weights=values['accept_policy_weights'])
         on_live_change(self, {
             'exploration_noise': lambda value: setattr(self.agent, 'exploration_noise', value),
             'watchdog_timeout_s': lambda value: setattr(self.agent, 'watchdog_timeout_s',
                                                         value)})
 
-        self.weights_updates = 0
         msg_type = msgs.TwistStamped if cmd_type == 'twist_stamped' else msgs.Twist
         self.cmd_pub = self.create_publisher(msg_type, 'cmd_vel', transport.RELIABLE_QOS)
         self.create_subscription(msgs.LaserScan, 'scan', self.scan_callback,
@@ -320,12 +350,15 @@ class AgentNode(transport.Node):
                           self.watchdog_callback)
         self.get_logger().info(f'{description}, {"lockstep" if lockstep else f"{rate_hz} Hz"}, '
                                f'cmd_type {cmd_type}, exploration noise '
-                               f'{values["exploration_noise"]}')
+                               f'{values["exploration_noise"]}, policy_weights '
+                               f'{"accepted" if values["accept_policy_weights"] else "refused"}')
 
     def subscribe_weights(self) -> None:
-        """Take new actor weights on ``policy_weights`` (trainer_node's learner)."""
+        """Listen on ``policy_weights`` (trainer_node's learner); refused unless enabled."""
+        # Subscribed even when refused: an operator learns that someone sends weights.
         self.create_subscription(msgs.Float32MultiArray, 'policy_weights', self.weights_callback,
-                                 transport.RELIABLE_QOS)
+                                 transport.RELIABLE_QOS, with_sender=True,
+                                 max_bytes=16 + 4 * self.agent.n_weights + WEIGHTS_LAYOUT_BYTES)
 
     def now(self) -> tuple[float, int]:
         """Return (monotonic s, stamp ns): the node's clock, or wall time in lockstep."""
@@ -344,10 +377,10 @@ class AgentNode(transport.Node):
     def odom_callback(self, msg) -> None:
         self.publish(self.agent.on_odom(msg, *self.now()))
 
-    def weights_callback(self, msg) -> None:
-        if self.agent.on_weights(msg) and not self.weights_updates:
-            self.get_logger().info(f'policy weights received ({self.agent.n_weights} values)')
-        self.weights_updates += 1
+    def weights_callback(self, msg, sender: Callable[[], str]) -> None:
+        if self.agent.on_weights(msg, sender):
+            self.get_logger().info(f'policy weights update {self.agent.weights_taken} '
+                                   f'({self.agent.n_weights} values) from {sender()}')
 
     def control_callback(self) -> None:
         self.publish(self.agent.tick(*self.now()))

@@ -38,12 +38,13 @@ from qrl_nav.transport.common import (
 )
 from qrl_nav.transport.common import ns_to_time as _ns_to_time
 from qrl_nav.transport.parameters import Descriptor
+from qrl_nav.transport.receive import MAX_MESSAGE_BYTES
 
 __all__ = [
-    'BACKENDS', 'Descriptor', 'ExternalShutdownException', 'LATCHED_QOS', 'Node', 'QosSpec',
-    'RELIABLE_QOS', 'SENSOR_QOS', 'backend_module', 'backend_name', 'deserialize', 'init',
-    'msgs', 'ns_to_time', 'ok', 'remove_ros_args', 'ros_type_name', 'serialize', 'shutdown',
-    'spin', 'spin_once', 'time_to_ns', 'try_shutdown', 'wait_for_acks',
+    'BACKENDS', 'Descriptor', 'ExternalShutdownException', 'LATCHED_QOS', 'MAX_MESSAGE_BYTES',
+    'Node', 'QosSpec', 'RELIABLE_QOS', 'SENSOR_QOS', 'backend_module', 'backend_name',
+    'deserialize', 'init', 'msgs', 'ns_to_time', 'ok', 'remove_ros_args', 'ros_type_name',
+    'serialize', 'shutdown', 'spin', 'spin_once', 'time_to_ns', 'try_shutdown', 'wait_for_acks',
 ]
 
 
@@ -176,9 +177,24 @@ class Node:
     def create_publisher(self, msg_type, topic: str, qos):
         return self.impl.create_publisher(msg_type, topic, backend_module().qos_profile(qos))
 
-    def create_subscription(self, msg_type, topic: str, callback, qos):
-        return self.impl.create_subscription(msg_type, topic, callback,
-                                             backend_module().qos_profile(qos))
+    def create_subscription(self, msg_type, topic: str, callback, qos, *,
+                            with_sender: bool = False, max_bytes: int | None = None):
+        """
+        Subscribe; every message is size-checked and CDR-checked before it is decoded.
+
+        :param msg_type: e.g. ``msgs.LaserScan``.
+        :param topic: the topic name (relative names and remaps as in rcl).
+        :param callback: ``callback(msg)``, or ``callback(msg, sender)`` with ``with_sender``.
+        :param qos: ``SENSOR_QOS``, ``RELIABLE_QOS``, ``LATCHED_QOS``, a depth or a name.
+        :param with_sender: pass ``sender``, a function returning who published the message
+            as far as the backend knows it (``'unknown'`` where it does not).
+        :param max_bytes: drop larger messages undecoded (default ``MAX_MESSAGE_BYTES``);
+            drops are counted and logged at most once per 10 s
+            (:mod:`~qrl_nav.transport.receive`).
+        """
+        return backend_module().create_subscription(
+            self.impl, msg_type, topic, callback, backend_module().qos_profile(qos),
+            with_sender=with_sender, max_bytes=max_bytes)
 
     def create_timer(self, timer_period_sec: float, callback):
         """Call ``callback`` every period of the steady (wall) clock, whatever use_sim_time."""

@@ -34,7 +34,9 @@ import threading
 import time
 from typing import Any
 
+from cyclonedds._clayer import ddspy_take
 from cyclonedds.core import (
+    DDSException,
     GuardCondition,
     InstanceState,
     Policy,
@@ -58,6 +60,7 @@ from qrl_nav.transport.common import ExternalShutdownException
 from qrl_nav.transport.msg_defs import type_hash
 from qrl_nav.transport.node_parts import Clock, Logger, Timer
 from qrl_nav.transport.parameters import Descriptor, Parameter, ParameterStore
+from qrl_nav.transport.receive import UNKNOWN_SENDER, Receiver
 from qrl_nav.transport.ros_args import check_declared, find_override, parse_ros_args
 
 LOOPBACK_CONFIG = Path(__file__).resolve().parent.parent / 'config' / 'cyclonedds_loopback.xml'
@@ -65,6 +68,8 @@ USE_SIM_TIME = Descriptor('follow /clock instead of the system clock (as rclpy n
 # spin waits in slices this long so that Python signal handlers get to run.
 WAIT_SLICE_NS = 50_000_000
 TAKE_BATCH = 64
+_ANY_SAMPLE = SampleState.Any | ViewState.Any | InstanceState.Any
+_MAX_SENDERS = 64  # writers whose names a subscription keeps
 
 
 @dataclasses.dataclass
@@ -288,19 +293,54 @@ class Publisher:
 
 
 class Subscription:
-    """A DDS reader whose samples ``spin`` hands to ``callback``."""
+    """
+    A DDS reader whose samples ``spin`` hands, checked and decoded, to ``callback``.
+
+    Samples are taken as bytes and go through a :class:`~qrl_nav.transport.receive.Receiver`
+    (size, then CDR lengths, then the decoder), so a hostile sample is dropped and counted
+    before any Python object of its claimed size exists. The sender of a sample is the
+    writer its sample info names (``publication_handle``), looked up among the reader's
+    matched publications: its GUID (which rmw_cyclonedds uses as the publisher's gid) and
+    its participant's; ``unknown`` once that writer has gone.
+    """
 
     def __init__(self, msg_type: type[IdlStruct], topic: str, callback: Callable,
-                 qos: common.QosSpec):
+                 qos: common.QosSpec, warn: Callable[[str], None] = print,
+                 with_sender: bool = False, max_bytes: int | None = None):
         self.msg_type, self.topic_name, self.callback = msg_type, topic, callback
         self.reader = DataReader(participant(), _topic(topic, msg_type),
                                  qos=endpoint_qos(msg_type, qos))
-        self.condition = ReadCondition(
-            self.reader, SampleState.Any | ViewState.Any | InstanceState.Any)
+        self.condition = ReadCondition(self.reader, _ANY_SAMPLE)
+        self.receiver = Receiver(topic, msg_type, msg_type.ros_type_name, callback,
+                                 deserialize, warn, max_bytes, with_sender)
+        self._senders: dict[int, str] = {}
 
     def take(self) -> list:
+        """Return up to ``TAKE_BATCH`` (bytes, sample info) pairs, undecoded."""
+        taken = ddspy_take(self.reader._ref, _ANY_SAMPLE, TAKE_BATCH)
+        if isinstance(taken, int):
+            raise DDSException(taken, f'taking from {self.topic_name}')
         # Disposals and unregistrations arrive as samples without valid_data: skip them.
-        return [s for s in self.reader.take(N=TAKE_BATCH) if isinstance(s, self.msg_type)]
+        return [(data, info) for data, info in taken if info.valid_data]
+
+    def receive(self, data: bytes, info) -> None:
+        """Check, decode and hand one sample to the callback (or count it as dropped)."""
+        self.receiver(data, lambda: self.sender(info.publication_handle))
+
+    def sender(self, publication_handle: int) -> str:
+        """Name the writer of a sample: its GUID and its participant's, as DDS knows them."""
+        if publication_handle not in self._senders:
+            try:
+                endpoint = self.reader.get_matched_publication_data(publication_handle)
+            except DDSException:
+                endpoint = None
+            if endpoint is None:
+                return f'{UNKNOWN_SENDER} writer (handle {publication_handle} no longer matched)'
+            if len(self._senders) >= _MAX_SENDERS:
+                self._senders.clear()
+            self._senders[publication_handle] = (
+                f'writer {endpoint.key.hex} of participant {endpoint.participant_key.hex}')
+        return self._senders[publication_handle]
 
     def get_publisher_count(self) -> int:
         return self.reader.get_subscription_matched_status().current_count
@@ -402,10 +442,12 @@ class Node:
         publish_graph()
         return publisher
 
-    def create_subscription(self, msg_type, topic: str, callback: Callable,
-                            qos) -> Subscription:
+    def create_subscription(self, msg_type, topic: str, callback: Callable, qos,
+                            with_sender: bool = False,
+                            max_bytes: int | None = None) -> Subscription:
         subscription = Subscription(msg_type, self.resolve_topic(topic), callback,
-                                    common.qos_spec(qos))
+                                    common.qos_spec(qos), self.logger.warn, with_sender,
+                                    max_bytes)
         self.waitset.attach(subscription.condition)
         self.subscriptions.append(subscription)
         publish_graph()
@@ -441,8 +483,8 @@ class Node:
         """Run the callbacks of every sample taken and every due timer; return how many."""
         count = self.parameter_server.handle()
         for subscription in list(self.subscriptions):
-            for sample in subscription.take():
-                subscription.callback(sample)
+            for data, info in subscription.take():
+                subscription.receive(data, info)
                 count += 1
         now_ns = time.monotonic_ns()
         for timer in list(self.timers):
@@ -509,6 +551,11 @@ def message_class(type_name: str) -> type[IdlStruct]:
 
 def make_node(name: str, **kwargs) -> 'Node':
     return Node(name, **kwargs)
+
+
+def create_subscription(node: Node, msg_type, topic: str, callback: Callable, qos,
+                        with_sender: bool = False, max_bytes: int | None = None) -> Subscription:
+    return node.create_subscription(msg_type, topic, callback, qos, with_sender, max_bytes)
 
 
 def declare_parameter(node: Node, name: str, value: Any, descriptor: Descriptor) -> Parameter:

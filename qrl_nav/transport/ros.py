@@ -17,6 +17,11 @@ rclpy, so that both backends behave alike:
   set``; string choices are checked.
 - Timers run on the steady clock: with ``use_sim_time`` rclpy's default timers would follow
   ``/clock``, which a lockstep simulator only advances when answered.
+- Subscriptions take raw bytes and decode them after a size and CDR check
+  (:mod:`~qrl_nav.transport.receive`), as the DDS backend does. Jazzy's rclpy gives no
+  publisher gid with a message (its message info holds timestamps and sequence numbers
+  only), so a message's ``sender`` is the publisher the graph shows on the topic, with
+  its node name and gid, or every one of them when there are several.
 """
 
 import importlib
@@ -39,6 +44,7 @@ from rclpy.signals import SignalHandlerOptions
 from qrl_nav.errors import ConfigError
 from qrl_nav.transport import common, parameters
 from qrl_nav.transport.msgs import TYPE_NAMES
+from qrl_nav.transport.receive import UNKNOWN_SENDER, Receiver
 
 # spin waits in slices this long so that the Python signal handlers get to run.
 WAIT_SLICE_S = 0.1
@@ -128,6 +134,32 @@ def spin_once(node: Node, timeout_sec: float | None = None) -> None:
 def create_timer(node: Node, period_s: float, callback):
     """Create a timer on the steady clock (see the module docstring)."""
     return node.create_timer(period_s, callback, clock=_STEADY_CLOCK)
+
+
+def create_subscription(node: Node, msg_type, topic: str, callback, qos: QoSProfile,
+                        with_sender: bool = False, max_bytes: int | None = None):
+    """Subscribe with ``raw=True``; bytes go through a ``Receiver`` (module docstring)."""
+    package = msg_type.__module__.split('.')[0]  # rclpy classes live in <pkg>.msg._<name>
+    receiver = Receiver(topic, msg_type, f'{package}/msg/{msg_type.__name__}', callback,
+                        deserialize, node.get_logger().warn, max_bytes, with_sender)
+    subscription = None
+
+    def on_bytes(data: bytes, message_info) -> None:  # two arguments: rclpy adds the info
+        receiver(data, lambda: publishers_of(node, subscription.topic_name))
+
+    subscription = node.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
+    receiver.topic = subscription.topic_name
+    return subscription
+
+
+def publishers_of(node: Node, topic: str) -> str:
+    """Name the publishers the graph shows on a topic: node and gid of each."""
+    found = [f'{info.node_namespace.rstrip("/")}/{info.node_name} (gid '
+             f'{bytes(info.endpoint_gid).hex()})'
+             for info in node.get_publishers_info_by_topic(topic)]
+    if not found:
+        return f'{UNKNOWN_SENDER} (no publisher on {topic} in the graph)'
+    return found[0] if len(found) == 1 else f'one of {len(found)}: ' + ', '.join(found)
 
 
 def wait_for_acks(publisher, timeout_s: float) -> bool:
