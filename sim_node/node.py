@@ -46,7 +46,7 @@ such as RViz, Foxglove or a recorder. Commands are clipped to the wheel-speed bo
 :class:`~qrl_nav.mdp.kinematics.DiffDrive` and rounded to float32, the dtype of
 ``MazeEnv``'s action space, so a command over topics applies exactly the wheel speeds the
 in-process environment applies for the same action.
-A command with a NaN is ignored with a warning.
+A command with a NaN or an inf is ignored with a (throttled) warning.
 
 Lockstep protocol (``lockstep: true``; what makes topic training reproducible):
 
@@ -143,6 +143,24 @@ def yaw_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
     :return: (0, 0, sin(yaw / 2), cos(yaw / 2))
     """
     return 0.0, 0.0, math.sin(yaw_rad / 2.0), math.cos(yaw_rad / 2.0)
+
+
+def finite_or_none(first: float, second: float, convert, drive: DiffDrive):
+    """
+    Convert a command's two numbers to wheel speeds, or None when either is NaN or inf.
+
+    An infinite speed is no command anyone means (clipping (0.1, inf) would turn it into
+    full speed on one wheel), so a node drops it as it drops NaN.
+
+    :param first: linear speed (m/s) or left wheel speed (rad/s)
+    :param second: yaw rate (rad/s) or right wheel speed (rad/s)
+    :param convert: :func:`twist_command` or :func:`clip_wheels`
+    :param drive: geometry and bounds
+    :return: the applied (left, right) rad/s, or None
+    """
+    if not (math.isfinite(first) and math.isfinite(second)):
+        return None
+    return convert(first, second, drive)
 
 
 class Simulator:
@@ -379,11 +397,13 @@ class SimNode(transport.Node):
             publisher.publish(msg() if callable(msg) else msg)
 
     def twist_callback(self, msg) -> None:
-        self.on_command(twist_command(msg.linear.x, msg.angular.z, self.sim.drive))
+        self.on_command(finite_or_none(msg.linear.x, msg.angular.z, twist_command,
+                                       self.sim.drive))
 
     def twist_stamped_callback(self, msg) -> None:
         twist = msg.twist
-        self.on_command(twist_command(twist.linear.x, twist.angular.z, self.sim.drive),
+        self.on_command(finite_or_none(twist.linear.x, twist.angular.z, twist_command,
+                                       self.sim.drive),
                         transport.time_to_ns(msg.header.stamp))
 
     def wheels_callback(self, msg) -> None:
@@ -392,12 +412,12 @@ class SimNode(transport.Node):
                 self.get_logger().warn(f'wheel_cmd needs [left, right], got {len(msg.data)} '
                                        'values')
             return
-        self.on_command(clip_wheels(msg.data[0], msg.data[1], self.sim.drive))
+        self.on_command(finite_or_none(msg.data[0], msg.data[1], clip_wheels, self.sim.drive))
 
     def on_command(self, wheels, stamp_ns: int | None = None) -> None:
         if wheels is None:
             if self.throttle('nan'):
-                self.get_logger().warn('ignoring a command with NaN')
+                self.get_logger().warn('ignoring a command with NaN or inf')
             return
         self.last_cmd_s = time.monotonic()
         self.publish(self.sim.command(wheels, stamp_ns))

@@ -9,86 +9,15 @@ wait has a deadline, and the fixture kills whatever is left when a test ends.
 
 import json
 import math
-import os
-from pathlib import Path
 import re
-import signal
-import subprocess
-import sys
-import textwrap
 import time
 
+from node_processes import wait_for
 import numpy as np
 import pytest
 import yaml
 
-REPO = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.dds
-
-
-class Processes:
-    """Children of one test, with their output in files; all killed at the end."""
-
-    def __init__(self, env: dict, log_dir: Path) -> None:
-        self.env, self.log_dir = env, log_dir
-        self.children: dict[str, subprocess.Popen] = {}
-
-    def start(self, name: str, *args: str, code: str | None = None) -> subprocess.Popen:
-        command = [sys.executable, '-c', textwrap.dedent(code)] if code else \
-            [sys.executable, '-m', *args]
-        with open(self.log_dir / f'{name}.out', 'w') as out, \
-                open(self.log_dir / f'{name}.err', 'w') as err:
-            child = subprocess.Popen(command + (list(args) if code else []), env=self.env,
-                                     cwd=REPO, stdout=out, stderr=err, text=True)
-        self.children[name] = child
-        return child
-
-    def output(self, name: str) -> str:
-        return (self.log_dir / f'{name}.out').read_text()
-
-    def logs(self) -> str:
-        return '\n'.join(f'--- {path.name}\n{path.read_text()[-3000:]}'
-                         for path in sorted(self.log_dir.glob('*.err')))
-
-    def wait(self, name: str, timeout_s: float) -> int:
-        try:
-            return self.children[name].wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f'{name} did not finish within {timeout_s} s\n{self.logs()}')
-
-    def stop(self, name: str, timeout_s: float = 10.0) -> int:
-        """SIGTERM, as ros2 launch sends, and the exit code."""
-        self.children[name].send_signal(signal.SIGTERM)
-        return self.wait(name, timeout_s)
-
-    def kill_all(self) -> None:
-        for child in self.children.values():
-            if child.poll() is None:
-                child.kill()
-                child.wait(10)
-
-
-@pytest.fixture
-def procs(tmp_path, request):
-    env = dict(os.environ)
-    env.pop('CYCLONEDDS_URI', None)  # every child selects the shipped loopback config
-    env['ROS_DOMAIN_ID'] = str(1 + (os.getpid() + sum(map(ord, request.node.name))) % 99)
-    env['QRL_NAV_DDS_TAG'] = f'qrl_nav_nodes_{os.getpid()}_{request.node.name}'
-    env['QRL_NAV_TRANSPORT'] = 'dds'
-    env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')
-    logs = tmp_path / 'logs'
-    logs.mkdir()
-    processes = Processes(env, logs)
-    yield processes
-    processes.kill_all()
-
-
-def wait_for(predicate, timeout_s: float, what: str, procs: Processes) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f'timed out after {timeout_s} s waiting for {what}\n{procs.logs()}')
-        time.sleep(0.05)
 
 
 # -- training over topics --------------------------------------------------------------

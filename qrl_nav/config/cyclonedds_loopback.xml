@@ -26,5 +26,12 @@
       <LeaseDuration>1s</LeaseDuration>
       <Tag>${QRL_NAV_DDS_TAG:-}</Tag>
     </Discovery>
+    <Internal>
+      <!-- A larger sample (a LaserScan of 10^7 rays is 40 MB) is dropped as it arrives,
+           before it is reassembled ("recv: dropping oversize" on stderr): no peer makes
+           a node hold more than this per sample. The nodes' largest message, a c_256_256
+           weight vector, is 273 kB. transport.MAX_MESSAGE_BYTES is the same figure. -->
+      <MaxSampleSize>8MiB</MaxSampleSize>
+    </Internal>
   </Domain>
 </CycloneDDS>
