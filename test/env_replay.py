@@ -8,7 +8,8 @@ from sim_node.env import MazeEnv
 
 def replay_in_env(obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
                   next_obs: np.ndarray, dones: np.ndarray, maze: str = '3x3',
-                  max_steps: int = 100, scan_rays: int = 360) -> dict:
+                  max_steps: int = 100, scan_rays: int = 360,
+                  episode_lengths: list[int] | None = None) -> dict:
     """
     Replay recorded transitions' actions in ``MazeEnv`` and compare what it computes.
 
@@ -24,6 +25,9 @@ def replay_in_env(obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
     :param maze: maze name
     :param max_steps: the episode step limit of the recording
     :param scan_rays: LiDAR rays of the recording's sim
+    :param episode_lengths: transitions of each episode, in order (episodes.csv's steps),
+        where episodes may also end early (a restarted simulator); the rest after them is
+        one more episode
     :return: ``{'transitions', 'episodes', 'obs_error', 'next_obs_error', 'reward_error',
         'done_mismatches'}`` (errors are maximum absolute differences)
     """
@@ -33,9 +37,10 @@ def replay_in_env(obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
     errors = {'transitions': len(actions), 'episodes': 0, 'obs_error': 0.0,
               'next_obs_error': 0.0, 'reward_error': 0.0, 'done_mismatches': 0}
     current, steps = None, 0
+    ends = set(np.cumsum(episode_lengths).tolist()) if episode_lengths else set()
     try:
         for index in range(len(actions)):
-            if current is None:
+            if current is None or index in ends:
                 current, _ = env.reset()
                 errors['episodes'] += 1
                 steps = 0

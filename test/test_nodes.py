@@ -7,6 +7,7 @@ in-memory bus that delivers in a random order, with repeats and resends. No DDS
 participant is created here: only message classes are used.
 """
 
+import csv
 import json
 import math
 import random
@@ -268,9 +269,10 @@ class Bus:
         elif topic == 'policy_weights':
             self.agent.on_weights(msg)
 
-    def run(self, max_rounds: int = 200_000) -> None:
+    def run(self, max_rounds: int = 200_000, until=None) -> None:
+        """Deliver until the trainer is done (or ``until()`` holds); fail if it stalls."""
         for _ in range(max_rounds):
-            if self.trainer.state == 'done':
+            if self.trainer.state == 'done' or until is not None and until():
                 return
             self.now_s += 0.001
             if not self.queue or self.rng.random() < 0.01:
@@ -526,3 +528,42 @@ def test_a_resent_reset_keeps_the_episode_start(tmp_path):
     assert (again.position.x, again.position.y, again.orientation.z) == (
         first.position.x, first.position.y, first.orientation.z)
     assert abs(first.position.x - 0.5) > 0 and abs(first.position.x - 0.5) <= 0.05
+
+
+def test_trainer_survives_a_restarted_sim_and_stores_only_whole_transitions(tmp_path):
+    """A new Simulator mid-run (stamps start again near 0): the episode ends, none is lost."""
+    from sim_node.node import Simulator
+
+    config = TrainConfig(model='c_7_7', maze='3x3', seed=6, steps=120, checkpoint_every=1000,
+                         max_episode_steps=40,
+                         ddpg=DDPGConfig(learning_starts=30, batch_size=8, buffer_size=500))
+    logs = []
+    sims = [Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)]
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True, exploration_noise=1.0,
+                       accept_weights=True)
+    trainer = TopicTrainer(config, tmp_path, FEATURES, answer_timeout_s=0.05, log=logs.append)
+    bus = Bus(sims[0], agent, trainer, seed=4)
+    try:
+        bus.post('sim', sims[0].reset(0.5, 0.5, 0.0))
+        for restart_at in (25, 70):  # mid-episode steps, before and after learning starts
+            bus.run(until=lambda step=restart_at: trainer.global_step >= step)
+            sims.append(Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True))
+            bus.sim = sims[-1]  # the old one is gone; its messages in flight still arrive
+            bus.post('sim', sims[-1].reset(0.5, 0.5, 0.0))  # sim_node's start-up observation
+        bus.run()
+    finally:
+        for sim in sims:
+            sim.close()
+    assert trainer.global_step == len(trainer.buffer) == 120 and trainer.restarts == 2
+    assert sum('sim_node restarted' in line for line in logs) == 2
+    rows = list(csv.DictReader((tmp_path / 'episodes.csv').open()))
+    lengths = [int(row['steps']) for row in rows]
+    assert [int(row['global_step']) for row in rows] == np.cumsum(lengths).tolist()
+    assert 0 <= 120 - sum(lengths) < 40  # the episode still running at the end
+    assert sum(line.endswith('interrupted') for line in logs) == 2
+    buffer = trainer.buffer
+    errors = replay_in_env(buffer.obs[:120], buffer.actions[:120], buffer.rewards[:120],
+                           buffer.next_obs[:120], buffer.dones[:120], '3x3', 40,
+                           episode_lengths=lengths)
+    assert errors['done_mismatches'] == 0, errors
+    assert max(errors['obs_error'], errors['next_obs_error'], errors['reward_error']) <= 1e-6

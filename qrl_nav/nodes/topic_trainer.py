@@ -34,6 +34,14 @@ episode ends race-free: for each observation ``S`` it sends exactly one answer, 
 4. A resent observation (same stamp) gets the same answer again; sim_node drops it if it
    already applied one. At start-up (and after ``answer_timeout_s`` without progress
    while resetting) the trainer answers the latest observation it has seen with a reset.
+5. A restarted sim_node (killed, crashed, relaunched) starts its sim time again near zero:
+   after ``answer_timeout_s`` without progress, observations whose stamps went back are
+   taken as a new simulator. The episode in progress ends there (logged with the steps it
+   had, neither success nor collision), the action sent to the old simulator is dropped
+   (its transition never completed, so it was never stored), and the trainer resets the
+   new one. Every stored transition is one simulator's (s, a, r, s'), and none is lost.
+   A restarted agent_node needs nothing: sim_node resends the unanswered observation and
+   the new agent answers it.
 
 With ``learn: false`` the node only runs episodes (evaluation, the demo): it forwards
 agent_node's commands unchanged, resets at episode ends, records the bag and
@@ -137,6 +145,8 @@ class TopicTrainer(Learning):
         self.proposals: dict[int, object] = {}
         self.collision: bool | None = None  # first /collision after our last answer
         self.latest_stamp_ns: int | None = None
+        self.last_seen_stamp_ns: int | None = None  # of the scan that arrived last
+        self.restarts = 0  # simulators seen to restart
         self.completed_stamp_ns = -1
         self.answer: dict = {}
         self.answered_stamp_ns: int | None = None
@@ -153,6 +163,7 @@ class TopicTrainer(Learning):
 
     def on_scan(self, msg, now_s: float) -> dict:
         stamp = transport.time_to_ns(msg.header.stamp)
+        self.last_seen_stamp_ns = stamp
         if stamp == self.completed_stamp_ns or stamp == self.answered_stamp_ns:
             # A resent observation: answer it again (if answered; sim_node drops repeats).
             return self.answer if stamp == self.answered_stamp_ns else {}
@@ -183,18 +194,38 @@ class TopicTrainer(Learning):
         if self.state == 'start':
             if self.first_scan_s is not None and now_s - self.first_scan_s >= START_SETTLE_S:
                 return self._send_reset(self.latest_stamp_ns, now_s)
-        elif (self.state == 'act' and now_s - self.progress_s > self.answer_timeout_s
-              and self.warn_throttle('agent')):
+            return {}
+        if self.state == 'done' or now_s - self.progress_s <= self.answer_timeout_s:
+            return {}
+        seen = self.last_seen_stamp_ns
+        if seen is not None and seen < max(self.completed_stamp_ns, self.answered_stamp_ns or -1):
+            return self._restarted(seen, now_s)
+        if self.state == 'act' and self.warn_throttle('agent'):
             self.log(f'no command from agent_node for the observation at '
                      f'{self.completed_stamp_ns / 1e9:.3f} s; is it running with lockstep:=true '
                      f'cmd_type:=twist_stamped?')
-        elif (self.state == 'reset' and now_s - self.progress_s > self.answer_timeout_s
-              and self.latest_stamp_ns is not None
-              and self.latest_stamp_ns != self.answered_stamp_ns):
-            self.log(f'no observation after the reset; resetting again at '
-                     f'{self.latest_stamp_ns / 1e9:.3f} s')
-            return self._send_reset(self.latest_stamp_ns, now_s)
+        elif self.state == 'reset' and seen is not None and seen != self.answered_stamp_ns:
+            self.log(f'no observation after the reset; resetting again at {seen / 1e9:.3f} s')
+            return self._send_reset(seen, now_s)
         return {}
+
+    def _restarted(self, stamp: int, now_s: float) -> dict:
+        """Observations went back in time: a new sim_node. End the episode, reset the new one."""
+        self.restarts += 1
+        steps = self.tracker.steps if self.state in ('act', 'step') else 0
+        self.log(f'observations went back to {stamp / 1e9:.3f} s from '
+                 f'{max(self.completed_stamp_ns, self.answered_stamp_ns or -1) / 1e9:.3f} s: '
+                 f'sim_node restarted (restart {self.restarts}); '
+                 + (f'episode {self.episode + 1} ends after {steps} steps; ' if steps else '')
+                 + 'resetting')
+        if steps:
+            self._end_episode(None)
+        # Forget the old simulator's stamps: the new one counts from zero again.
+        self.completed_stamp_ns, self.latest_stamp_ns = -1, stamp
+        for by_stamp in (self.scans, self.odoms, self.proposals):
+            for old in [key for key in by_stamp if key != stamp]:
+                del by_stamp[old]
+        return self._send_reset(stamp, now_s)
 
     # -- protocol -----------------------------------------------------------------------
 
@@ -316,14 +347,16 @@ class TopicTrainer(Learning):
         return out
 
     def _end_episode(self, transition) -> None:
-        row = self.end_episode(self.episode_return, self.tracker.steps, transition.success,
-                               transition.collision)
+        """Log an episode that ended (``transition`` None: cut short by a restarted sim)."""
+        success = bool(transition and transition.success)
+        collision = bool(transition and transition.collision)
+        row = self.end_episode(self.episode_return, self.tracker.steps, success, collision)
         self.results.append({'return': row['return'], 'steps': row['steps'],
-                             'success': bool(transition.success),
-                             'collision': bool(transition.collision)})
+                             'success': success, 'collision': collision})
         self.log(f'episode {self.episode}: return {self.episode_return:.2f}, '
-                 f'{self.tracker.steps} steps, success {transition.success}, '
-                 f'step {self.global_step}/{self.config.steps}')
+                 f'{self.tracker.steps} steps, success {success}, '
+                 f'step {self.global_step}/{self.config.steps}'
+                 + ('' if transition else ', interrupted'))
         if self.learn and self.checkpoint_due():
             self.save_checkpoint()
 
