@@ -182,6 +182,13 @@ def test_killed_sweep_resumes_to_what_train_writes(tmp_path, capsys):
         assert ipaddress.ip_address(peer).is_loopback or peer in ('0.0.0.0', '::'), socket
     phases = {run: run_phase(out / run) for run in STACKED}
     assert 'partial' in phases.values(), phases
+    # The Ray workers holding run locks die when their raylet notices the driver gone:
+    # seconds on a loaded machine. The kernel then drops the locks; none may stay held.
+    deadline = time.monotonic() + 60
+    while any(lock_held(out / run / 'run.lock') for run in RUNS) and \
+            time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(lock_held(out / run / 'run.lock') for run in RUNS)
     assert main(['sweep', '--status', str(out), '--json']) == 0
     progress = json.loads(capsys.readouterr().out)
     assert progress['sweep_running'] is False and progress['running'] == 0
