@@ -78,6 +78,17 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument('--checkpoints', action='store_true',
                           help="with --run: every checkpoint's actor (policies/), written to "
                                'checkpoint_evals.csv in the run')
+    evaluate.add_argument('--shots', type=int, metavar='N',
+                          help='circuit actors: estimate each <Z> from N shots of the measured '
+                               'qubits, seeded by --seed (default: exact values)')
+    evaluate.add_argument('--noise', metavar='CHANNELS',
+                          help='circuit actors: exact density-matrix noise, e.g. '
+                               "'depolarizing:0.001,readout:0.02' (channels: depolarizing:P "
+                               'or P2/P1, amplitude_damping:G, phase_damping:G, readout:P)')
+    evaluate.add_argument('--backend', metavar='NAME',
+                          help='circuit actors: run on Qiskit Aer with the noise model, gates '
+                               "and coupling map of a qiskit-ibm-runtime fake backend (e.g. "
+                               "'fake_torino'; needs the hardware extra)")
     evaluate.set_defaults(func=run_evaluate)
 
     checkpoint = subparsers.add_parser('checkpoint', help='checkpoint files')
@@ -195,6 +206,9 @@ def run_train_from_bags(args: argparse.Namespace) -> int:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     if args.checkpoints:
+        if args.shots is not None or args.noise or args.backend:
+            raise ConfigError('--checkpoints evaluates exactly; --shots, --noise and '
+                              '--backend take one actor (--run or --policy)')
         if not args.run:
             raise ConfigError('--checkpoints needs --run DIR')
         for row in evaluate_checkpoints(args.run, args.episodes, args.seed, args.maze):
@@ -202,10 +216,16 @@ def run_evaluate(args: argparse.Namespace) -> int:
                   f'step {row["global_step"]:>7}: {row["successes"]}/{row["episodes"]} '
                   f'successes, reward {row["reward_mean"]:.2f}')
         return 0
+    readout = {key: getattr(args, key) for key in ('shots', 'noise', 'backend')
+               if getattr(args, key) is not None}
     actor, metadata = load_policy(args.run or args.policy)
     config = evaluation_config(actor, metadata, args.maze, args.seed, run_dir=args.run)
     maze = config.maze
+    if readout:
+        from qrl_nav.learner.hardware import hardware_actor
+        actor = hardware_actor(actor, seed=config.eval_seed, **readout)
     result = evaluate_actor(actor, config, args.episodes, record_paths=bool(args.plot))
+    result.update(readout)
     paths = result.pop('paths', None)
     if args.plot:
         from qrl_nav.render import plot_trajectory
@@ -218,7 +238,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     else:
         steps = 'nan' if result['steps_mean'] is None else \
             f'{result["steps_mean"]:.2f} +- {result["steps_std"]:.2f}'
-        print(f'{actor.model_name} on {maze}: {result["successes"]}/{result["episodes"]} '
+        mode = ''.join(f', {key} {value}' for key, value in readout.items())
+        print(f'{actor.model_name} on {maze}{mode}: {result["successes"]}/{result["episodes"]} '
               f'successes, reward {result["reward_mean"]:.2f} +- {result["reward_std"]:.2f}, '
               f'steps {steps}')
     return 0
