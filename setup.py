@@ -5,6 +5,7 @@ from glob import glob
 from setuptools import find_packages, setup
 
 package_name = 'qrl_nav'
+HARDWARE = ['qiskit>=1.0', 'qiskit-aer', 'qiskit-ibm-runtime']
 
 setup(
     name=package_name,
@@ -37,9 +38,12 @@ setup(
     ],
     extras_require={
         'sweep': ['ray==2.60.0'],  # qrl-nav sweep
+        # qrl-nav export, evaluate --backend (Qiskit circuits, Aer, IBM fake backends)
+        'hardware': HARDWARE,
         # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
         'test': ['pytest', 'hypothesis', 'rosbags', 'mcap-ros2-support', 'pennylane',
-                 'pennylane-lightning', 'ruff', 'ray==2.60.0', 'colcon-common-extensions'],
+                 'pennylane-lightning', 'ruff', 'ray==2.60.0', 'colcon-common-extensions',
+                 *HARDWARE, 'qiskit-qasm3-import'],
     },
     zip_safe=True,
     maintainer='qrl_nav developers',

@@ -12,6 +12,7 @@ COMMAND_MODULES = (
     'sim_node.calibrate',
     'qrl_nav.models.zoo',
     'qrl_nav.learner.cli',
+    'qrl_nav.learner.hardware',
     'qrl_nav.results.table',
     'qrl_nav.results.figures',
     'qrl_nav.sweep.driver',

@@ -226,3 +226,31 @@ def test_evaluate_with_shots_and_noise_runs_a_shipped_policy(capsys) -> None:
     result = __import__('json').loads(capsys.readouterr().out)
     assert (result['shots'], result['noise'], result['episodes']) == (256, 'depolarizing:0.001', 1)
     assert result['successes'] in (0, 1)
+
+
+def test_the_project_works_without_qiskit() -> None:
+    """With every Qiskit package unimportable: commands load, shots and noise work."""
+    import subprocess
+    import sys
+
+    script = """
+import sys
+for name in ('qiskit', 'qiskit_aer', 'qiskit_ibm_runtime'):
+    sys.modules[name] = None  # import raises ImportError
+import torch
+from qrl_nav.cli import build_parser
+from qrl_nav.errors import ConfigError
+from qrl_nav.learner.hardware import export_actor, hardware_actor
+from qrl_nav.models.zoo import build_actor_critic
+build_parser()
+actor, _ = build_actor_critic('q_4_3')
+hardware_actor(actor, seed=0, shots=8, noise='readout:0.1')(torch.zeros(1, 6))
+try:
+    export_actor('q_8_5_3x3', 'qasm3', sys.argv[1])
+except ConfigError as error:
+    print(error)
+"""
+    done = subprocess.run([sys.executable, '-c', script, '/nonexistent/out'],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "this needs Qiskit: pip install -e '.[hardware]'" in done.stdout

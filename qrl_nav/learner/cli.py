@@ -226,6 +226,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         actor = hardware_actor(actor, seed=config.eval_seed, **readout)
     result = evaluate_actor(actor, config, args.episodes, record_paths=bool(args.plot))
     result.update(readout)
+    if getattr(getattr(actor, 'circuit', None), 'stats', None):  # transpiled for a backend
+        result['transpiled'] = actor.circuit.stats
     paths = result.pop('paths', None)
     if args.plot:
         from qrl_nav.render import plot_trajectory
@@ -239,6 +241,12 @@ def run_evaluate(args: argparse.Namespace) -> int:
         steps = 'nan' if result['steps_mean'] is None else \
             f'{result["steps_mean"]:.2f} +- {result["steps_std"]:.2f}'
         mode = ''.join(f', {key} {value}' for key, value in readout.items())
+        if 'transpiled' in result:
+            stats = result['transpiled']
+            print(f'transpiled for {stats["backend"]} on qubits {stats["physical_qubits"]}: '
+                  f'depth {stats["depth"]}, {stats["two_qubit_gates"]} two-qubit gates '
+                  f'(logical: depth {stats["logical_depth"]}, '
+                  f'{stats["logical_two_qubit_gates"]} CZ)')
         print(f'{actor.model_name} on {maze}{mode}: {result["successes"]}/{result["episodes"]} '
               f'successes, reward {result["reward_mean"]:.2f} +- {result["reward_std"]:.2f}, '
               f'steps {steps}')

@@ -61,11 +61,17 @@ PAULIS = (IDENTITY,
 
 
 class Operation(NamedTuple):
-    """One gate: 'RX', 'RY', 'RZ' (angle in radians) or 'CZ' (angle unused)."""
+    """
+    One gate: 'RX', 'RY', 'RZ' or 'CZ' (angle unused).
+
+    An encoding rotation of a template (:func:`circuit_template`) has ``feature`` set: its
+    angle is ``angle * x[feature]``, the trained lambda times an input feature.
+    """
 
     gate: str
     wires: tuple[int, ...]
-    angle: float = 0.0
+    angle: float = 0.0  # radians, or lambda where feature is set
+    feature: int | None = None
 
 
 @dataclass(frozen=True)
@@ -129,20 +135,17 @@ def parse_noise(text: str) -> NoiseModel:
     return NoiseModel(**values)
 
 
-def circuit_operations(circuit, features: np.ndarray) -> list[Operation]:
+def circuit_template(circuit) -> list[Operation]:
     """
-    Every gate of a circuit for one input, in order (module docstring).
+    Every gate of a circuit in order (module docstring), the inputs left open.
 
     :param circuit: a :class:`~qrl_nav.models.circuit.ReuploadingCircuit`
-    :param features: (f,) the circuit's input
-    :return: the operations
+    :return: the operations; encoding rotations carry their feature index
     """
-    q = circuit.n_qubits
+    q, n_features = circuit.n_qubits, circuit.n_features
     initial = circuit.initial_weights.detach().double().numpy()  # (q, 3)
     weights = circuit.weights.detach().double().numpy()  # (L, q, 3)
     lambdas = circuit.lambdas.detach().double().numpy()  # (L, q, f)
-    features = np.asarray(features, dtype=np.float64)
-    n_features = features.shape[0]
     ring = [Operation('CZ', (wire, (wire + 1) % q)) for wire in range(q)]
 
     def rotations(angles: np.ndarray) -> list[Operation]:  # (q, 3) -> RX RY RZ per wire
@@ -154,11 +157,36 @@ def circuit_operations(circuit, features: np.ndarray) -> list[Operation]:
         operations += ring
     for layer in range(circuit.n_layers):
         operations += [Operation('R' + circuit.encoding_axes[k], (wire,),
-                                 float(lambdas[layer, wire, k]
-                                       * features[(wire + k) % n_features]))
+                                 float(lambdas[layer, wire, k]), (wire + k) % n_features)
                        for wire in range(q) for k in range(n_features)]
         operations += rotations(weights[layer]) + ring
     return operations
+
+
+def bind_features(template: list[Operation], features: np.ndarray) -> list[Operation]:
+    """
+    Set the inputs of a template: ``angle * x[feature]`` for every encoding rotation.
+
+    :param template: from :func:`circuit_template`
+    :param features: (f,) the circuit's input
+    :return: operations with plain angles
+    """
+    features = np.asarray(features, dtype=np.float64)
+    return [operation if operation.feature is None else
+            Operation(operation.gate, operation.wires,
+                      operation.angle * float(features[operation.feature]))
+            for operation in template]
+
+
+def circuit_operations(circuit, features: np.ndarray) -> list[Operation]:
+    """
+    Every gate of a circuit for one input, in order (module docstring).
+
+    :param circuit: a :class:`~qrl_nav.models.circuit.ReuploadingCircuit`
+    :param features: (f,) the circuit's input
+    :return: the operations
+    """
+    return bind_features(circuit_template(circuit), features)
 
 
 def rotation_matrix(gate: str, angle: float) -> np.ndarray:
