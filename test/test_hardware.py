@@ -254,3 +254,39 @@ except ConfigError as error:
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "this needs Qiskit: pip install -e '.[hardware]'" in done.stdout
+
+
+# ---- hardware cost -------------------------------------------------------------------
+
+def test_shifted_angles_are_the_circuit_weights_and_the_schedule_is_the_learners() -> None:
+    from qrl_nav.learner.config import TrainConfig
+    from qrl_nav.learner.ddpg import DDPGConfig
+    from qrl_nav.models.hardware_cost import PAPER_SCHEDULE, hardware_cost
+    from qrl_nav.models.zoo import count_weights
+
+    for name, qubits, layers in (('q_4_3', 4, 3), ('q_8_5', 8, 5)):
+        actor, critic = build_actor_critic(name)
+        cost = hardware_cost(name, qubits, layers)
+        assert cost.actor_angles == count_weights(actor) - 2  # less the output weights
+        assert cost.critic_angles == count_weights(critic) - 1
+    config, ddpg = TrainConfig(), DDPGConfig()
+    assert PAPER_SCHEDULE == {'batch_size': ddpg.batch_size, 'steps': config.steps,
+                              'learning_starts': ddpg.learning_starts,
+                              'policy_frequency': ddpg.policy_frequency,
+                              'max_episode_steps': config.max_episode_steps}
+
+
+def test_q_8_5_cost_by_hand(capsys) -> None:
+    from qrl_nav.models.hardware_cost import hardware_cost
+
+    cost = hardware_cost('q_8_5', 8, 5, shots=1000, shot_rate=2000)
+    critic_update = 64 * (2 + 1 + 2 * 464)  # targets, Q, shifts of 464 angles
+    actor_update = 64 * (1 + 2 * 384 + 1 + 2 * 8 * 5 * 2)  # mu, shifts, Q, dQ/da shifts
+    assert cost.update_executions == critic_update + actor_update == 119_104
+    assert cost.run_executions == 115_000 * critic_update + 57_500 * actor_update + 115_000
+    assert cost.episode_executions == 100
+    assert cost.seconds(cost.episode_executions) == 100 * 1000 / 2000
+    assert main(['models', 'q_8_5', 'c_7_7', '--hardware']) == 0
+    out = capsys.readouterr().out
+    assert '| q_8_5 | 384 / 464 | 100, 1.02e+05, 26 s | 119,104,' in out and 'c_7_7' not in out
+    assert main(['models', 'c_7_7', '--hardware']) == 2

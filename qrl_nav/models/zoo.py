@@ -293,8 +293,28 @@ def markdown_table(rows: list[dict]) -> str:
 
 def _models_command(args: argparse.Namespace) -> int:
     names = args.names or list(PAPER_MODELS)
+    if args.hardware:
+        return _hardware_command(names, args)
     rows = [weight_counts(name) for name in names]
     print(json.dumps(rows) if args.json else markdown_table(rows))
+    return 0
+
+
+def _hardware_command(names: list[str], args: argparse.Namespace) -> int:
+    from qrl_nav.models.hardware_cost import cost_table, hardware_cost
+
+    specs = [parse_model_name(name) for name in names]
+    costs = [hardware_cost(spec.name, spec.qubits, spec.layers, shots=args.shots,
+                           shot_rate=args.shot_rate)
+             for spec in specs if spec.family != 'classical']
+    if not costs:
+        raise ConfigError(f'--hardware: no circuit model among {names}')
+    if args.json:
+        print(json.dumps([{**vars(cost), 'episode_s': cost.seconds(cost.episode_executions),
+                           'update_s': cost.seconds(cost.update_executions),
+                           'run_s': cost.seconds(cost.run_executions)} for cost in costs]))
+    else:
+        print(cost_table(costs))
     return 0
 
 
@@ -311,4 +331,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('names', nargs='*', metavar='NAME',
                         help='model names (default: the 13 of the paper)')
     parser.add_argument('--json', action='store_true', help='print JSON instead of Markdown')
+    parser.add_argument('--hardware', action='store_true',
+                        help='circuit models: device executions, shots and time per evaluation '
+                             'episode, DDPG update (parameter shift, batch 64) and 120k run')
+    parser.add_argument('--shots', type=int, default=1024,
+                        help='with --hardware: shots per circuit execution (default 1024)')
+    parser.add_argument('--shot-rate', type=float, default=4000.0,
+                        help='with --hardware: device shots per second (default 4000)')
     parser.set_defaults(func=_models_command)
