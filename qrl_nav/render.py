@@ -192,3 +192,59 @@ def plot_scaling(points: list[dict], path: str, threads: int) -> None:
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
+
+
+def plot_hardware_results(rows: list[dict], out_png) -> Path:
+    """
+    Write the hardware study's plot: success rate against shots and against noise.
+
+    :param rows: ``scripts/hardware_results.py``'s rows (policy, maze, mode, successes,
+        episodes; modes 'exact', 'shots:N', 'depolarizing:P', 'backend:NAME')
+    :param out_png: output file
+    :return: the written path
+    """
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, (shots_ax, noise_ax) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    try:
+        def rate(row: dict) -> float:
+            return int(row['successes']) / int(row['episodes'])
+
+        def points(own: list[dict], kind: str) -> tuple[list[float], list[float]]:
+            chosen = sorted((float(row['mode'].split(':')[1]), rate(row)) for row in own
+                            if row['mode'].startswith(kind + ':'))
+            return [x for x, _ in chosen], [y for _, y in chosen]
+
+        for policy in sorted({row['policy'] for row in rows}):
+            own = [row for row in rows if row['policy'] == policy]
+            exact = [rate(row) for row in own if row['mode'] == 'exact']
+            line, = shots_ax.plot(*points(own, 'shots'), marker='o', label=policy)
+            noise_ax.plot(*points(own, 'depolarizing'), marker='o', color=line.get_color(),
+                          label=policy)
+            for ax in (shots_ax, noise_ax):
+                for value in exact:
+                    ax.axhline(value, color=line.get_color(), linestyle=':', linewidth=1)
+            for row in own:
+                if row['mode'].startswith('backend:'):
+                    noise_ax.scatter([2e-2], [rate(row)], marker='*', s=120,
+                                     color=line.get_color(),
+                                     label=f'{policy} on {row["mode"].split(":")[1]}')
+        shots_ax.set_xscale('log', base=2)
+        shots_ax.set_xlabel('shots per expectation value (dotted: exact)')
+        shots_ax.set_ylabel('success rate')
+        noise_ax.set_xscale('log')
+        noise_ax.set_xlabel('two-qubit depolarizing rate P (one-qubit P/10); star: device')
+        for ax in (shots_ax, noise_ax):
+            ax.set_ylim(-0.05, 1.05)
+            ax.grid(alpha=0.3)
+        noise_ax.legend(fontsize=8, loc='lower left')
+        fig.tight_layout()
+        out_png = Path(out_png)
+        out_png.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(out_png, dpi=120)
+    finally:
+        plt.close(fig)
+    return out_png

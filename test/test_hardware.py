@@ -213,6 +213,11 @@ def test_shots_below_one_are_refused(shots: int) -> None:
         hardware_actor(actor_of('q_4_3'), seed=0, shots=shots)
 
 
+def test_noise_and_backend_exclude_each_other() -> None:
+    with pytest.raises(ConfigError, match='--noise and --backend exclude each other'):
+        hardware_actor(actor_of('q_4_3'), seed=0, noise='readout:0.1', backend='fake_torino')
+
+
 def test_classical_policy_with_shots_is_refused(capsys) -> None:
     assert main(['evaluate', '--policy', 'c_256_256_3x3', '--shots', '64',
                  '--episodes', '1']) == 2
