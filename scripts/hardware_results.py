@@ -89,6 +89,29 @@ def markdown(rows: list[dict]) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def pivot_markdown(rows: list[dict]) -> str:
+    """Format the rows as one line per mode and one column per policy (SR, reward, steps)."""
+    policies = sorted({row['policy'] for row in rows})
+    modes = list(dict.fromkeys(row['mode'] for row in rows))
+    by_key = {(row['policy'], row['mode']): row for row in rows}
+    lines = ['| mode | ' + ' | '.join(policies) + ' | wall time (s) |',
+             '|---|' + '---|' * len(policies) + '---|']
+    for mode in modes:
+        cells, times = [], []
+        for policy in policies:
+            row = by_key.get((policy, mode))
+            if row is None:
+                cells.append('not run')
+                continue
+            steps = (f', {float(row["steps_mean"]):.1f} steps'
+                     if row['steps_mean'] not in ('', None) else '')
+            cells.append(f'{row["successes"]}/{row["episodes"]}, '
+                         f'{float(row["reward_mean"]):.2f}{steps}')
+            times.append(f'{float(row["wall_s"]):.0f}')
+        lines.append(f'| {mode} | ' + ' | '.join(cells) + f' | {" / ".join(times)} |')
+    return '\n'.join(lines) + '\n'
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[1])
     parser.add_argument('--out', type=Path, default=Path('docs/results/hardware'))
@@ -118,7 +141,7 @@ def main() -> int:
                 writer = csv.DictWriter(handle, FIELDS)
                 writer.writeheader()
                 writer.writerows(rows)
-    (args.out / 'results.md').write_text(markdown(rows))
+    (args.out / 'results.md').write_text(pivot_markdown(rows) + '\n' + markdown(rows))
     plot_hardware_results(rows, args.out / 'sr_vs_shots_and_noise.png')
     return 0
 
