@@ -46,6 +46,11 @@ def readout_options(mode: str, backend_shots: int) -> dict:
     raise ValueError(f'unknown mode {mode!r}')
 
 
+def policy_label(policy: str) -> str:
+    """Name a policy: a shipped name as it is, a run's policy.pt after its run directory."""
+    return Path(policy).parent.name if Path(policy).name == 'policy.pt' else policy
+
+
 def evaluate_mode(policy: str, mode: str, episodes: int, backend_shots: int) -> dict:
     """Run one policy's test in one mode and return its row."""
     actor, metadata = load_policy(policy)
@@ -55,7 +60,7 @@ def evaluate_mode(policy: str, mode: str, episodes: int, backend_shots: int) -> 
     if options:
         actor = hardware_actor(actor, seed=config.eval_seed, **options)
     result = evaluate_actor(actor, config, episodes)
-    row = {'policy': policy, 'maze': config.maze, 'mode': mode,
+    row = {'policy': policy_label(policy), 'maze': config.maze, 'mode': mode,
            'shots': options.get('shots', ''), 'noise': options.get('noise', ''),
            'backend': options.get('backend', ''), **result,
            'wall_s': round(time.perf_counter() - start, 1)}
@@ -127,11 +132,12 @@ def main() -> int:
     path = args.out / 'results.csv'
     rows = read_rows(path)
     done = {(row['policy'], row['mode']) for row in rows}
+
     for mode in [] if args.report else args.modes:
         for policy in args.policies:
-            if (policy, mode) in done:
+            if (policy_label(policy), mode) in done:
                 continue
-            if mode.startswith('backend:') and not any(policy.endswith(maze)
+            if mode.startswith('backend:') and not any(f'_{maze}' in policy_label(policy)
                                                        for maze in args.backend_mazes):
                 continue
             row = evaluate_mode(policy, mode, args.episodes, args.backend_shots)
