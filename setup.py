@@ -5,7 +5,9 @@ from glob import glob
 from setuptools import find_packages, setup
 
 package_name = 'qrl_nav'
-HARDWARE = ['qiskit>=1.0', 'qiskit-aer', 'qiskit-ibm-runtime']
+# Pinned: the fake devices' calibration snapshots and the transpiler's routing (the depth
+# and CZ counts in docs/results/hardware/) change between releases.
+HARDWARE = ['qiskit==2.6.3', 'qiskit-aer==0.18.4', 'qiskit-ibm-runtime==0.51.0']
 
 setup(
     name=package_name,
@@ -43,7 +45,7 @@ setup(
         # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
         'test': ['pytest', 'hypothesis', 'rosbags', 'mcap-ros2-support', 'pennylane',
                  'pennylane-lightning', 'ruff', 'ray==2.60.0', 'colcon-common-extensions',
-                 *HARDWARE, 'qiskit-qasm3-import'],
+                 *HARDWARE, 'qiskit-qasm3-import==0.6.0'],
     },
     zip_safe=True,
     maintainer='qrl_nav developers',
