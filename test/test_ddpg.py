@@ -85,14 +85,20 @@ def test_output_weights_get_their_own_learning_rate():
 
 def test_exploration_noise_std_and_clipping():
     ddpg = learner(exploration_noise=1.0)
-    generator = torch.Generator().manual_seed(0)
+    with torch.no_grad():  # a zero last layer: the actor's action is the bounds' centre, 5
+        ddpg.actor.net[-1].weight.zero_()
+        ddpg.actor.net[-1].bias.zero_()
     obs = torch.rand(4000, 6)
     deterministic = ddpg.act(obs, explore=False)
-    noisy = ddpg.act(obs, generator)
-    assert noisy.min() >= 0.0 and noisy.max() <= 10.0
-    inside = (deterministic > 3) & (deterministic < 7)
-    if inside.sum() > 500:
-        assert (noisy - deterministic)[inside].std().item() == pytest.approx(1.0, rel=0.1)
+    assert torch.equal(deterministic, torch.full((4000, 2), 5.0))
+    noise = ddpg.act(obs, torch.Generator().manual_seed(0)) - deterministic
+    # 8000 draws 5 std from either bound: none clipped; the sample std is 1 +- 0.008
+    assert noise.std().item() == pytest.approx(1.0, abs=0.04)
+    assert noise.mean().item() == pytest.approx(0.0, abs=0.04)
+    wide = learner(exploration_noise=20.0)
+    noisy = wide.act(obs, torch.Generator().manual_seed(0))
+    assert noisy.min().item() == 0.0 and noisy.max().item() == 10.0  # clipped to the bounds
+    assert ((noisy > 0.0) & (noisy < 10.0)).any()
     scaled = learner(noise_units='action_scale', exploration_noise=0.2)
     assert torch.allclose(scaled.noise_std, torch.full((2,), 1.0))
 

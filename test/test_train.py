@@ -25,6 +25,48 @@ def qrl_nav(*args: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def replayed_evaluation(out: Path, episodes: int = 10) -> dict:
+    """
+    Replay the run's ten test episodes without qrl_nav.learner.evaluation.
+
+    The run's policy acts without noise in MazeEnv built from the run's config.yaml (seeded
+    start noise, as the paper's test episodes); successes are counted from ``info``, steps
+    averaged over successful episodes only, standard deviations with ddof 0 (Table 1).
+    """
+    import numpy as np
+    import yaml
+
+    from qrl_nav.mdp.reward import RewardConfig
+    from sim_node.env import MazeEnv
+
+    config = yaml.safe_load((out / 'config.yaml').read_text())
+    actor, _ = load_policy(str(out))
+    env = MazeEnv(config['maze'], max_steps=config['max_episode_steps'],
+                  reward=RewardConfig(variant=config['reward_variant']),
+                  start_noise_m=config['eval_start_noise_m'],
+                  start_noise_yaw_rad=config['eval_start_noise_yaw_rad'])
+    returns, success_steps = [], []
+    obs, _ = env.reset(seed=config['eval_seed'])
+    for _ in range(episodes):
+        total, steps, done = 0.0, 0, False
+        while not done:
+            with torch.no_grad():
+                action = actor(torch.as_tensor(obs)[None])[0].numpy()
+            obs, reward, terminated, truncated, info = env.step(
+                np.clip(action, env.action_space.low, env.action_space.high))
+            total, steps, done = total + reward, steps + 1, terminated or truncated
+        returns.append(total)
+        if info['success']:
+            success_steps.append(steps)
+        obs, _ = env.reset()
+    env.close()
+    return {'successes': len(success_steps), 'episodes': episodes,
+            'reward_mean': round(float(np.mean(returns)), 4),
+            'reward_std': round(float(np.std(returns)), 4),
+            'steps_mean': round(float(np.mean(success_steps)), 2) if success_steps else None,
+            'steps_std': round(float(np.std(success_steps)), 2) if success_steps else None}
+
+
 def test_smoke_train_writes_a_complete_run(tmp_path, capsys):
     out = tmp_path / 'run'
     assert main(['train', *TINY, '--steps', '400', '--out', str(out)]) == 0
@@ -32,7 +74,7 @@ def test_smoke_train_writes_a_complete_run(tmp_path, capsys):
                  'summary.json'):
         assert (out / name).is_file(), name
     result = json.loads((out / 'eval.json').read_text())
-    assert result['episodes'] == 10 and 0 <= result['successes'] <= 10
+    assert result == replayed_evaluation(out)
     assert json.loads((out / 'summary.json').read_text())['steps'] == 400
     lines = (out / 'episodes.csv').read_text().splitlines()
     assert lines[0].startswith('episode,global_step,return')
