@@ -16,6 +16,9 @@ from qrl_nav.learner.ddpg import (
 from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.models.zoo import build_actor_critic
 
+ACTION_LOW, ACTION_HIGH = 0.0, 10.0
+"""The wheel speed bounds (rad/s) of the zoo's default actors."""
+
 
 def fixed_batch(size: int = 64, seed: int = 0) -> dict[str, torch.Tensor]:
     rng = np.random.default_rng(seed)
@@ -243,43 +246,90 @@ def _torch_optimizers(learner: DDPG) -> None:
         setattr(learner, name, torch.optim.Adam(groups))
 
 
+def cleanrl_adam(network: torch.nn.Module) -> torch.optim.Adam:
+    """CleanRL's ``optim.Adam``, with the paper's rate of 1e-2 for the output scaling weights."""
+    named = dict(network.named_parameters())
+    output = [named.pop('output_weights')] if 'output_weights' in named else []
+    groups = [{'params': list(named.values()), 'lr': 1e-3}]
+    return torch.optim.Adam(groups + ([{'params': output, 'lr': 1e-2}] if output else []))
+
+
+@pytest.mark.parametrize('tau', [0.0, 1.0, 0.005])
 @pytest.mark.parametrize('model,options', [('c_7_7', {}), ('q_4_3', {}), ('h_4_3', {}),
                                            ('c_16_16', {'feature_scaling': 'pi'}),
                                            ('q_4_3', {'circuit_actor_output': 'tanh',
-                                                      'feature_scaling': 'pi'})])
-def test_update_is_cleanrl_update_to_the_bit(model: str, options: dict) -> None:
-    """One network: the same weights as CleanRL's lines (F.mse_loss, -Q.mean(), Polyak)."""
+                                                      'feature_scaling': 'pi'}),
+                                           ('q_4_3', {'output_weight': 4.0})])
+def test_update_is_cleanrl_update_to_the_bit(model: str, options: dict, tau: float) -> None:
+    """
+    Three updates against CleanRL's lines, written here without qrl_nav.learner.
+
+    The reference is ``ddpg_continuous_action.py``'s training block (``F.mse_loss``,
+    ``-qf1(obs, actor(obs)).mean()``, ``torch.optim.Adam``, its Polyak loop) on networks built
+    from the same seed, with the paper's two learning rates and one deviation, the clip of
+    the actor's actions to [0, 10] rad/s where the critic judges them (``clip_actions``, a
+    no-op for tanh actors). At tau 0 and 1 CleanRL's ``tau * p + (1 - tau) * t`` is exact, as
+    is our ``lerp_``, so all four networks match to the bit after three updates; at 0.005
+    the two round unlike (lerp is one fused multiply-add), so one update is compared: the
+    actor and critic to the bit, the targets to float32 rounding (later updates would
+    carry that rounding through Adam's step, which amplifies it where a gradient is ~0).
+    """
     import copy
 
     import torch.nn.functional as F  # noqa: N812
 
-    config = DDPGConfig(policy_frequency=1)
-    ddpg = DDPG(*build_actor_critic(model, generator=torch.Generator().manual_seed(4),
-                                    **options), config)
-    reference = copy.deepcopy(ddpg)
-    _torch_optimizers(reference)
-    batch = fixed_batch()
-    for _ in range(3):
-        metrics = ddpg.update(batch)
+    gamma = 0.99
+
+    options = dict(options)
+    output_weight = options.pop('output_weight', None)
+
+    def networks() -> tuple[torch.nn.Module, torch.nn.Module]:
+        actor, critic = build_actor_critic(model, generator=torch.Generator().manual_seed(4),
+                                           **options)
+        if output_weight is not None:  # w <Z> leaves [-1, 1]: the clip to [0, 10] acts
+            with torch.no_grad():
+                actor.output_weights.fill_(output_weight)
+        return actor, critic
+
+    ddpg = DDPG(*networks(), DDPGConfig(policy_frequency=1, tau=tau, gamma=gamma))
+    actor, qf1 = networks()
+    target_actor, qf1_target = copy.deepcopy(actor), copy.deepcopy(qf1)
+    q_optimizer, actor_optimizer = cleanrl_adam(qf1), cleanrl_adam(actor)
+    data = fixed_batch()
+    exact = tau in (0.0, 1.0)
+    for _ in range(3 if exact else 1):
+        metrics = ddpg.update(data)
         with torch.no_grad():
-            next_actions = reference._judged(reference.actor_target(batch['next_obs']))
-            target = (batch['rewards'].view(-1, 1) + (1.0 - batch['dones'].view(-1, 1))
-                      * config.gamma * reference.qf1_target(batch['next_obs'], next_actions))
-        qf1_loss = F.mse_loss(reference.qf1(batch['obs'], batch['actions']), target)
-        reference.q_optimizer.zero_grad()
+            next_state_actions = target_actor(data['next_obs']).clamp(ACTION_LOW, ACTION_HIGH)
+            qf1_next_target = qf1_target(data['next_obs'], next_state_actions)
+            next_q_value = (data['rewards'].flatten() + (1 - data['dones'].flatten())
+                            * gamma * (qf1_next_target).view(-1))
+        qf1_a_values = qf1(data['obs'], data['actions']).view(-1)
+        qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
+        q_optimizer.zero_grad()
         qf1_loss.backward()
-        reference.q_optimizer.step()
-        actor_loss = -reference.qf1(batch['obs'],
-                                    reference._judged(reference.actor(batch['obs']))).mean()
-        reference.actor_optimizer.zero_grad()
+        q_optimizer.step()
+        actor_loss = -qf1(data['obs'],
+                          actor(data['obs']).clamp(ACTION_LOW, ACTION_HIGH)).mean()
+        actor_optimizer.zero_grad()
         actor_loss.backward()
-        reference.actor_optimizer.step()
-        soft_update(reference.actor_target, reference.actor, config.tau)
-        soft_update(reference.qf1_target, reference.qf1, config.tau)
+        actor_optimizer.step()
+        for param, target_param in zip(actor.parameters(), target_actor.parameters()):
+            target_param.data.copy_(tau * param.data + (1 - tau) * target_param.data)
+        for param, target_param in zip(qf1.parameters(), qf1_target.parameters()):
+            target_param.data.copy_(tau * param.data + (1 - tau) * target_param.data)
         assert metrics['losses/qf1_loss'] == pytest.approx(qf1_loss.item(), rel=1e-6)
-    for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
-        for key, value in getattr(reference, name).state_dict().items():
-            assert torch.equal(getattr(ddpg, name).state_dict()[key], value), (name, key)
+        assert metrics['losses/actor_loss'] == pytest.approx(actor_loss.item(), rel=1e-6)
+        assert metrics['losses/qf1_values'] == pytest.approx(qf1_a_values.mean().item(),
+                                                             rel=1e-6)
+    pairs = {'actor': actor, 'qf1': qf1, 'actor_target': target_actor, 'qf1_target': qf1_target}
+    for name, reference in pairs.items():
+        for key, value in reference.state_dict().items():
+            ours = getattr(ddpg, name).state_dict()[key]
+            if exact or not name.endswith('_target'):
+                assert torch.equal(ours, value), (name, key)
+            else:
+                torch.testing.assert_close(ours, value, rtol=1e-6, atol=1e-7, msg=(name, key))
 
 
 @pytest.mark.parametrize('tau', [0.0, 1.0, 0.005])
