@@ -26,9 +26,8 @@
   <!-- Not in rosdep's base keys: installed with pip (see README). -->
   <!-- torch, pybullet, gymnasium, mcap -->
 
-  <test_depend>ament_copyright</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <!-- Style: ruff with ament's rules (pyproject.toml, test/test_lint.py), not ament_flake8,
+       ament_pep257 or ament_copyright, which no test runs. -->
   <test_depend>python3-pytest</test_depend>
 
   <export>
