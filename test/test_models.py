@@ -314,8 +314,11 @@ def test_bench_record_for_a_circuit_model_has_both_own_backends() -> None:
 def test_compile_flag_reaches_circuits_and_is_ignored_for_mlps() -> None:
     actor, critic = build_actor_critic('q_4_3', compile=True)
     assert actor.circuit.compile and critic.circuit.compile
-    classical_actor, _ = build_actor_critic('c_7_7', compile=True)
-    assert isinstance(classical_actor, torch.nn.Module)
+    classical_actor, _ = build_actor_critic('c_7_7', compile=True, generator=seeded())
+    eager_actor, _ = build_actor_critic('c_7_7', generator=seeded())
+    assert type(classical_actor) is type(eager_actor)  # not wrapped by torch.compile
+    obs = observations(8)
+    assert torch.equal(classical_actor(obs), eager_actor(obs))
     with pytest.raises(ConfigError, match='circuit options'):
         build_actor_critic('c_7_7', method='blocks')
 

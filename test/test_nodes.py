@@ -112,7 +112,14 @@ def test_agent_lockstep_answers_each_observation_once_with_its_stamp():
     assert agent.on_scan(scan_msg(ranges, stamp=5), 0.0, 0) is None
     command = agent.on_odom(odom_msg(stamp=5), 0.0, 0)
     assert stamp_of(command) == 5
-    assert math.isfinite(command.twist.linear.x)
+    # the twist of the actor's wheel speeds for this scan and odom, clipped to [0, 10] rad/s
+    obs = observation_from_messages(scan_msg(ranges, stamp=5), odom_msg(stamp=5), FEATURES)
+    actor, _ = load_actor('c_7_7', seed=3)
+    with torch.no_grad():
+        wheels = actor(torch.as_tensor(obs)[None])[0].clamp(0.0, 10.0).tolist()
+    assert twist_command(command.twist.linear.x, command.twist.angular.z) == pytest.approx(
+        wheels, abs=1e-5)
+    assert len(set(wheels)) == 2  # turning: both twist components carry the action
     # A resent observation gets the same command, the odom of it nothing.
     assert agent.on_scan(scan_msg(ranges, stamp=5), 0.1, 0) is command
     assert agent.on_odom(odom_msg(stamp=5), 0.1, 0) is None
