@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-all lint bench clean
+.PHONY: setup demo test test-all mutation lint bench clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,11 @@ test: $(STAMP)
 
 test-all: $(STAMP)
 	$(PY) -m pytest -q -m ''
+
+# Not part of test: tens of minutes. One module at a time, nice'd; MODULES=features limits it.
+mutation: $(STAMP)
+	$(PY) -m pip install -q -e '.[mutation]'
+	nice -n 10 $(PY) scripts/mutation.py $(MODULES)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -38,8 +38,10 @@ setup(
     extras_require={
         'sweep': ['ray==2.60.0'],  # qrl-nav sweep
         # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
-        'test': ['pytest', 'hypothesis', 'rosbags', 'mcap-ros2-support', 'pennylane',
-                 'pennylane-lightning', 'ruff', 'ray==2.60.0', 'colcon-common-extensions'],
+        'test': ['pytest', 'pytest-cov', 'hypothesis', 'rosbags', 'mcap-ros2-support',
+                 'pennylane', 'pennylane-lightning', 'ruff', 'ray==2.60.0',
+                 'colcon-common-extensions'],
+        'mutation': ['mutmut==3.8.1'],  # make mutation (scripts/mutation.py)
     },
     zip_safe=True,
     maintainer='qrl_nav developers',

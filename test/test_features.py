@@ -11,12 +11,15 @@ from qrl_nav.mdp.features import (
     FeatureConfig,
     lidar_features,
     observation,
+    observation_from_messages,
+    odom_pose,
     scan_indices,
     speed_features,
     wrap_angle,
     yaw_from_quaternion,
 )
 from qrl_nav.mdp.kinematics import DiffDrive
+from qrl_nav.transport import msgs
 
 
 def test_scan_indices_minus_pi_layout():
@@ -45,6 +48,10 @@ def test_scan_indices_odd_ray_count_picks_nearest():
 
 def test_scan_indices_three_ray_scan():
     assert scan_indices(-math.pi / 4, math.pi / 4, 3).tolist() == [0, 1, 2]
+
+
+def test_scan_indices_one_ray_scan():
+    assert scan_indices(0.0, 0.1, 1, (0.0,)).tolist() == [0]
 
 
 @pytest.mark.parametrize('args, match', [
@@ -80,15 +87,26 @@ def test_lidar_features_nan_names_the_ray():
     ranges = np.ones(360)
     ranges[10] = np.nan  # not a selected ray: ignored
     lidar_features(ranges, -math.pi, 2 * math.pi / 360, 5.0)
-    ranges[180] = np.nan
-    with pytest.raises(ValueError, match='ray 180'):
+    ranges[225] = np.nan
+    with pytest.raises(ValueError, match=r'^LaserScan ray 225 \(angle 0\.7854 rad\) is NaN, an '
+                                         r'invalid reading$'):
         lidar_features(ranges, -math.pi, 2 * math.pi / 360, 5.0)
+
+
+def test_lidar_features_at_other_angles():
+    ranges = np.arange(360, dtype=np.float32) / 100  # ray i reads i cm
+    angles = (-math.pi / 2, math.pi / 2)  # rays 90 and 270
+    assert lidar_features(ranges, -math.pi, 2 * math.pi / 360, 5.0, angles).tolist() == (
+        pytest.approx([0.18, 0.54]))
 
 
 @pytest.mark.parametrize('angle, expected', [
     (0.0, 0.0), (math.pi, -math.pi), (-math.pi, -math.pi), (3 * math.pi / 2, -math.pi / 2),
     (-3 * math.pi / 2, math.pi / 2), (2 * math.pi, 0.0), (7.0, 7.0 - 2 * math.pi),
-    (-1e-17 - math.pi, -math.pi)])
+    (-1e-17 - math.pi, -math.pi),
+    # one ulp below -pi: the fmod lands one ulp below 2 pi, which rounds to 2 pi, and the
+    # sum would be +pi without the half-open interval's last correction
+    (math.nextafter(-math.pi, -math.inf), -math.pi)])
 def test_wrap_angle(angle, expected):
     wrapped = wrap_angle(angle)
     assert -math.pi <= wrapped < math.pi
@@ -108,7 +126,9 @@ def test_yaw_from_quaternion_ignores_roll_and_rejects_zero():
     cz, sz, cx, sx = math.cos(0.5), math.sin(0.5), math.cos(0.1), math.sin(0.1)
     quaternion = (cz * sx, sz * sx, sz * cx, cz * cx)
     assert yaw_from_quaternion(*quaternion) == pytest.approx(1.0)
-    with pytest.raises(ValueError):
+    # half a turn about y only: upside down, facing backwards (x -> -x)
+    assert yaw_from_quaternion(0.0, 1.0, 0.0, 0.0) == -math.pi
+    with pytest.raises(ValueError, match=r'quaternion \(0.0, 0.0, 0.0, 0.0\) has no orientation'):
         yaw_from_quaternion(0.0, 0.0, 0.0, 0.0)
 
 
@@ -129,8 +149,23 @@ def test_observation_layout():
     obs = observation(ranges, -math.pi, 2 * math.pi / 360, 4.0, 0.35, 0.0, FeatureConfig())
     assert obs.dtype == np.float32 and obs.shape == (6,)
     assert obs.tolist() == pytest.approx([1.0, 0.25, 1.0, 4.0 - 2 * math.pi, 1.0, 0.5])
-    with pytest.raises(ValueError, match='yaw_rad'):
-        observation(ranges, -math.pi, 2 * math.pi / 360, math.nan, 0.0, 0.0)
+    for index, name in enumerate(('yaw_rad', 'linear_mps', 'angular_radps')):
+        values = [4.0, 0.35, 0.0]
+        values[index] = math.inf
+        with pytest.raises(ValueError, match=rf'^{name} must be finite, got inf$'):
+            observation(ranges, -math.pi, 2 * math.pi / 360, *values)
+
+
+def test_observation_uses_the_configs_angles_and_drive():
+    ranges = np.arange(360, dtype=np.float32) / 100  # ray i reads i cm
+    drive = DiffDrive(wheel_radius_m=0.07)  # v_max 0.7 m/s
+    config = FeatureConfig(lidar_angles_rad=(-math.pi / 2, 0.0, math.pi / 2, math.pi / 4, 1.0),
+                           drive=drive)
+    obs = observation(ranges, -math.pi, 2 * math.pi / 360, 1.0, 0.35, 0.0, config)
+    assert obs.shape == (8,)
+    ray_of_1_rad = 180 + round(math.degrees(1.0))
+    assert obs.tolist() == pytest.approx([0.18, 0.36, 0.54, 0.45, ray_of_1_rad / 500, 1.0, 0.5,
+                                          0.5])
 
 
 def test_feature_config_max_range():
@@ -139,3 +174,19 @@ def test_feature_config_max_range():
     assert obs[:3].tolist() == [0.5, 0.5, 0.5]
     with pytest.raises(ValueError, match='max_range_m'):
         FeatureConfig(max_range_m=0.0)
+    assert FeatureConfig(max_range_m=0.5).max_range_m == 0.5  # short ranges are allowed
+
+
+def test_observation_from_messages_reads_pose_twist_and_scan():
+    scan = msgs.LaserScan(angle_min=0.0, angle_increment=math.pi / 4, angle_max=7 * math.pi / 4,
+                          range_max=5.0, ranges=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 0.5])
+    odom = msgs.Odometry()
+    odom.pose.pose.position.x, odom.pose.pose.position.y = 1.5, -2.5
+    yaw = 2.0
+    odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(
+        yaw / 2)
+    odom.twist.twist.linear.x, odom.twist.twist.angular.z = 0.175, 0.35 / 0.23
+    assert odom_pose(odom) == pytest.approx((1.5, -2.5, yaw))
+    # rays at 0..2pi: -45 deg is ray 7 (0.5 m), ahead ray 0 (1 m), +45 deg ray 1 (2 m)
+    obs = observation_from_messages(scan, odom, FeatureConfig(max_range_m=4.0))
+    assert obs.tolist() == pytest.approx([0.125, 0.25, 0.5, yaw, 0.5, 0.75])
