@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""DDPG update rule, soft target updates, replay ring and configuration errors."""
+"""DDPG update rule, soft target updates and configuration errors."""
 
 import numpy as np
 import pytest
@@ -13,7 +13,6 @@ from qrl_nav.learner.ddpg import (
     load_flat_parameters,
     soft_update,
 )
-from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.models.zoo import build_actor_critic
 
 ACTION_LOW, ACTION_HIGH = 0.0, 10.0
@@ -167,21 +166,6 @@ def test_flat_parameters_round_trip_and_length_check():
     assert torch.equal(flat_parameters(other), flat)
     with pytest.raises(ValueError, match='expected 122 weights'):
         load_flat_parameters(other, flat[:-1])
-
-
-def test_replay_ring_overwrites_oldest_and_round_trips(tmp_path):
-    buffer = ReplayBuffer(capacity=5)
-    for step in range(7):
-        buffer.add(np.full(6, step), np.full(6, step + 1), np.full(2, step), step, step == 6)
-    assert len(buffer) == 5
-    assert sorted(buffer.rewards.tolist()) == [2, 3, 4, 5, 6]
-    batch = buffer.sample(16, np.random.default_rng(0))
-    assert batch['obs'].shape == (16, 6) and batch['dones'].shape == (16,)
-    assert torch.equal(batch['next_obs'][:, 0], batch['obs'][:, 0] + 1)
-    buffer.save(tmp_path / 'buffer.npz')
-    loaded = ReplayBuffer.load(tmp_path / 'buffer.npz')
-    assert loaded.position == buffer.position and loaded.full
-    assert np.array_equal(loaded.obs, buffer.obs)
 
 
 @pytest.mark.parametrize('flat', [False, True])

@@ -3,9 +3,16 @@
 
 import math
 
+import numpy as np
 import pytest
 
-from qrl_nav.mdp.kinematics import DiffDrive, twist_to_wheels, wheels_to_twist
+from qrl_nav.mdp.kinematics import (
+    DiffDrive,
+    clip_wheels,
+    twist_command,
+    twist_to_wheels,
+    wheels_to_twist,
+)
 
 R_M, L_M = 0.035, 0.23
 
@@ -38,7 +45,32 @@ def test_diff_drive_defaults_and_bounds():
     assert drive.angular_speed_max_radps == pytest.approx(2 * 0.35 / 0.23)
     with pytest.raises(ValueError, match='wheel_radius_m'):
         DiffDrive(wheel_radius_m=0.0)
-    with pytest.raises(ValueError, match='wheel_speed_max_radps'):
+    with pytest.raises(ValueError, match=r'^wheel_speed_max_radps must be finite and above '
+                                         r'wheel_speed_min_radps, got 0\.0\.\.-1\.0$'):
         DiffDrive(wheel_speed_max_radps=-1.0)
+    with pytest.raises(ValueError, match='wheel_speed_max_radps'):  # an empty range
+        DiffDrive(wheel_speed_min_radps=4.0, wheel_speed_max_radps=4.0)
     with pytest.raises(ValueError, match='wheel_separation_m'):
         DiffDrive(wheel_separation_m=math.nan)
+
+
+def test_clip_wheels_bounds_rounds_to_float32_and_refuses_nan():
+    assert clip_wheels(12.0, -3.0) == (10.0, 0.0)
+    assert clip_wheels(1.1, 2.2) == (float(np.float32(1.1)), float(np.float32(2.2)))
+    assert clip_wheels(1.1, 2.2) != (1.1, 2.2)  # float32, as MazeEnv applies them
+    narrow = DiffDrive(wheel_speed_min_radps=-2.0, wheel_speed_max_radps=3.0)
+    assert clip_wheels(-5.0, 5.0, narrow) == (-2.0, 3.0)
+    assert clip_wheels(math.nan, 1.0) is None
+    assert clip_wheels(1.0, math.nan) is None
+
+
+def test_twist_command_is_the_clipped_inverse_kinematics():
+    assert twist_command(0.35, 0.0) == (10.0, 10.0)
+    # 0.1 m/s forward and 0.5 rad/s left: (v -+ w L / 2) / r
+    assert twist_command(0.1, 0.5) == pytest.approx(((0.1 - 0.0575) / R_M, (0.1 + 0.0575) / R_M))
+    assert twist_command(0.0, 1.0) == (0.0, pytest.approx(0.115 / R_M))  # left wheel clipped
+    wide = DiffDrive(wheel_radius_m=0.05, wheel_separation_m=0.4)
+    assert twist_command(0.1, 0.5, wide) == pytest.approx((0.0, 4.0))
+    slow = DiffDrive(wheel_speed_max_radps=2.0)
+    assert twist_command(0.35, 0.0, slow) == (2.0, 2.0)  # the drive's own bounds
+    assert twist_command(math.nan, 0.0) is None

@@ -24,18 +24,23 @@ def test_progress_variant_pays_the_decrease():
     assert step_reward(2.0, 1.95, False, False) == pytest.approx(0.05)  # at the threshold
     assert step_reward(2.0, 1.96, False, False) == -0.2  # too little progress
     assert step_reward(2.0, 2.3, False, False) == -0.2  # moving away
+    exact = RewardConfig(progress_min_m=0.25)  # binary fractions: a gain of exactly 0.25
+    assert step_reward(1.0, 0.75, False, False, exact) == 0.25
 
 
 def test_paper_literal_variant_grades_moving_away():
     assert step_reward(2.0, 2.3, False, False, LITERAL) == pytest.approx(-0.3)
     assert step_reward(2.0, 1.8, False, False, LITERAL) == -0.2
     assert step_reward(2.0, 2.01, False, False, LITERAL) == -0.2
+    exact = RewardConfig(variant='paper_literal', progress_min_m=0.25)
+    assert step_reward(0.75, 1.0, False, False, exact) == -0.25  # exactly at the threshold
 
 
 def test_fixed_progress_variant():
     assert step_reward(2.0, 1.85, False, False, FIXED) == pytest.approx(0.1)
     assert step_reward(2.0, 1.5, False, False, FIXED) == pytest.approx(0.1)
     assert step_reward(2.0, 1.95, False, False, FIXED) == -0.2
+    assert step_reward(0.1, 0.0, False, False, FIXED) == 0.1  # exactly 0.1 m closer
 
 
 def test_custom_terms():
@@ -50,6 +55,9 @@ def test_bad_variant_names_the_allowed_ones():
         RewardConfig(variant='literal')
     with pytest.raises(ConfigError, match='step_penalty'):
         RewardConfig(step_penalty=float('nan'))
+    with pytest.raises(ConfigError, match=r'^reward progress_min_m must be >= 0, got -0\.1$'):
+        RewardConfig(progress_min_m=-0.1)
+    assert step_reward(1.0, 1.0, False, False, RewardConfig(progress_min_m=0.0)) == 0.0
 
 
 def test_thresholds_consistent_with_paper():
