@@ -49,6 +49,22 @@ def test_actor_loss_action_gradient_is_the_hand_computed_one(mode, target, raw, 
     assert seen[0, 0].item() == shown
 
 
+def test_invert_scales_by_the_room_left_within_any_bounds():
+    """Bounds [-2, 6], a = 4, a small gradient asking for a smaller action.
+
+    L = (a' - 3.75)^2: dL/da' = 0.5 > 0, so the room is (a - low) / (high - low) = 6 / 8 and
+    dL/da = 0.375 (with high - a it would be 0.125).
+    """
+    action = torch.tensor([[4.0, 0.0]], requires_grad=True)
+    low, high = torch.tensor([-2.0, -2.0]), torch.tensor([6.0, 6.0])
+    seen = actor_loss_action(action, low, high, 'invert')
+    ((seen[:, 0] - 3.75) ** 2).sum().backward()
+    assert action.grad[0, 0].item() == 0.375
+    with pytest.raises(ConfigError, match=r"^actor_loss_clip: 'bogus' is not one of \['clip', "
+                                          r"'straight_through', 'invert', 'none'\]$"):
+        actor_loss_action(action, low, high, 'bogus')
+
+
 class ConstantActor(nn.Module):
     """Actor whose action is its weight vector, for every observation."""
 

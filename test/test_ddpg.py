@@ -61,8 +61,9 @@ def test_updates_lower_critic_loss_on_a_fixed_batch(model):
     assert last < 0.8 * first
 
 
-def test_actor_and_targets_update_every_policy_frequency():
-    ddpg = learner(policy_frequency=2)
+@pytest.mark.parametrize('model', ['c_16_16', 'q_4_3'])  # the manual and the autograd path
+def test_actor_and_targets_update_every_policy_frequency(model):
+    ddpg = learner(model, policy_frequency=2)
     batch = fixed_batch()
     target_before = flat_parameters(ddpg.actor_target).clone()
     actor_before = flat_parameters(ddpg.actor).clone()
@@ -74,6 +75,10 @@ def test_actor_and_targets_update_every_policy_frequency():
     assert 'losses/actor_loss' in metrics
     assert not torch.equal(flat_parameters(ddpg.actor), actor_before)
     assert not torch.equal(flat_parameters(ddpg.actor_target), target_before)
+    assert ddpg.updates == 2 and ddpg.state_dict()['updates'] == 2
+    actor_after = flat_parameters(ddpg.actor).clone()
+    assert 'losses/actor_loss' not in ddpg.update(batch)  # the third: critic only
+    assert torch.equal(flat_parameters(ddpg.actor), actor_after)
 
 
 def test_output_weights_get_their_own_learning_rate():
@@ -83,6 +88,45 @@ def test_output_weights_get_their_own_learning_rate():
     output = {id(p) for p in ddpg.actor.parameter_groups()['output']}
     group = next(g for g in ddpg.actor_optimizer.param_groups if g['lr'] == 1e-2)
     assert {id(p) for p in group['params']} == output
+    other = learner('q_4_3', learning_rate=5e-4, output_learning_rate=2e-2)
+    for optimizer in (other.actor_optimizer, other.q_optimizer):
+        assert sorted(group['lr'] for group in optimizer.param_groups) == [5e-4, 2e-2]
+    classical = learner('c_7_7', learning_rate=5e-4)
+    assert [group['lr'] for group in classical.actor_optimizer.param_groups] == [5e-4]
+
+
+class UngroupedCritic(torch.nn.Module):
+    """A critic whose parameter_groups() forgets one of its weights."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.body, self.forgotten = torch.nn.Linear(8, 1), torch.nn.Parameter(torch.zeros(3))
+
+    def parameter_groups(self) -> dict:
+        return {'body': list(self.body.parameters())}
+
+
+def test_parameter_groups_must_cover_every_weight():
+    actor, _ = build_actor_critic('c_7_7')
+    with pytest.raises(ValueError, match=r'^parameter_groups\(\) of UngroupedCritic covers 9 of '
+                                         r'12 weights$'):
+        DDPG(actor, UngroupedCritic(), DDPGConfig())
+
+
+@pytest.mark.parametrize('model, clip, manual', [
+    ('c_7_7', 'clip', True), ('c_7_7', 'none', True), ('c_7_7', 'straight_through', True),
+    ('c_7_7', 'invert', False), ('q_4_3', 'clip', False)])
+def test_classical_networks_skip_autograd_unless_inverting(model, clip, manual):
+    assert learner(model, actor_loss_clip=clip).manual is manual
+
+
+def test_mean_gradient_is_one_over_the_count_in_the_values_dtype():
+    from qrl_nav.learner.ddpg import _mean_gradient
+
+    # shapes no other test uses, so the cache misses and computes
+    assert _mean_gradient(torch.zeros(7, 1, dtype=torch.float64)) == 1 / 7
+    assert _mean_gradient(torch.zeros(2, 3, 5)) == float(torch.tensor(1 / 15, dtype=torch.float32))
+    assert _mean_gradient(torch.zeros(2, 3, 5)) != 1 / 15  # rounded to float32
 
 
 def test_exploration_noise_std_and_clipping():
@@ -103,6 +147,64 @@ def test_exploration_noise_std_and_clipping():
     assert ((noisy > 0.0) & (noisy < 10.0)).any()
     scaled = learner(noise_units='action_scale', exploration_noise=0.2)
     assert torch.allclose(scaled.noise_std, torch.full((2,), 1.0))
+
+
+def centred(ddpg: DDPG) -> DDPG:
+    """Zero the classical actor's last layer: every action is the bounds' centre, 5."""
+    with torch.no_grad():
+        ddpg.actor.net[-1].weight.zero_()
+        ddpg.actor.net[-1].bias.zero_()
+    return ddpg
+
+
+@pytest.mark.parametrize('dtype', [torch.float32, torch.float64])
+def test_exploration_noise_is_the_generators_draw_times_the_std(dtype):
+    actor, critic = build_actor_critic('c_7_7', dtype=dtype)
+    ddpg = centred(DDPG(actor, critic, DDPGConfig(exploration_noise=0.5)))
+    obs = torch.rand(5, 6, dtype=dtype)
+    noisy = ddpg.act(obs, torch.Generator().manual_seed(7))
+    draw = torch.randn((5, 2), generator=torch.Generator().manual_seed(7), dtype=dtype)
+    assert noisy.dtype == dtype
+    assert torch.equal(noisy, 5.0 + draw * 0.5)
+
+
+def test_stacked_exploration_draws_each_networks_noise_from_its_generator():
+    from qrl_nav.models.stacked import stack_actors, stack_critics
+
+    singles = [centred(learner('c_7_7')) for _ in range(3)]
+    stacked = DDPG(stack_actors([s.actor for s in singles]),
+                   stack_critics([s.qf1 for s in singles]), DDPGConfig(exploration_noise=0.5))
+    obs = torch.rand(3, 4, 6)
+    generators = [torch.Generator().manual_seed(seed) for seed in (1, 2, 3)]
+    noisy = stacked.act(obs, generators=generators)
+    for index, seed in enumerate((1, 2, 3)):
+        draw = torch.randn((4, 2), generator=torch.Generator().manual_seed(seed))
+        assert torch.equal(noisy[index], 5.0 + draw * 0.5), index
+
+
+@pytest.mark.parametrize('actor_loss_clip', ['clip', 'invert'])  # manual and autograd path
+def test_stacked_update_is_each_networks_own(actor_loss_clip):
+    """Two c_7_7 learners updated as one stack: the same weights and metrics, to the bit."""
+    import copy
+
+    from qrl_nav.models.stacked import network_state, stack_actors, stack_critics
+
+    config = DDPGConfig(policy_frequency=1, actor_loss_clip=actor_loss_clip)
+    singles = [DDPG(*build_actor_critic('c_7_7', generator=torch.Generator().manual_seed(seed)),
+                    config) for seed in (1, 2)]
+    stacked = DDPG(stack_actors([copy.deepcopy(s.actor) for s in singles]),
+                   stack_critics([copy.deepcopy(s.qf1) for s in singles]), config)
+    for step in range(2):
+        batches = [fixed_batch(seed=10 * step + index) for index in range(2)]
+        single_metrics = [s.update(b) for s, b in zip(singles, batches, strict=True)]
+        metrics = stacked.update({k: torch.stack([b[k] for b in batches]) for k in batches[0]})
+        for name in ('losses/qf1_loss', 'losses/qf1_values', 'losses/actor_loss'):
+            assert metrics[name] == [m[name] for m in single_metrics], name
+    for index, single in enumerate(singles):
+        for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
+            got = network_state(getattr(stacked, name), index, getattr(single, name))
+            for key, value in getattr(single, name).state_dict().items():
+                assert torch.equal(got[key], value), (index, name, key)
 
 
 class RecordingCritic(torch.nn.Module):
@@ -132,19 +234,40 @@ def test_clip_actions_bounds_what_the_critic_judges(clip_actions):
     ddpg.update(fixed_batch())
     target_actions = ddpg.qf1_target.seen[0]
     replayed, actor_loss_actions = ddpg.qf1.seen
-    in_bounds = bool(((target_actions >= 0) & (target_actions <= 10)).all()
-                     and ((actor_loss_actions >= 0) & (actor_loss_actions <= 10)).all())
-    assert in_bounds == clip_actions
+    for judged in (target_actions, actor_loss_actions):
+        assert bool(((judged >= 0) & (judged <= 10)).all()) == clip_actions
     torch.testing.assert_close(replayed, fixed_batch()['actions'])  # data is never clipped
 
 
 def test_config_errors_name_the_key():
     with pytest.raises(ConfigError, match='noise_units'):
         DDPGConfig(noise_units='furlongs')
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['gama'\]"):
+    with pytest.raises(ConfigError, match=r"^ddpg: unknown key\(s\) \['gama'\]"):
         DDPGConfig.from_dict({'gama': 0.9})
     with pytest.raises(ConfigError, match='tau'):
         DDPGConfig(tau=1.5)
+    with pytest.raises(ConfigError, match=r"^ddpg\.gamma: '0\.9' is a string"):
+        DDPGConfig(gamma='0.9')
+    for name in ('learning_rate', 'output_learning_rate'):
+        with pytest.raises(ConfigError, match=rf'^ddpg\.{name}: 0\.0 is outside \(0\.0, inf\)$'):
+            DDPGConfig(**{name: 0.0})
+        assert getattr(DDPGConfig(**{name: 1e-9}), name) == 1e-9
+    with pytest.raises(ConfigError, match='^ddpg.batch_size: must be >= 1, got 0$'):
+        DDPGConfig(batch_size=0)
+    message = '^ddpg.learning_starts and ddpg.exploration_noise must be >= 0$'
+    for bad in ({'learning_starts': -1}, {'exploration_noise': -0.1}):
+        with pytest.raises(ConfigError, match=message):
+            DDPGConfig(**bad)
+    edge = DDPGConfig(learning_starts=0, exploration_noise=0.0)  # no warm-up, no noise
+    assert (edge.learning_starts, edge.exploration_noise) == (0, 0.0)
+
+
+def test_config_round_trips_through_a_dict():
+    config = DDPGConfig(tau=0.01, actor_loss_clip='invert')
+    values = config.to_dict()
+    assert values['tau'] == 0.01 and values['actor_loss_clip'] == 'invert'
+    assert values['gamma'] == 0.99 and len(values) == 12
+    assert DDPGConfig.from_dict(values) == config
 
 
 def test_state_dict_round_trip_continues_identically():
@@ -164,8 +287,10 @@ def test_flat_parameters_round_trip_and_length_check():
     other = learner('q_4_3').actor
     load_flat_parameters(other, flat.tolist())
     assert torch.equal(flat_parameters(other), flat)
-    with pytest.raises(ValueError, match='expected 122 weights'):
+    with pytest.raises(ValueError, match='^expected 122 weights for q_4_3, got 121$'):
         load_flat_parameters(other, flat[:-1])
+    with pytest.raises(ValueError, match=r'^expected 3 weights for \?, got 2$'):
+        load_flat_parameters(torch.nn.Linear(2, 1), [1.0, 2.0])
 
 
 @pytest.mark.parametrize('flat', [False, True])
@@ -279,9 +404,9 @@ def test_update_is_cleanrl_update_to_the_bit(model: str, options: dict, tau: flo
     actor, qf1 = networks()
     target_actor, qf1_target = copy.deepcopy(actor), copy.deepcopy(qf1)
     q_optimizer, actor_optimizer = cleanrl_adam(qf1), cleanrl_adam(actor)
-    data = fixed_batch()
     exact = tau in (0.0, 1.0)
-    for _ in range(3 if exact else 1):
+    for step in range(3 if exact else 1):
+        data = fixed_batch(size=(64, 32, 64)[step], seed=step)  # a new batch size: new caches
         metrics = ddpg.update(data)
         with torch.no_grad():
             next_state_actions = target_actor(data['next_obs']).clamp(ACTION_LOW, ACTION_HIGH)
