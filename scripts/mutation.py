@@ -77,7 +77,10 @@ def run_module(name: str, max_children: int) -> dict:
     """Run mutmut on one module; return its counts and write its survivors' names."""
     folder = prepare(name)
     mutmut = str(Path(sys.executable).parent / 'mutmut')
-    env = {**os.environ, 'PYTHONDONTWRITEBYTECODE': '1'}
+    # mutmut forks a worker per mutant from a process that has run torch: OpenMP's thread
+    # pool does not survive a fork (a circuit mutant hung in futex_wait), one thread does
+    env = {**os.environ, 'PYTHONDONTWRITEBYTECODE': '1', 'OMP_NUM_THREADS': '1',
+           'MKL_NUM_THREADS': '1'}
     with open(folder / 'mutmut.log', 'w') as log:  # its progress line redraws thousands of times
         subprocess.run([mutmut, 'run', '--max-children', str(max_children)], cwd=folder,
                        env=env, check=True, stdout=log, stderr=subprocess.STDOUT)

@@ -360,6 +360,57 @@ def test_bad_shapes_name_the_value() -> None:
         ReuploadingCircuit(4, 2, 6, (0,), encoding='xy')
 
 
+def test_circuit_arguments_at_their_limits() -> None:
+    smallest = ReuploadingCircuit(2, 1, 1, (1,))  # 2 qubits, 1 layer, 1 feature
+    assert smallest(torch.zeros(3, 1)).shape == (3, 1)
+    with pytest.raises(ValueError, match='^the circuit needs at least 1 layer, got 0$'):
+        ReuploadingCircuit(4, 0, 6, (0,))
+    with pytest.raises(ValueError, match='^the circuit needs at least 1 feature, got 0$'):
+        ReuploadingCircuit(4, 2, 0, (0,))
+    for measured in ((2,), (-1,), (0, 5), ()):
+        with pytest.raises(ValueError, match=r'^measured qubits .* must be in 0\.\.1$'):
+            ReuploadingCircuit(2, 1, 3, measured)
+    with pytest.raises(ValueError, match=r"^method must be one of \('kernel', 'halves', "
+                                         r"'blocks'\), got 'fast'$"):
+        ReuploadingCircuit(4, 2, 6, (0,), method='fast')
+    widest = 2 * torch_sim.MAX_HALF_QUBITS
+    ReuploadingCircuit(widest, 1, 2, (0,), method='halves')
+    ReuploadingCircuit(widest + 2, 1, 2, (0,), method='blocks')
+    with pytest.raises(ValueError, match=rf"^method 'halves' handles up to {widest} qubits, "
+                                         rf'got {widest + 2}$'):
+        ReuploadingCircuit(widest + 2, 1, 2, (0,), method='halves')
+
+
+@pytest.mark.parametrize('layer0, masks', [
+    # q = 8, L = 3, measured (0, 1): fused layer g of G keeps qubits within G - 1 - g steps
+    ('entangled', [0b11111111, 0b11001111, 0b10000111, 0b00000011]),  # G = 4
+    ('rotations', [0b11001111, 0b10000111, 0b00000011])])  # G = 3
+def test_light_cone_keeps_the_qubits_within_reach(layer0: str, masks: list[int]) -> None:
+    circuit = ReuploadingCircuit(8, 3, 6, (0, 1), layer0=layer0)
+    assert circuit.use_light_cone is True
+    assert circuit.kernel_cones.tolist() == masks
+    assert circuit_module.light_cone(8, len(masks), (0, 1)) == [
+        {qubit for qubit in range(8) if mask >> qubit & 1} for mask in masks]
+    everything = ReuploadingCircuit(8, 3, 6, (0, 1), layer0=layer0, use_light_cone=False)
+    assert everything.kernel_cones.tolist() == [0b11111111] * len(masks)
+
+
+@pytest.mark.parametrize('dtype', [torch.float32, torch.float64])
+def test_only_the_angles_are_saved_and_buffers_follow_the_dtype(dtype: torch.dtype) -> None:
+    circuit = ReuploadingCircuit(4, 2, 6, (0, 1), dtype=dtype, method='blocks')
+    assert set(circuit.state_dict()) == {'initial_weights', 'weights', 'lambdas'}
+    assert circuit.cz_signs.dtype == circuit.measure_signs.dtype == dtype
+    assert circuit(torch.zeros(3, 6, dtype=dtype)).dtype == dtype
+    assert circuit.compile is False and circuit.method == 'blocks'
+
+
+def test_weight_count_is_the_papers_formula() -> None:
+    # 3q + 3Lq + fLq + outputs, with q = 4, L = 3, f = 5 and 2 outputs: 12 + 36 + 60 + 2
+    assert circuit_module.circuit_weight_count(4, 3, 5, 2) == 110
+    circuit = ReuploadingCircuit(4, 3, 5, (0, 1))
+    assert sum(p.numel() for p in circuit.parameters()) + 2 == 110
+
+
 @pytest.mark.parametrize('axes,runs', [
     ('XYZXYZ', [(0, 3), (3, 6)]), ('XYZXYZX', [(0, 3), (3, 6), (6, 7)]),
     ('XXX', [(0, 1), (1, 2), (2, 3)]), ('YY', [(0, 1), (1, 2)]), ('XYY', [(0, 2), (2, 3)]),
