@@ -120,10 +120,11 @@ def test_classical_networks_skip_autograd_unless_inverting(model, clip, manual):
     assert learner(model, actor_loss_clip=clip).manual is manual
 
 
-def test_mean_gradient_is_one_over_the_count_in_the_values_dtype():
+def test_mean_gradient_is_one_over_the_count_in_the_values_dtype(monkeypatch):
+    from qrl_nav.learner import ddpg as ddpg_module
     from qrl_nav.learner.ddpg import _mean_gradient
 
-    # shapes no other test uses, so the cache misses and computes
+    monkeypatch.setattr(ddpg_module, '_MEAN_GRADIENTS', {})  # every call below computes
     assert _mean_gradient(torch.zeros(7, 1, dtype=torch.float64)) == 1 / 7
     assert _mean_gradient(torch.zeros(2, 3, 5)) == float(torch.tensor(1 / 15, dtype=torch.float32))
     assert _mean_gradient(torch.zeros(2, 3, 5)) != 1 / 15  # rounded to float32
@@ -168,17 +169,20 @@ def test_exploration_noise_is_the_generators_draw_times_the_std(dtype):
     assert torch.equal(noisy, 5.0 + draw * 0.5)
 
 
-def test_stacked_exploration_draws_each_networks_noise_from_its_generator():
+@pytest.mark.parametrize('dtype', [torch.float32, torch.float64])
+def test_stacked_exploration_draws_each_networks_noise_from_its_generator(dtype):
     from qrl_nav.models.stacked import stack_actors, stack_critics
 
-    singles = [centred(learner('c_7_7')) for _ in range(3)]
+    singles = [centred(DDPG(*build_actor_critic('c_7_7', dtype=dtype), DDPGConfig()))
+               for _ in range(3)]
     stacked = DDPG(stack_actors([s.actor for s in singles]),
                    stack_critics([s.qf1 for s in singles]), DDPGConfig(exploration_noise=0.5))
-    obs = torch.rand(3, 4, 6)
+    obs = torch.rand(3, 4, 6, dtype=dtype)
     generators = [torch.Generator().manual_seed(seed) for seed in (1, 2, 3)]
     noisy = stacked.act(obs, generators=generators)
+    assert noisy.dtype == dtype
     for index, seed in enumerate((1, 2, 3)):
-        draw = torch.randn((4, 2), generator=torch.Generator().manual_seed(seed))
+        draw = torch.randn((4, 2), generator=torch.Generator().manual_seed(seed), dtype=dtype)
         assert torch.equal(noisy[index], 5.0 + draw * 0.5), index
 
 
