@@ -257,6 +257,8 @@ def test_cz_ring_signs_match_cz_products(n_qubits: int) -> None:
     signs = circuit_module.cz_ring_signs(n_qubits)
     rolled = torch_sim.roll_qubits(signs.view(1, 1, -1).expand(1, 2, -1), 1, n_qubits)
     assert torch.equal(rolled[0, 0], signs)
+    with pytest.raises(ValueError, match='^a CZ ring needs at least 2 qubits, got 1$'):
+        circuit_module.cz_ring_signs(1)
 
 
 def test_product_state_is_kron() -> None:
