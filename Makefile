@@ -24,8 +24,12 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# Also line and branch coverage of the in-process code (build/coverage.json; the README's
+# per-package table is `python scripts/coverage_table.py` of it).
 test-all: $(STAMP)
-	$(PY) -m pytest -q -m ''
+	$(PY) -m pytest -q -m '' --cov=qrl_nav --cov=sim_node --cov-branch \
+		--cov-report=term:skip-covered --cov-report=json:build/coverage.json
+	$(PY) scripts/coverage_table.py build/coverage.json
 
 # Not part of test: tens of minutes. One module at a time, nice'd; MODULES=features limits it.
 mutation: $(STAMP)
