@@ -43,9 +43,10 @@ setup(
         # qrl-nav export, evaluate --backend (Qiskit circuits, Aer, IBM fake backends)
         'hardware': HARDWARE,
         # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
-        'test': ['pytest', 'hypothesis', 'rosbags', 'mcap-ros2-support', 'pennylane',
-                 'pennylane-lightning', 'ruff', 'ray==2.60.0', 'colcon-common-extensions',
-                 *HARDWARE, 'qiskit-qasm3-import==0.6.0'],
+        'test': ['pytest', 'pytest-cov', 'hypothesis', 'rosbags', 'mcap-ros2-support',
+                 'pennylane', 'pennylane-lightning', 'ruff', 'ray==2.60.0',
+                 'colcon-common-extensions', *HARDWARE, 'qiskit-qasm3-import==0.6.0'],
+        'mutation': ['mutmut==3.8.1'],  # make mutation (scripts/mutation.py)
     },
     zip_safe=True,
     maintainer='qrl_nav developers',

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""DDPG update rule, soft target updates, replay ring and configuration errors."""
+"""DDPG update rule, soft target updates and configuration errors."""
 
 import numpy as np
 import pytest
@@ -13,8 +13,10 @@ from qrl_nav.learner.ddpg import (
     load_flat_parameters,
     soft_update,
 )
-from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.models.zoo import build_actor_critic
+
+ACTION_LOW, ACTION_HIGH = 0.0, 10.0
+"""The wheel speed bounds (rad/s) of the zoo's default actors."""
 
 
 def fixed_batch(size: int = 64, seed: int = 0) -> dict[str, torch.Tensor]:
@@ -59,8 +61,9 @@ def test_updates_lower_critic_loss_on_a_fixed_batch(model):
     assert last < 0.8 * first
 
 
-def test_actor_and_targets_update_every_policy_frequency():
-    ddpg = learner(policy_frequency=2)
+@pytest.mark.parametrize('model', ['c_16_16', 'q_4_3'])  # the manual and the autograd path
+def test_actor_and_targets_update_every_policy_frequency(model):
+    ddpg = learner(model, policy_frequency=2)
     batch = fixed_batch()
     target_before = flat_parameters(ddpg.actor_target).clone()
     actor_before = flat_parameters(ddpg.actor).clone()
@@ -72,6 +75,10 @@ def test_actor_and_targets_update_every_policy_frequency():
     assert 'losses/actor_loss' in metrics
     assert not torch.equal(flat_parameters(ddpg.actor), actor_before)
     assert not torch.equal(flat_parameters(ddpg.actor_target), target_before)
+    assert ddpg.updates == 2 and ddpg.state_dict()['updates'] == 2
+    actor_after = flat_parameters(ddpg.actor).clone()
+    assert 'losses/actor_loss' not in ddpg.update(batch)  # the third: critic only
+    assert torch.equal(flat_parameters(ddpg.actor), actor_after)
 
 
 def test_output_weights_get_their_own_learning_rate():
@@ -81,20 +88,127 @@ def test_output_weights_get_their_own_learning_rate():
     output = {id(p) for p in ddpg.actor.parameter_groups()['output']}
     group = next(g for g in ddpg.actor_optimizer.param_groups if g['lr'] == 1e-2)
     assert {id(p) for p in group['params']} == output
+    other = learner('q_4_3', learning_rate=5e-4, output_learning_rate=2e-2)
+    for optimizer in (other.actor_optimizer, other.q_optimizer):
+        assert sorted(group['lr'] for group in optimizer.param_groups) == [5e-4, 2e-2]
+    classical = learner('c_7_7', learning_rate=5e-4)
+    assert [group['lr'] for group in classical.actor_optimizer.param_groups] == [5e-4]
+
+
+class UngroupedCritic(torch.nn.Module):
+    """A critic whose parameter_groups() forgets one of its weights."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.body, self.forgotten = torch.nn.Linear(8, 1), torch.nn.Parameter(torch.zeros(3))
+
+    def parameter_groups(self) -> dict:
+        return {'body': list(self.body.parameters())}
+
+
+def test_parameter_groups_must_cover_every_weight():
+    actor, _ = build_actor_critic('c_7_7')
+    with pytest.raises(ValueError, match=r'^parameter_groups\(\) of UngroupedCritic covers 9 of '
+                                         r'12 weights$'):
+        DDPG(actor, UngroupedCritic(), DDPGConfig())
+
+
+@pytest.mark.parametrize('model, clip, manual', [
+    ('c_7_7', 'clip', True), ('c_7_7', 'none', True), ('c_7_7', 'straight_through', True),
+    ('c_7_7', 'invert', False), ('q_4_3', 'clip', False)])
+def test_classical_networks_skip_autograd_unless_inverting(model, clip, manual):
+    assert learner(model, actor_loss_clip=clip).manual is manual
+
+
+def test_mean_gradient_is_one_over_the_count_in_the_values_dtype(monkeypatch):
+    from qrl_nav.learner import ddpg as ddpg_module
+    from qrl_nav.learner.ddpg import _mean_gradient
+
+    monkeypatch.setattr(ddpg_module, '_MEAN_GRADIENTS', {})  # every call below computes
+    assert _mean_gradient(torch.zeros(7, 1, dtype=torch.float64)) == 1 / 7
+    assert _mean_gradient(torch.zeros(2, 3, 5)) == float(torch.tensor(1 / 15, dtype=torch.float32))
+    assert _mean_gradient(torch.zeros(2, 3, 5)) != 1 / 15  # rounded to float32
 
 
 def test_exploration_noise_std_and_clipping():
     ddpg = learner(exploration_noise=1.0)
-    generator = torch.Generator().manual_seed(0)
+    with torch.no_grad():  # a zero last layer: the actor's action is the bounds' centre, 5
+        ddpg.actor.net[-1].weight.zero_()
+        ddpg.actor.net[-1].bias.zero_()
     obs = torch.rand(4000, 6)
     deterministic = ddpg.act(obs, explore=False)
-    noisy = ddpg.act(obs, generator)
-    assert noisy.min() >= 0.0 and noisy.max() <= 10.0
-    inside = (deterministic > 3) & (deterministic < 7)
-    if inside.sum() > 500:
-        assert (noisy - deterministic)[inside].std().item() == pytest.approx(1.0, rel=0.1)
+    assert torch.equal(deterministic, torch.full((4000, 2), 5.0))
+    noise = ddpg.act(obs, torch.Generator().manual_seed(0)) - deterministic
+    # 8000 draws 5 std from either bound: none clipped; the sample std is 1 +- 0.008
+    assert noise.std().item() == pytest.approx(1.0, abs=0.04)
+    assert noise.mean().item() == pytest.approx(0.0, abs=0.04)
+    wide = learner(exploration_noise=20.0)
+    noisy = wide.act(obs, torch.Generator().manual_seed(0))
+    assert noisy.min().item() == 0.0 and noisy.max().item() == 10.0  # clipped to the bounds
+    assert ((noisy > 0.0) & (noisy < 10.0)).any()
     scaled = learner(noise_units='action_scale', exploration_noise=0.2)
     assert torch.allclose(scaled.noise_std, torch.full((2,), 1.0))
+
+
+def centred(ddpg: DDPG) -> DDPG:
+    """Zero the classical actor's last layer: every action is the bounds' centre, 5."""
+    with torch.no_grad():
+        ddpg.actor.net[-1].weight.zero_()
+        ddpg.actor.net[-1].bias.zero_()
+    return ddpg
+
+
+@pytest.mark.parametrize('dtype', [torch.float32, torch.float64])
+def test_exploration_noise_is_the_generators_draw_times_the_std(dtype):
+    actor, critic = build_actor_critic('c_7_7', dtype=dtype)
+    ddpg = centred(DDPG(actor, critic, DDPGConfig(exploration_noise=0.5)))
+    obs = torch.rand(5, 6, dtype=dtype)
+    noisy = ddpg.act(obs, torch.Generator().manual_seed(7))
+    draw = torch.randn((5, 2), generator=torch.Generator().manual_seed(7), dtype=dtype)
+    assert noisy.dtype == dtype
+    assert torch.equal(noisy, 5.0 + draw * 0.5)
+
+
+@pytest.mark.parametrize('dtype', [torch.float32, torch.float64])
+def test_stacked_exploration_draws_each_networks_noise_from_its_generator(dtype):
+    from qrl_nav.models.stacked import stack_actors, stack_critics
+
+    singles = [centred(DDPG(*build_actor_critic('c_7_7', dtype=dtype), DDPGConfig()))
+               for _ in range(3)]
+    stacked = DDPG(stack_actors([s.actor for s in singles]),
+                   stack_critics([s.qf1 for s in singles]), DDPGConfig(exploration_noise=0.5))
+    obs = torch.rand(3, 4, 6, dtype=dtype)
+    generators = [torch.Generator().manual_seed(seed) for seed in (1, 2, 3)]
+    noisy = stacked.act(obs, generators=generators)
+    assert noisy.dtype == dtype
+    for index, seed in enumerate((1, 2, 3)):
+        draw = torch.randn((4, 2), generator=torch.Generator().manual_seed(seed), dtype=dtype)
+        assert torch.equal(noisy[index], 5.0 + draw * 0.5), index
+
+
+@pytest.mark.parametrize('actor_loss_clip', ['clip', 'invert'])  # manual and autograd path
+def test_stacked_update_is_each_networks_own(actor_loss_clip):
+    """Two c_7_7 learners updated as one stack: the same weights and metrics, to the bit."""
+    import copy
+
+    from qrl_nav.models.stacked import network_state, stack_actors, stack_critics
+
+    config = DDPGConfig(policy_frequency=1, actor_loss_clip=actor_loss_clip)
+    singles = [DDPG(*build_actor_critic('c_7_7', generator=torch.Generator().manual_seed(seed)),
+                    config) for seed in (1, 2)]
+    stacked = DDPG(stack_actors([copy.deepcopy(s.actor) for s in singles]),
+                   stack_critics([copy.deepcopy(s.qf1) for s in singles]), config)
+    for step in range(2):
+        batches = [fixed_batch(seed=10 * step + index) for index in range(2)]
+        single_metrics = [s.update(b) for s, b in zip(singles, batches, strict=True)]
+        metrics = stacked.update({k: torch.stack([b[k] for b in batches]) for k in batches[0]})
+        for name in ('losses/qf1_loss', 'losses/qf1_values', 'losses/actor_loss'):
+            assert metrics[name] == [m[name] for m in single_metrics], name
+    for index, single in enumerate(singles):
+        for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
+            got = network_state(getattr(stacked, name), index, getattr(single, name))
+            for key, value in getattr(single, name).state_dict().items():
+                assert torch.equal(got[key], value), (index, name, key)
 
 
 class RecordingCritic(torch.nn.Module):
@@ -124,19 +238,40 @@ def test_clip_actions_bounds_what_the_critic_judges(clip_actions):
     ddpg.update(fixed_batch())
     target_actions = ddpg.qf1_target.seen[0]
     replayed, actor_loss_actions = ddpg.qf1.seen
-    in_bounds = bool(((target_actions >= 0) & (target_actions <= 10)).all()
-                     and ((actor_loss_actions >= 0) & (actor_loss_actions <= 10)).all())
-    assert in_bounds == clip_actions
+    for judged in (target_actions, actor_loss_actions):
+        assert bool(((judged >= 0) & (judged <= 10)).all()) == clip_actions
     torch.testing.assert_close(replayed, fixed_batch()['actions'])  # data is never clipped
 
 
 def test_config_errors_name_the_key():
     with pytest.raises(ConfigError, match='noise_units'):
         DDPGConfig(noise_units='furlongs')
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['gama'\]"):
+    with pytest.raises(ConfigError, match=r"^ddpg: unknown key\(s\) \['gama'\]"):
         DDPGConfig.from_dict({'gama': 0.9})
     with pytest.raises(ConfigError, match='tau'):
         DDPGConfig(tau=1.5)
+    with pytest.raises(ConfigError, match=r"^ddpg\.gamma: '0\.9' is a string"):
+        DDPGConfig(gamma='0.9')
+    for name in ('learning_rate', 'output_learning_rate'):
+        with pytest.raises(ConfigError, match=rf'^ddpg\.{name}: 0\.0 is outside \(0\.0, inf\)$'):
+            DDPGConfig(**{name: 0.0})
+        assert getattr(DDPGConfig(**{name: 1e-9}), name) == 1e-9
+    with pytest.raises(ConfigError, match='^ddpg.batch_size: must be >= 1, got 0$'):
+        DDPGConfig(batch_size=0)
+    message = '^ddpg.learning_starts and ddpg.exploration_noise must be >= 0$'
+    for bad in ({'learning_starts': -1}, {'exploration_noise': -0.1}):
+        with pytest.raises(ConfigError, match=message):
+            DDPGConfig(**bad)
+    edge = DDPGConfig(learning_starts=0, exploration_noise=0.0)  # no warm-up, no noise
+    assert (edge.learning_starts, edge.exploration_noise) == (0, 0.0)
+
+
+def test_config_round_trips_through_a_dict():
+    config = DDPGConfig(tau=0.01, actor_loss_clip='invert')
+    values = config.to_dict()
+    assert values['tau'] == 0.01 and values['actor_loss_clip'] == 'invert'
+    assert values['gamma'] == 0.99 and len(values) == 12
+    assert DDPGConfig.from_dict(values) == config
 
 
 def test_state_dict_round_trip_continues_identically():
@@ -156,23 +291,10 @@ def test_flat_parameters_round_trip_and_length_check():
     other = learner('q_4_3').actor
     load_flat_parameters(other, flat.tolist())
     assert torch.equal(flat_parameters(other), flat)
-    with pytest.raises(ValueError, match='expected 122 weights'):
+    with pytest.raises(ValueError, match='^expected 122 weights for q_4_3, got 121$'):
         load_flat_parameters(other, flat[:-1])
-
-
-def test_replay_ring_overwrites_oldest_and_round_trips(tmp_path):
-    buffer = ReplayBuffer(capacity=5)
-    for step in range(7):
-        buffer.add(np.full(6, step), np.full(6, step + 1), np.full(2, step), step, step == 6)
-    assert len(buffer) == 5
-    assert sorted(buffer.rewards.tolist()) == [2, 3, 4, 5, 6]
-    batch = buffer.sample(16, np.random.default_rng(0))
-    assert batch['obs'].shape == (16, 6) and batch['dones'].shape == (16,)
-    assert torch.equal(batch['next_obs'][:, 0], batch['obs'][:, 0] + 1)
-    buffer.save(tmp_path / 'buffer.npz')
-    loaded = ReplayBuffer.load(tmp_path / 'buffer.npz')
-    assert loaded.position == buffer.position and loaded.full
-    assert np.array_equal(loaded.obs, buffer.obs)
+    with pytest.raises(ValueError, match=r'^expected 3 weights for \?, got 2$'):
+        load_flat_parameters(torch.nn.Linear(2, 1), [1.0, 2.0])
 
 
 @pytest.mark.parametrize('flat', [False, True])
@@ -237,43 +359,90 @@ def _torch_optimizers(learner: DDPG) -> None:
         setattr(learner, name, torch.optim.Adam(groups))
 
 
+def cleanrl_adam(network: torch.nn.Module) -> torch.optim.Adam:
+    """CleanRL's ``optim.Adam``, with the paper's rate of 1e-2 for the output scaling weights."""
+    named = dict(network.named_parameters())
+    output = [named.pop('output_weights')] if 'output_weights' in named else []
+    groups = [{'params': list(named.values()), 'lr': 1e-3}]
+    return torch.optim.Adam(groups + ([{'params': output, 'lr': 1e-2}] if output else []))
+
+
+@pytest.mark.parametrize('tau', [0.0, 1.0, 0.005])
 @pytest.mark.parametrize('model,options', [('c_7_7', {}), ('q_4_3', {}), ('h_4_3', {}),
                                            ('c_16_16', {'feature_scaling': 'pi'}),
                                            ('q_4_3', {'circuit_actor_output': 'tanh',
-                                                      'feature_scaling': 'pi'})])
-def test_update_is_cleanrl_update_to_the_bit(model: str, options: dict) -> None:
-    """One network: the same weights as CleanRL's lines (F.mse_loss, -Q.mean(), Polyak)."""
+                                                      'feature_scaling': 'pi'}),
+                                           ('q_4_3', {'output_weight': 4.0})])
+def test_update_is_cleanrl_update_to_the_bit(model: str, options: dict, tau: float) -> None:
+    """
+    Three updates against CleanRL's lines, written here without qrl_nav.learner.
+
+    The reference is ``ddpg_continuous_action.py``'s training block (``F.mse_loss``,
+    ``-qf1(obs, actor(obs)).mean()``, ``torch.optim.Adam``, its Polyak loop) on networks built
+    from the same seed, with the paper's two learning rates and one deviation, the clip of
+    the actor's actions to [0, 10] rad/s where the critic judges them (``clip_actions``, a
+    no-op for tanh actors). At tau 0 and 1 CleanRL's ``tau * p + (1 - tau) * t`` is exact, as
+    is our ``lerp_``, so all four networks match to the bit after three updates; at 0.005
+    the two round unlike (lerp is one fused multiply-add), so one update is compared: the
+    actor and critic to the bit, the targets to float32 rounding (later updates would
+    carry that rounding through Adam's step, which amplifies it where a gradient is ~0).
+    """
     import copy
 
     import torch.nn.functional as F  # noqa: N812
 
-    config = DDPGConfig(policy_frequency=1)
-    ddpg = DDPG(*build_actor_critic(model, generator=torch.Generator().manual_seed(4),
-                                    **options), config)
-    reference = copy.deepcopy(ddpg)
-    _torch_optimizers(reference)
-    batch = fixed_batch()
-    for _ in range(3):
-        metrics = ddpg.update(batch)
+    gamma = 0.99
+
+    options = dict(options)
+    output_weight = options.pop('output_weight', None)
+
+    def networks() -> tuple[torch.nn.Module, torch.nn.Module]:
+        actor, critic = build_actor_critic(model, generator=torch.Generator().manual_seed(4),
+                                           **options)
+        if output_weight is not None:  # w <Z> leaves [-1, 1]: the clip to [0, 10] acts
+            with torch.no_grad():
+                actor.output_weights.fill_(output_weight)
+        return actor, critic
+
+    ddpg = DDPG(*networks(), DDPGConfig(policy_frequency=1, tau=tau, gamma=gamma))
+    actor, qf1 = networks()
+    target_actor, qf1_target = copy.deepcopy(actor), copy.deepcopy(qf1)
+    q_optimizer, actor_optimizer = cleanrl_adam(qf1), cleanrl_adam(actor)
+    exact = tau in (0.0, 1.0)
+    for step in range(3 if exact else 1):
+        data = fixed_batch(size=(64, 32, 64)[step], seed=step)  # a new batch size: new caches
+        metrics = ddpg.update(data)
         with torch.no_grad():
-            next_actions = reference._judged(reference.actor_target(batch['next_obs']))
-            target = (batch['rewards'].view(-1, 1) + (1.0 - batch['dones'].view(-1, 1))
-                      * config.gamma * reference.qf1_target(batch['next_obs'], next_actions))
-        qf1_loss = F.mse_loss(reference.qf1(batch['obs'], batch['actions']), target)
-        reference.q_optimizer.zero_grad()
+            next_state_actions = target_actor(data['next_obs']).clamp(ACTION_LOW, ACTION_HIGH)
+            qf1_next_target = qf1_target(data['next_obs'], next_state_actions)
+            next_q_value = (data['rewards'].flatten() + (1 - data['dones'].flatten())
+                            * gamma * (qf1_next_target).view(-1))
+        qf1_a_values = qf1(data['obs'], data['actions']).view(-1)
+        qf1_loss = F.mse_loss(qf1_a_values, next_q_value)
+        q_optimizer.zero_grad()
         qf1_loss.backward()
-        reference.q_optimizer.step()
-        actor_loss = -reference.qf1(batch['obs'],
-                                    reference._judged(reference.actor(batch['obs']))).mean()
-        reference.actor_optimizer.zero_grad()
+        q_optimizer.step()
+        actor_loss = -qf1(data['obs'],
+                          actor(data['obs']).clamp(ACTION_LOW, ACTION_HIGH)).mean()
+        actor_optimizer.zero_grad()
         actor_loss.backward()
-        reference.actor_optimizer.step()
-        soft_update(reference.actor_target, reference.actor, config.tau)
-        soft_update(reference.qf1_target, reference.qf1, config.tau)
+        actor_optimizer.step()
+        for param, target_param in zip(actor.parameters(), target_actor.parameters()):
+            target_param.data.copy_(tau * param.data + (1 - tau) * target_param.data)
+        for param, target_param in zip(qf1.parameters(), qf1_target.parameters()):
+            target_param.data.copy_(tau * param.data + (1 - tau) * target_param.data)
         assert metrics['losses/qf1_loss'] == pytest.approx(qf1_loss.item(), rel=1e-6)
-    for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
-        for key, value in getattr(reference, name).state_dict().items():
-            assert torch.equal(getattr(ddpg, name).state_dict()[key], value), (name, key)
+        assert metrics['losses/actor_loss'] == pytest.approx(actor_loss.item(), rel=1e-6)
+        assert metrics['losses/qf1_values'] == pytest.approx(qf1_a_values.mean().item(),
+                                                             rel=1e-6)
+    pairs = {'actor': actor, 'qf1': qf1, 'actor_target': target_actor, 'qf1_target': qf1_target}
+    for name, reference in pairs.items():
+        for key, value in reference.state_dict().items():
+            ours = getattr(ddpg, name).state_dict()[key]
+            if exact or not name.endswith('_target'):
+                assert torch.equal(ours, value), (name, key)
+            else:
+                torch.testing.assert_close(ours, value, rtol=1e-6, atol=1e-7, msg=(name, key))
 
 
 @pytest.mark.parametrize('tau', [0.0, 1.0, 0.005])
