@@ -135,14 +135,27 @@ def stopped(pid: int) -> bool:
         return True
 
 
-def kill_mid_way(out: Path) -> list[tuple]:
+def raylet_environ(pids: list[int]) -> dict[str, str]:
+    """Return the environment of the raylet among ``pids`` (empty if none)."""
+    for pid in pids:
+        try:
+            if b'raylet' not in Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')[0]:
+                continue
+            entries = Path(f'/proc/{pid}/environ').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        return dict(e.decode().split('=', 1) for e in entries if b'=' in e)
+    return {}
+
+
+def kill_mid_way(out: Path) -> tuple[list[tuple], dict[str, str]]:
     """
     Start the tiny sweep, SIGKILL it once the stacked q_4_3 seeds are past a checkpoint.
 
     c_7_7 runs first (the sweep file's order), so it is mostly done by then, and the
     q_4_3 seeds resume one by one.
 
-    :return: the sockets its processes had open just before
+    :return: the sockets its processes had open just before, and its raylet's environment
     """
     sweep = qrl_nav('sweep', str(TINY), '--out', str(out), start_new_session=True)
     try:
@@ -154,6 +167,7 @@ def kill_mid_way(out: Path) -> list[tuple]:
             time.sleep(0.02)
         assert sweep.poll() is None, sweep.stdout.read()
         sockets = sockets_of(session_pids(sweep.pid))
+        raylet = raylet_environ(session_pids(sweep.pid))
         trainers = {json.loads((out / run / 'run.lock').read_text()).get('trainer_pid')
                     for run in RUNS if (out / run / 'run.lock').exists()} - {None}
         sweep.send_signal(signal.SIGKILL)  # the sweep alone: what it started must follow
@@ -167,12 +181,14 @@ def kill_mid_way(out: Path) -> list[tuple]:
             os.killpg(sweep.pid, signal.SIGKILL)  # Ray's agents take a minute to notice
         except ProcessLookupError:
             pass
-    return sockets
+    return sockets, raylet
 
 
 def test_killed_sweep_resumes_to_what_train_writes(tmp_path, capsys):
     out = tmp_path / 'sweep'
-    sockets = kill_mid_way(out)
+    sockets, raylet = kill_mid_way(out)
+    # No memory monitor: it would kill the sweep's tasks for other processes' memory.
+    assert raylet.get('RAY_memory_monitor_refresh_ms') == '0', sorted(raylet)[:20]
     # Ray listened, and talked, on loopback only (0A: LISTEN; a peer of 0.0.0.0: none).
     assert any(state == '0A' for _, state, _, _, _ in sockets), sockets
     for socket in sockets:

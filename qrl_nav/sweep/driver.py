@@ -173,6 +173,12 @@ def start_ray(address: str | None, cpus: int | None):
     os.environ.setdefault('RAY_USAGE_STATS_ENABLED', '0')  # nothing leaves the machine
     if address is None or is_loopback(address):
         os.environ['RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'] = '0'
+    if address is None:
+        # Ray's memory monitor kills workers when the node's memory passes 95 %, whoever
+        # uses it: on a shared machine it killed two sweep tasks of 0.4 GB each while a
+        # test suite held 20 GB (retried from their checkpoints, 10k steps lost each).
+        # A run's memory is bounded (its replay buffer); the kernel's OOM killer stays.
+        os.environ.setdefault('RAY_memory_monitor_refresh_ms', '0')
     try:
         import ray
     except ImportError:
