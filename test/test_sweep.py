@@ -369,3 +369,19 @@ def test_a_started_sweep_is_continued_only_by_its_own_commit(tmp_path, capsys):
     assert f'were trained by code {"f00d" * 10}' in error
     assert f'git worktree add --detach ../sweep-code {"f00d" * 10}' in error
     assert json.loads((out / 'sweep.json').read_text())['code'] == 'f00d' * 10  # untouched
+
+
+def test_stale_locks_of_finished_runs_are_cleared_held_ones_kept(tmp_path, capsys):
+    out = tmp_path / 'sweep'
+    for run in RUNS:
+        (out / run).mkdir(parents=True)
+        (out / run / 'eval.json').write_text('{}')  # every run finished
+    (out / RUNS[0] / 'run.lock').write_text('{"pid": 1}\n')  # its task was killed late
+    held = FileLock(out / RUNS[1] / 'run.lock').acquire()
+    try:
+        assert main(['sweep', str(TINY), '--out', str(out)]) == 0
+        assert 'all 4 runs are done' in capsys.readouterr().out
+        assert not (out / RUNS[0] / 'run.lock').exists()
+        assert (out / RUNS[1] / 'run.lock').exists()  # a live holder's lock stays
+    finally:
+        held.release()

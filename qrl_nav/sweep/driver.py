@@ -39,6 +39,7 @@ from qrl_nav.sweep.report import (
 )
 from qrl_nav.sweep.spec import SweepSpec, load_sweep
 from qrl_nav.sweep.state import (
+    LOCK_NAME,
     SWEEP_LOCK,
     FileLock,
     LockBusy,
@@ -276,6 +277,14 @@ def check_code(spec: SweepSpec, out: Path, before: str | None, code: str | None)
                       f'them knowingly')
 
 
+def clear_stale_locks(spec: SweepSpec, out: Path) -> None:
+    """Remove the lock files of finished runs that no process holds (a task killed late)."""
+    for run in spec.runs():
+        lock = out / run.name / LOCK_NAME
+        if lock.exists() and run_phase(out / run.name) == 'done' and not lock_held(lock):
+            lock.unlink(missing_ok=True)
+
+
 def begin_session(spec: SweepSpec, out: Path, args: argparse.Namespace) -> tuple:
     """Check DIR, plan the tasks and open this session in sweep.json."""
     check_runs(spec, out)
@@ -286,6 +295,7 @@ def begin_session(spec: SweepSpec, out: Path, args: argparse.Namespace) -> tuple
         state = {'sessions': []}
     if not args.other_code:
         check_code(spec, out, state.get('code'), code)
+    clear_stale_locks(spec, out)
     tasks, runs = plan(spec, out, write_configs(spec, out), code, stack=not args.no_stack)
     session = {'started': time.strftime('%Y-%m-%d %H:%M:%S'), 'tasks': [],
                'driver': {'pid': os.getpid(), 'host': socket.gethostname()}}
