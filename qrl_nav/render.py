@@ -19,6 +19,15 @@ from sim_node.mazes import WALL_THICKNESS_M, Maze, load_maze
 _DEFAULT_DRIVE = DiffDrive()
 
 
+def save_figure(fig, out_png, dpi: float | str = 120) -> Path:
+    """Lay out ``fig`` and write it to ``out_png`` (folders made); return the path."""
+    fig.tight_layout()
+    out_png = Path(out_png)
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out_png, dpi=dpi)
+    return out_png
+
+
 def draw_maze(ax, maze: Maze | str) -> None:
     """
     Draw a maze from above on a matplotlib axes: walls, boxes, cylinders, start, goal.
@@ -88,13 +97,9 @@ def plot_trajectory(maze: Maze | str, xy_path, out_png, title: str | None = None
                                         color='tab:orange', linewidth=1.0))
         steps = max(len(paths[0]) - 1, 0) if paths else 0
         ax.set_title(title or f'maze {maze.name}: {steps} steps')
-        fig.tight_layout()
-        out_png = Path(out_png)
-        out_png.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out_png)
+        return save_figure(fig, out_png, dpi='figure')
     finally:
         plt.close(fig)
-    return out_png
 
 
 def render_rgb(maze: Maze, xy_path, pose) -> np.ndarray:
@@ -155,13 +160,9 @@ def plot_curves(curves: list[tuple[str, str, np.ndarray, np.ndarray]], out_png,
         ax.set_title('training curves, maze ' + ', '.join(mazes))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc='lower right')
-        fig.tight_layout()
-        out_png = Path(out_png)
-        out_png.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out_png, dpi=120)
+        return save_figure(fig, out_png)
     finally:
         plt.close(fig)
-    return out_png
 
 
 def plot_scaling(points: list[dict], path: str, threads: int) -> None:
@@ -241,10 +242,6 @@ def plot_hardware_results(rows: list[dict], out_png) -> Path:
             ax.set_ylim(-0.05, 1.05)
             ax.grid(alpha=0.3)
         noise_ax.legend(fontsize=8, loc='lower left')
-        fig.tight_layout()
-        out_png = Path(out_png)
-        out_png.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out_png, dpi=120)
+        return save_figure(fig, out_png)
     finally:
         plt.close(fig)
-    return out_png
