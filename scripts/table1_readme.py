@@ -64,7 +64,7 @@ def main() -> int:
     rows = beside_paper(table_rows(run_dirs), paper)
     complete = sum(len(row['seeds']) == 3 for row in rows)
     print(f'{len(run_dirs)} of {len(paper) * 3} runs finished ({complete} of {len(paper)} '
-          f'cells with all three seeds; {len(unfinished)} in progress).\n')
+          f'cells with all three seeds; {len(unfinished)} started and not finished).\n')
     print(markdown(rows))
     print()
     print('\n'.join(family_times(run_dirs)))
