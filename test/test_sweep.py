@@ -148,6 +148,17 @@ def raylet_environ(pids: list[int]) -> dict[str, str]:
     return {}
 
 
+def trainer_pids(out: Path) -> set[int]:
+    """Return the pids of the trainers the sweep's run locks name."""
+    pids = set()
+    for run in RUNS:
+        try:
+            pids.add(json.loads((out / run / 'run.lock').read_text()).get('trainer_pid'))
+        except (OSError, ValueError):
+            continue  # no lock, or one being rewritten
+    return pids - {None}
+
+
 def kill_mid_way(out: Path) -> tuple[list[tuple], dict[str, str]]:
     """
     Start the tiny sweep, SIGKILL it once the stacked q_4_3 seeds are past a checkpoint.
@@ -166,10 +177,14 @@ def kill_mid_way(out: Path) -> tuple[list[tuple], dict[str, str]]:
                 break
             time.sleep(0.02)
         assert sweep.poll() is None, sweep.stdout.read()
+        trainers = trainer_pids(out)
+        # Freeze them at once: a fast machine finishes the 400 steps while the sockets are
+        # read, and a stopped trainer still gets its PR_SET_PDEATHSIG's SIGKILL.
+        for pid in trainers:
+            os.kill(pid, signal.SIGSTOP)
+        assert 'partial' in {run_phase(out / run) for run in STACKED}
         sockets = sockets_of(session_pids(sweep.pid))
         raylet = raylet_environ(session_pids(sweep.pid))
-        trainers = {json.loads((out / run / 'run.lock').read_text()).get('trainer_pid')
-                    for run in RUNS if (out / run / 'run.lock').exists()} - {None}
         sweep.send_signal(signal.SIGKILL)  # the sweep alone: what it started must follow
         sweep.wait()
         deadline = time.monotonic() + 20
