@@ -15,6 +15,7 @@ import pytest
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from qrl_nav.transport import dds, dds_msgs
+from qrl_nav.transport.encode import encode
 from qrl_nav.transport.msg_defs import (
     MSG_DEFINITIONS,
     SERVICE_PARTS,
@@ -210,3 +211,42 @@ def test_numpy_sequences_become_lists():
     scan = dds_msgs.LaserScan(ranges=np.array([1.0, np.inf], dtype=np.float32))
     reference = dds_msgs.LaserScan(ranges=[1.0, float('inf')])
     assert dds.serialize(scan) == dds.serialize(reference)
+
+
+@pytest.mark.parametrize('type_name', TYPE_NAMES)
+def test_encode_equals_cyclonedds_serialize(type_name):
+    """The generated encoder against cyclonedds' own field-by-field serialiser."""
+    for start in (1, 5, 9):
+        values = sample_fields(type_name, itertools.count(start))
+        msg = build(type_name, values, for_rosbags=False)
+        assert encode(msg) == msg.serialize(use_version_2=False)
+    default = dds_msgs.STRUCTS[type_name]()
+    assert encode(default) == dds_msgs.to_lists(default).serialize(use_version_2=False)
+
+
+def test_encode_takes_numpy_floats_as_cyclonedds_takes_their_lists():
+    ranges = np.array([0.1, 1e-3, np.inf, -np.inf, np.nan, 3.4e38], dtype=np.float64)
+    for array in (ranges, ranges.astype(np.float32), ranges[::2], ranges[:0]):
+        scan = dds_msgs.LaserScan(ranges=array, intensities=array[:1])
+        reference = dds_msgs.LaserScan(ranges=array.tolist(), intensities=array[:1].tolist())
+        assert encode(scan) == reference.serialize(use_version_2=False)
+    covariance = np.arange(36, dtype=np.float64)
+    odom = dds_msgs.Odometry(pose=dds_msgs.PoseWithCovariance(covariance=covariance))
+    assert encode(odom) == dds_msgs.to_lists(odom).serialize(use_version_2=False)
+
+
+@pytest.mark.parametrize('msg, error, words', [
+    (dds_msgs.LaserScan(ranges=np.array([1e39])), OverflowError, 'ranges'),
+    (dds_msgs.LaserScan(ranges=[1e39]), OverflowError, 'float'),
+    (dds_msgs.LaserScan(ranges=np.zeros((2, 2))), ValueError, 'ranges: expected a 1-D'),
+    (dds_msgs.PoseWithCovariance(covariance=[0.0] * 35), ValueError,
+     'covariance: a fixed array of 36 elements, got 35'),
+    (dds_msgs.Header(frame_id=3), TypeError, 'frame_id: expected a str, got int'),
+    (dds_msgs.NodeEntitiesInfo(node_name='n' * 257), ValueError, 'node_name: 257 characters'),
+    (dds_msgs.STRUCTS['rcl_interfaces/msg/ParameterDescriptor'](
+        integer_range=[dds_msgs.STRUCTS['rcl_interfaces/msg/IntegerRange']()] * 2),
+     ValueError, 'integer_range: 2 elements, over its bound of 1'),
+])
+def test_encode_names_the_field_that_does_not_fit(msg, error, words):
+    with pytest.raises(error, match=words):
+        encode(msg)

@@ -34,7 +34,7 @@ import threading
 import time
 from typing import Any
 
-from cyclonedds._clayer import ddspy_take
+from cyclonedds._clayer import ddspy_take, ddspy_write
 from cyclonedds.core import (
     DDSException,
     GuardCondition,
@@ -57,6 +57,7 @@ from qrl_nav.errors import ConfigError
 from qrl_nav.transport import common, dds_params
 from qrl_nav.transport import dds_msgs as msgs
 from qrl_nav.transport.common import ExternalShutdownException
+from qrl_nav.transport.encode import ENCODERS, encode
 from qrl_nav.transport.msg_defs import type_hash
 from qrl_nav.transport.node_parts import Clock, Logger, Timer
 from qrl_nav.transport.parameters import Descriptor, Parameter, ParameterStore
@@ -192,14 +193,19 @@ def participant() -> DomainParticipant:
 
 # ---------------------------------------------------------------------------- node parts
 
+_ZEROS = bytes(4)
+
 def serialize(msg: IdlStruct) -> bytes:
     """
     Serialize to CDR with the 4-byte encapsulation header, as ROS 2 and MCAP store it.
 
-    :param msg: an instance of a ``msgs`` class; numpy arrays are converted to lists.
+    :param msg: an instance of a ``msgs`` class (sequences may be numpy arrays) or of a
+        service part (``dds_msgs.service_struct``).
     :return: XCDR1 little-endian bytes.
     """
-    return msgs.to_lists(msg).serialize(use_version_2=False)
+    if getattr(msg, 'ros_type_name', None) in ENCODERS:
+        return encode(msg)
+    return msgs.to_lists(msg).serialize(use_version_2=False)  # a service's request header
 
 
 def deserialize(data: bytes, msg_type: type[IdlStruct]) -> IdlStruct:
@@ -280,7 +286,12 @@ class Publisher:
         if not isinstance(msg, self.msg_type):
             raise TypeError(f'{self.topic_name}: expected {self.msg_type.__name__}, '
                             f'got {type(msg).__name__}')
-        self.writer.write(msgs.to_lists(msg))
+        # DataWriter.write serialises in Python field by field; ``encode`` writes the
+        # same bytes in a few calls. Like DataWriter.write, pad to a multiple of 4.
+        data = encode(msg)
+        result = ddspy_write(self.writer._ref, data + _ZEROS[:-len(data) % 4])
+        if result < 0:
+            raise DDSException(result, f'writing to {self.topic_name}')
 
     def get_subscription_count(self) -> int:
         return self.writer.get_publication_matched_status().current_count
