@@ -2,7 +2,8 @@
 """
 The README's Table 1 block from a sweep directory.
 
-Progress, the table beside the paper's, and the measured time per family.
+Progress, the table beside the paper's, how steady each cell's actors were over its
+checkpoints, and the measured time per family.
 
 Usage: ``python scripts/table1_readme.py docs/results/table1`` (prints Markdown). Only
 finished runs (``eval.json``) count; a stacked task's CPU time is its process's, shared by
@@ -10,6 +11,7 @@ its seeds, so it is counted once per task.
 """
 
 import argparse
+import csv
 import json
 from pathlib import Path
 import statistics
@@ -18,6 +20,44 @@ from qrl_nav.results.runs import find_runs
 from qrl_nav.results.table import beside_paper, markdown, paper_table, table_rows
 
 FAMILIES = {'q': 'quantum (q_*)', 'h': 'hybrid (h_*)', 'c': 'classical (c_*)'}
+
+
+LATE_STEP = 60_000  # "late": the second half of a 120,000-step run
+
+
+def checkpoint_scores(run: Path) -> list[tuple[int, int]]:
+    """(global step, successes out of 10) of each checkpoint's actor, from checkpoint_evals.csv."""
+    if not (run / 'checkpoint_evals.csv').exists():
+        return []  # scripts/table1_results.py has not scored this run's checkpoints yet
+    with open(run / 'checkpoint_evals.csv', newline='') as handle:
+        return [(int(row['global_step']), int(row['successes'])) for row in csv.DictReader(handle)]
+
+
+def steadiness(run_dirs: list[Path]) -> list[str]:
+    """
+    Per cell: how often the late checkpoints' actors solved every test episode.
+
+    Table 1 scores the final actor only; this shows whether a cell's final score is its
+    typical late score or a swing (a cell whose late actors were often 10/10 and whose
+    final actor was not, or the reverse).
+    """
+    cells: dict[tuple[str, str], list[Path]] = {}
+    for run in run_dirs:
+        config = json.loads((run / 'summary.json').read_text())
+        cells.setdefault((config['model'], config['maze']), []).append(run)
+    lines = ['| model | maze | late actors at 10/10 | late actors at 0-2/10 | best late | '
+             'final actors (per seed) |', '|---|---|---:|---:|---|---|']
+    for (model, maze), runs in sorted(cells.items(), key=lambda item: (item[0][1], item[0][0])):
+        late = [score for run in runs for step, score in checkpoint_scores(run)
+                if step >= LATE_STEP]
+        if not late:
+            continue
+        finals = [json.loads((run / 'eval.json').read_text())['successes'] for run in
+                  sorted(runs)]
+        lines.append(f'| {model} | {maze} | {sum(s == 10 for s in late)}/{len(late)} | '
+                     f'{sum(s <= 2 for s in late)}/{len(late)} | {max(late, default=0)}/10 | '
+                     f'{", ".join(f"{f}/10" for f in finals)} |')
+    return lines
 
 
 def family_times(run_dirs: list[Path]) -> list[str]:
@@ -47,7 +87,7 @@ def overhead(sweep: Path) -> str:
     starts = [s['ray_start_s'] for s in state['sessions'] if 'ray_start_s' in s]
     setups = [p['process_s'] - p['train_s'] - p.get('eval_s', 0.0)
               for s in state['sessions'] for t in s['tasks'] for p in t.get('processes', [])
-              if 'train_s' in p]
+              if p.get('train_s') is not None]  # None: not reported (resumed runs)
     text = f'{len(state["sessions"])} session(s); Ray start {min(starts):.1f}-{max(starts):.1f} s'
     if setups:
         text += (f'; per task, process start-up and set-up {statistics.mean(setups):.1f} s '
@@ -66,6 +106,11 @@ def main() -> int:
     print(f'{len(run_dirs)} of {len(paper) * 3} runs finished ({complete} of {len(paper)} '
           f'cells with all three seeds; {len(unfinished)} started and not finished).\n')
     print(markdown(rows))
+    print()
+    print(f'Steadiness: the checkpoint actors from {LATE_STEP:,} steps on (every 10,000 '
+          'steps, 10 test episodes each, the same test as the final actor), pooled over '
+          'seeds.\n')
+    print('\n'.join(steadiness(run_dirs)))
     print()
     print('\n'.join(family_times(run_dirs)))
     print()
