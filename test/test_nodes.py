@@ -240,6 +240,7 @@ class Bus:
         self.queue: list = []
         self.now_s = 0.0
         self.commands = []
+        self.resets = []  # every initialpose the trainer sent (resends included)
 
     def post(self, source: str, messages: dict) -> None:
         if messages is None:
@@ -268,6 +269,7 @@ class Bus:
             self.post('sim', self.sim.command(twist_command(twist.linear.x, twist.angular.z),
                                               stamp_of(msg)))
         elif topic == 'initialpose':
+            self.resets.append(msg)
             pose = msg.pose.pose
             q = pose.orientation
             self.post('sim', self.sim.reset(pose.position.x, pose.position.y,
@@ -574,3 +576,44 @@ def test_trainer_survives_a_restarted_sim_and_stores_only_whole_transitions(tmp_
                            episode_lengths=lengths)
     assert errors['done_mismatches'] == 0, errors
     assert max(errors['obs_error'], errors['next_obs_error'], errors['reward_error']) <= 1e-6
+
+
+def test_a_test_episode_cut_short_by_a_restarted_sim_is_run_again_from_its_start(tmp_path):
+    """learn: false counts complete episodes only, and repeats the interrupted start pose."""
+    from qrl_nav.nodes.topic_trainer import StartPoses
+    from sim_node.node import Simulator
+
+    config = TrainConfig(model='c_7_7', maze='3x3', seed=6, steps=10_000, max_episode_steps=30,
+                         ddpg=DDPGConfig(buffer_size=500))
+    logs = []
+    sims = [Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True)]
+    agent = make_agent(cmd_type='twist_stamped', lockstep=True, exploration_noise=0.0)
+    trainer = TopicTrainer(config, tmp_path, FEATURES, answer_timeout_s=0.05, log=logs.append,
+                           learn=False, max_episodes=3,
+                           start_poses=StartPoses('3x3', 0.05, 0.05, 1000))
+    bus = Bus(sims[0], agent, trainer, seed=5)
+    try:
+        bus.post('sim', sims[0].reset(0.5, 0.5, 0.0))
+        bus.run(until=lambda: trainer.episode == 1 and trainer.state in ('act', 'step')
+                and trainer.tracker.steps >= 4)
+        sims.append(Simulator('3x3', 360, 5.0, 0.5, DRIVE, lockstep=True))
+        bus.sim = sims[-1]
+        bus.post('sim', sims[-1].reset(0.5, 0.5, 0.0))
+        bus.run()
+    finally:
+        for sim in sims:
+            sim.close()
+    expected = StartPoses('3x3', 0.05, 0.05, 1000)
+    starts = [expected.next() for _ in range(3)]
+    rows = list(csv.DictReader((tmp_path / 'episodes.csv').open()))
+    assert len(rows) == 4 and trainer.restarts == 1  # three complete, one cut short
+    assert [result['interrupted'] for result in trainer.results] == [False, True, False, False]
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['episodes'] == 3 and summary['interrupted_episodes'] == 1
+    complete = [r for r in trainer.results if not r['interrupted']]
+    assert summary['successes'] == sum(r['success'] for r in complete)
+    assert summary['reward_mean'] == pytest.approx(np.mean([r['return'] for r in complete]),
+                                                   abs=1e-4)
+    # The episode after the cut starts where the cut one did: the second start drawn.
+    xs = [round(msg.pose.pose.position.x, 9) for msg in bus.resets]
+    assert list(dict.fromkeys(xs)) == [round(x, 9) for x, _, _ in starts]

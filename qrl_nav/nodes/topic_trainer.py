@@ -40,13 +40,17 @@ episode ends race-free: for each observation ``S`` it sends exactly one answer, 
    had, neither success nor collision), the action sent to the old simulator is dropped
    (its transition never completed, so it was never stored), and the trainer resets the
    new one. Every stored transition is one simulator's (s, a, r, s'), and none is lost.
+   An interrupted episode is not a complete one: ``episodes`` and the summary's
+   successes, return and steps count complete episodes only, and with ``learn: false``
+   the interrupted test episode is run again from its own start pose, so an evaluation
+   over topics tests the same starts as the in-process one.
    A restarted agent_node needs nothing: sim_node resends the unanswered observation and
    the new agent answers it.
 
 With ``learn: false`` the node only runs episodes (evaluation, the demo): it forwards
 agent_node's commands unchanged, resets at episode ends, records the bag and
-``episodes.csv``, sends no weights, and stops after ``episodes`` episodes (0: after
-``steps`` steps), writing ``summary.json`` with successes, mean return and steps. Its
+``episodes.csv``, sends no weights, and stops after ``episodes`` complete episodes (0:
+after ``steps`` steps), writing ``summary.json`` with successes, mean return and steps. Its
 episodes start where the in-process evaluation's do (:class:`StartPoses`): the maze start
 plus a uniform offset of ``eval_start_noise_m`` / ``eval_start_noise_yaw_rad`` drawn from
 ``eval_seed``, so N deterministic episodes are N different trajectories, the same N as
@@ -125,6 +129,7 @@ class TopicTrainer(Learning):
         # None: every episode starts at the maze start (training).
         self.start_poses = start_poses
         self.next_pose: tuple[float, float, float] | None = None
+        self.episode_pose: tuple[float, float, float] | None = None  # the running episode's
         self.learn = learn
         self.max_episodes = int(max_episodes)
         self.results: list[dict] = []
@@ -220,6 +225,8 @@ class TopicTrainer(Learning):
                  + 'resetting')
         if steps:
             self._end_episode(None)
+            if not self.learn:  # a test episode cut short is run again from its start
+                self.next_pose = self.episode_pose
         # Forget the old simulator's stamps: the new one counts from zero again.
         self.completed_stamp_ns, self.latest_stamp_ns = -1, stamp
         for by_stamp in (self.scans, self.odoms, self.proposals):
@@ -256,7 +263,8 @@ class TopicTrainer(Learning):
         observation = Observation(stamp, features, pose, collided)
         if self.state == 'reset':
             self.tracker.start(observation)
-            self.next_pose = None  # this episode has its start; the next draws anew
+            # this episode has its start; the next draws anew
+            self.episode_pose, self.next_pose = self.next_pose, None
             self.episode_return = 0.0
             self.state = 'act'
             return (self._weights_message() if self.learn else {}) | self._maybe_act(now_s)
@@ -341,7 +349,7 @@ class TopicTrainer(Learning):
         if transition.terminated or transition.truncated:
             self._end_episode(transition)
             self.state = 'reset'
-            done = done or 0 < self.max_episodes <= self.episode
+            done = done or 0 < self.max_episodes <= self.complete_episodes()
         if done:
             self.finish()
         return out
@@ -352,13 +360,18 @@ class TopicTrainer(Learning):
         collision = bool(transition and transition.collision)
         row = self.end_episode(self.episode_return, self.tracker.steps, success, collision)
         self.results.append({'return': row['return'], 'steps': row['steps'],
-                             'success': success, 'collision': collision})
+                             'success': success, 'collision': collision,
+                             'interrupted': transition is None})
         self.log(f'episode {self.episode}: return {self.episode_return:.2f}, '
                  f'{self.tracker.steps} steps, success {success}, '
                  f'step {self.global_step}/{self.config.steps}'
                  + ('' if transition else ', interrupted'))
         if self.learn and self.checkpoint_due():
             self.save_checkpoint()
+
+    def complete_episodes(self) -> int:
+        """Episodes that ended by the episode rule (success, collision or time limit)."""
+        return self.episode - sum(result['interrupted'] for result in self.results)
 
     def finish(self) -> None:
         """Write the checkpoint, policy (learning) and summary; stop answering."""
@@ -367,10 +380,13 @@ class TopicTrainer(Learning):
         self.close()
         if self.learn:
             self.save_checkpoint()
-        successes = [r for r in self.results if r['success']]
-        returns = [r['return'] for r in self.results]
+        complete = [r for r in self.results if not r['interrupted']]
+        successes = [r for r in complete if r['success']]
+        returns = [r['return'] for r in complete]
         self.write_results({
             'model': self.config.model if self.learn else None,
+            'episodes': self.complete_episodes(),
+            'interrupted_episodes': len(self.results) - len(complete),
             'successes': len(successes),
             'reward_mean': round(float(np.mean(returns)), 4) if returns else None,
             'steps_mean': (round(float(np.mean([r['steps'] for r in successes])), 2)
@@ -383,7 +399,7 @@ class TopicTrainer(Learning):
 
     def save_checkpoint(self) -> None:
         """Everything to resume: learner, buffer, RNGs, counters (at an episode end)."""
-        super().save_checkpoint({'source': 'trainer_node'})
+        super().save_checkpoint({'source': 'trainer_node', 'results': self.results})
 
     def load_checkpoint(self) -> None:
         state = self.run_dir.load_checkpoint()
@@ -395,6 +411,7 @@ class TopicTrainer(Learning):
             raise CheckpointError(f'{path}: run is finished ({state["global_step"]} of '
                                   f'{self.config.steps} steps); raise the steps parameter')
         self.restore(state)
+        self.results = list(state.get('results', []))  # absent in checkpoints before 2026-12-15
         self.log(f'resuming {self.out_dir} at step {self.global_step}, episode {self.episode}')
 
 
