@@ -6,6 +6,7 @@ The parts of rclpy's parameter services (``SERVICE_PARTS``) are registered with 
 from their ``.msg`` text; their hashes are also pinned to what Jazzy itself announces.
 """
 
+import array
 import itertools
 import json
 from pathlib import Path
@@ -224,12 +225,15 @@ def test_encode_equals_cyclonedds_serialize(type_name):
     assert encode(default) == dds_msgs.to_lists(default).serialize(use_version_2=False)
 
 
-def test_encode_takes_numpy_floats_as_cyclonedds_takes_their_lists():
+def test_encode_takes_numpy_and_array_floats_as_cyclonedds_takes_their_lists():
     ranges = np.array([0.1, 1e-3, np.inf, -np.inf, np.nan, 3.4e38], dtype=np.float64)
-    for array in (ranges, ranges.astype(np.float32), ranges[::2], ranges[:0]):
-        scan = dds_msgs.LaserScan(ranges=array, intensities=array[:1])
-        reference = dds_msgs.LaserScan(ranges=array.tolist(), intensities=array[:1].tolist())
+    for values in (ranges, ranges.astype(np.float32), ranges[::2], ranges[:0]):
+        scan = dds_msgs.LaserScan(ranges=values, intensities=values[:1])
+        reference = dds_msgs.LaserScan(ranges=values.tolist(), intensities=values[:1].tolist())
         assert encode(scan) == reference.serialize(use_version_2=False)
+    as_array = dds_msgs.LaserScan(ranges=array.array('f', ranges.astype(np.float32).tobytes()))
+    assert encode(as_array) == dds_msgs.LaserScan(ranges=ranges.astype(np.float32).tolist()
+                                                  ).serialize(use_version_2=False)
     covariance = np.arange(36, dtype=np.float64)
     odom = dds_msgs.Odometry(pose=dds_msgs.PoseWithCovariance(covariance=covariance))
     assert encode(odom) == dds_msgs.to_lists(odom).serialize(use_version_2=False)

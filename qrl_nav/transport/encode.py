@@ -11,13 +11,17 @@ a LaserScan and an Odometry, most of sim_node's serialisation time per lockstep 
   of the 4-byte encapsulation, and that padding depends only on the offset mod 8 where the
   run starts, so each run has eight precompiled formats and picks one at run time;
 - a ``float32[]`` or ``float64[]`` given as a numpy array is cast in one call (no
-  ``tolist``), any other sequence is packed element by element as cyclonedds does.
+  ``tolist``), an ``array.array`` of the field's own type code (what rclpy's messages
+  hold, and sim_node's scan) is copied as it is, any other sequence is packed element by
+  element as cyclonedds does.
 
 The bytes equal cyclonedds' own for every type (``test/test_encode.py``), so readers,
 bags and the type hashes do not change.
 """
 
+import array
 import struct
+import sys
 
 import numpy as np
 
@@ -29,6 +33,7 @@ CODES = {'bool': '?', 'byte': 'B', 'char': 'B', 'int8': 'b', 'uint8': 'B', 'int1
          'float32': 'f', 'float64': 'd'}
 SIZES = {code: struct.calcsize(code) for code in CODES.values()}
 NUMPY_FLOATS = {'f': np.dtype('<f4'), 'd': np.dtype('<f8')}
+LITTLE_ENDIAN = sys.byteorder == 'little'  # array.array holds native byte order
 _UINT32 = struct.Struct('<I')
 _ZEROS = bytes(8)
 
@@ -83,6 +88,8 @@ def _primitive_sequence(out: bytearray, value, code: str, bound: int, name: str)
             if not np.array_equal(np.isfinite(value), np.isfinite(cast)):
                 raise OverflowError(f'{name}: a value too large for float32')
         out += cast.tobytes()
+    elif isinstance(value, array.array) and value.typecode == code and LITTLE_ENDIAN:
+        out += value.tobytes()
     else:
         out += struct.pack(f'<{count}{code}', *value)
 
