@@ -97,8 +97,8 @@ def _primitive_sequence(out: bytearray, value, code: str, bound: int, name: str)
 class _Generator:
     """Write the source of one type's encoder: runs of fixed fields, then calls."""
 
-    def __init__(self, type_name: str, constants: dict) -> None:
-        self.type_name, self.constants = type_name, constants
+    def __init__(self, constants: dict) -> None:
+        self.constants = constants  # the generated code's globals: formats go in here
         self.lines: list[str] = []
         self.run: list[tuple[str, int, str]] = []  # (code, count, argument expression)
 
@@ -178,7 +178,7 @@ def _compile_all() -> dict[str, object]:
                  '_primitive_sequence': _primitive_sequence}
     sources = []
     for type_name in MSG_DEFINITIONS:
-        generator = _Generator(type_name, namespace)
+        generator = _Generator(namespace)
         generator.fields(type_name, 'msg', '')
         generator.flush()
         body = '\n    '.join(generator.lines or ['pass'])
