@@ -267,3 +267,14 @@ def test_shipped_policies_reach_the_goal_above_t2(name, capsys):
     result = json.loads(capsys.readouterr().out)
     assert result['successes'] == 3
     assert result['reward_mean'] > THRESHOLDS[result['maze']][1]
+
+
+def test_progress_bar_stays_out_of_a_log_file(tmp_path):
+    """Without a terminal (a pipe, a file), no progress bar: no carriage-return flood."""
+    args = [arg for arg in TINY if arg != '--quiet']
+    process = qrl_nav('train', *args, '--steps', '300', '--no-eval',
+                      '--out', str(tmp_path / 'run'))
+    stdout, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr
+    assert '\r' not in stdout + stderr and 'step/s' not in stderr
+    assert 'trained 300 steps' in stdout

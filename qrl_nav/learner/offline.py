@@ -162,7 +162,9 @@ def train_from_bags(config, bags: list[str], out_dir: str | Path, progress: bool
     with open(run.path / 'updates.csv', 'w') as log:
         log.write('update,qf1_loss,actor_loss\n')
         metrics = {}
-        for update in tqdm(range(1, config.steps + 1), disable=not progress, unit='update'):
+        # disable=None: tqdm stays quiet where stderr is not a terminal (no \r flood in logs)
+        for update in tqdm(range(1, config.steps + 1), disable=None if progress else True,
+                           unit='update'):
             metrics.update(learner.update(buffer.sample(config.ddpg.batch_size, rng)))
             if update % 100 == 0 or update == config.steps:
                 log.write(f'{update},{metrics["losses/qf1_loss"]:.6g},'

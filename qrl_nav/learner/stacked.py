@@ -126,8 +126,9 @@ class StackedTrainer:
 
         config, trainers = self.config, self.trainers
         seeds = ','.join(str(t.config.seed) for t in trainers)
-        bar = tqdm(total=config.steps, disable=not progress, unit='step', dynamic_ncols=True,
-                   desc=f'{config.model} {config.maze} seeds {seeds}')
+        # disable=None: tqdm stays quiet where stderr is not a terminal (no \r flood in logs)
+        bar = tqdm(total=config.steps, disable=None if progress else True, unit='step',
+                   dynamic_ncols=True, desc=f'{config.model} {config.maze} seeds {seeds}')
         for trainer in trainers:
             trainer.begin()
         try:

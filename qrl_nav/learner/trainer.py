@@ -38,8 +38,10 @@ class Trainer(Learning):
         from tqdm import tqdm
 
         config = self.config
-        bar = tqdm(total=config.steps, initial=self.global_step, disable=not progress,
-                   unit='step', dynamic_ncols=True, desc=f'{config.model} {config.maze}')
+        # disable=None: tqdm stays quiet where stderr is not a terminal (no \r flood in logs)
+        bar = tqdm(total=config.steps, initial=self.global_step,
+                   disable=None if progress else True, unit='step', dynamic_ncols=True,
+                   desc=f'{config.model} {config.maze}')
         self.begin()
         try:
             while self.global_step < config.steps:
