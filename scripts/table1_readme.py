@@ -11,53 +11,22 @@ its seeds, so it is counted once per task.
 """
 
 import argparse
-import csv
 import json
 from pathlib import Path
 import statistics
 
 from qrl_nav.results.runs import find_runs
-from qrl_nav.results.table import beside_paper, markdown, paper_table, table_rows
+from qrl_nav.results.table import (
+    LATE_STEP,
+    beside_paper,
+    markdown,
+    paper_table,
+    steadiness_markdown,
+    steadiness_rows,
+    table_rows,
+)
 
 FAMILIES = {'q': 'quantum (q_*)', 'h': 'hybrid (h_*)', 'c': 'classical (c_*)'}
-
-
-LATE_STEP = 60_000  # "late": the second half of a 120,000-step run
-
-
-def checkpoint_scores(run: Path) -> list[tuple[int, int]]:
-    """(global step, successes out of 10) of each checkpoint's actor, from checkpoint_evals.csv."""
-    if not (run / 'checkpoint_evals.csv').exists():
-        return []  # scripts/table1_results.py has not scored this run's checkpoints yet
-    with open(run / 'checkpoint_evals.csv', newline='') as handle:
-        return [(int(row['global_step']), int(row['successes'])) for row in csv.DictReader(handle)]
-
-
-def steadiness(run_dirs: list[Path]) -> list[str]:
-    """
-    Per cell: how often the late checkpoints' actors solved every test episode.
-
-    Table 1 scores the final actor only; this shows whether a cell's final score is its
-    typical late score or a swing (a cell whose late actors were often 10/10 and whose
-    final actor was not, or the reverse).
-    """
-    cells: dict[tuple[str, str], list[Path]] = {}
-    for run in run_dirs:
-        config = json.loads((run / 'summary.json').read_text())
-        cells.setdefault((config['model'], config['maze']), []).append(run)
-    lines = ['| model | maze | late actors at 10/10 | late actors at 0-2/10 | best late | '
-             'final actors (per seed) |', '|---|---|---:|---:|---|---|']
-    for (model, maze), runs in sorted(cells.items(), key=lambda item: (item[0][1], item[0][0])):
-        late = [score for run in runs for step, score in checkpoint_scores(run)
-                if step >= LATE_STEP]
-        if not late:
-            continue
-        finals = [json.loads((run / 'eval.json').read_text())['successes'] for run in
-                  sorted(runs)]
-        lines.append(f'| {model} | {maze} | {sum(s == 10 for s in late)}/{len(late)} | '
-                     f'{sum(s <= 2 for s in late)}/{len(late)} | {max(late, default=0)}/10 | '
-                     f'{", ".join(f"{f}/10" for f in finals)} |')
-    return lines
 
 
 def family_times(run_dirs: list[Path]) -> list[str]:
@@ -110,7 +79,8 @@ def main() -> int:
     print(f'Steadiness: the checkpoint actors from {LATE_STEP:,} steps on (every 10,000 '
           'steps, 10 test episodes each, the same test as the final actor), pooled over '
           'seeds.\n')
-    print('\n'.join(steadiness(run_dirs)))
+    scored = [run for run in run_dirs if (run / 'checkpoint_evals.csv').is_file()]
+    print(steadiness_markdown(steadiness_rows(scored)))
     print()
     print('\n'.join(family_times(run_dirs)))
     print()

@@ -153,3 +153,29 @@ def test_paper_figures_from_a_sweep(tmp_path, capsys):
     with pytest.raises(ConfigError, match='no run of the figures'):
         paper_figures([write_run(tmp_path / 'other', 'c_5_5', '3x3', 1, None, [1.0])],
                       tmp_path / 'none', window=5)
+
+
+def write_checkpoint_scores(run: Path, scores: list[int]) -> None:
+    lines = ['global_step,successes,episodes,reward_mean,reward_std,steps_mean,steps_std']
+    lines += [f'{(i + 1) * 10_000},{s},10,0.0,0.0,,' for i, s in enumerate(scores)]
+    (run / 'checkpoint_evals.csv').write_text('\n'.join(lines) + '\n')
+
+
+def test_steadiness_pools_the_late_checkpoints_of_every_seed(tmp_path, capsys):
+    finals = {1: ALL, 2: NONE}
+    late = {1: [0, 0, 10, 10, 10, 10, 10, 10, 10, 10, 10, 10],  # steady
+            2: [0, 10, 10, 10, 10, 10, 10, 10, 9, 1, 2, 0]}  # swung at the end
+    for seed in (1, 2):
+        write_checkpoint_scores(write_run(tmp_path, 'q_8_5', '3x3', seed, finals[seed]),
+                                late[seed])
+    assert main(['table', str(tmp_path), '--steadiness', '--json']) == 0
+    (row,) = json.loads(capsys.readouterr().out)
+    # from 60k on: seed 1 has 7 at 10/10; seed 2 has 60k-80k at 10/10, then 9, 1, 2, 0
+    assert row == {'model': 'q_8_5', 'maze': '3x3', 'seeds': [1, 2], 'late': 14,
+                   'late_all': 10, 'late_few': 3, 'best_late': 10, 'finals': [10, 0],
+                   'episodes': 10}
+    assert main(['table', str(tmp_path), '--steadiness']) == 0
+    assert '| q_8_5 | 3x3 | 10/14 | 3/14 | 10/10 | 10/10, 0/10 |' in capsys.readouterr().out
+    (tmp_path / 'q_8_5_3x3_s2' / 'checkpoint_evals.csv').unlink()
+    assert main(['table', str(tmp_path), '--steadiness']) == 2
+    assert 'no checkpoint_evals.csv (qrl-nav evaluate --run' in capsys.readouterr().err

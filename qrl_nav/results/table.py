@@ -9,6 +9,11 @@ paper's values (``paper_table1.csv``) and whether we are above, level with or be
 paper, decided on the success rate alone: ours successes / episodes against the paper's
 successes / 30 (so 10/10 is level with 30/30, and 3/10 with 9/30); reward and steps are
 shown, not compared, as their spread over episodes makes small differences noise.
+
+With ``--steadiness`` it prints, per cell, how the late checkpoints' actors scored
+(``checkpoint_evals.csv``, written by ``qrl-nav evaluate --run DIR --checkpoints``): Table 1
+tests the final actor only, and this says whether a final score is the cell's typical
+late score or one draw of an actor that swings between checkpoints.
 """
 
 import argparse
@@ -26,6 +31,8 @@ PAPER_EPISODES = 30
 """Test episodes per cell in the paper: seeds 1, 2, 3 x 10 runs."""
 
 STAT_KEYS = ('successes', 'reward_mean', 'reward_std', 'steps_mean', 'steps_std')
+LATE_STEP = 60_000
+"""Checkpoints from here on are "late": the second half of a 120,000-step run."""
 
 
 def table_rows(run_dirs: list[str]) -> list[dict]:
@@ -60,6 +67,62 @@ def table_rows(run_dirs: list[str]) -> list[dict]:
                      'reward_mean': reward_mean, 'reward_std': reward_var ** 0.5,
                      'steps_mean': steps_mean, 'steps_std': steps_std})
     return rows
+
+
+def checkpoint_scores(run_dir: str | Path) -> list[tuple[int, int, int]]:
+    """Return (global step, successes, episodes) of each checkpoint's actor of a run."""
+    path = Path(run_dir) / 'checkpoint_evals.csv'
+    if not path.is_file():
+        raise ConfigError(f'{run_dir}: no checkpoint_evals.csv (qrl-nav evaluate --run '
+                          f'{run_dir} --checkpoints writes it)')
+    with open(path, newline='') as handle:
+        return [(int(row['global_step']), int(row['successes']), int(row['episodes']))
+                for row in csv.DictReader(handle)]
+
+
+def steadiness_rows(run_dirs: list[str | Path], late_step: int = LATE_STEP) -> list[dict]:
+    """
+    Per (model, maze): the late checkpoint actors that passed every or almost no test.
+
+    :param run_dirs: finished runs with ``checkpoint_evals.csv`` and ``eval.json``
+    :param late_step: checkpoints at or after this global step count
+    :return: one dict per cell: ``model``, ``maze``, ``seeds``, ``late`` (checkpoints
+        pooled over seeds), ``late_all`` (scoring every test episode), ``late_few``
+        (at most a fifth), ``best_late`` (most successes, with its ``episodes``),
+        ``finals`` (each seed's final successes, by seed) and ``episodes``
+    """
+    from qrl_nav.learner.config import TrainConfig
+
+    groups: dict[tuple[str, str], list[tuple[int, Path]]] = {}
+    for run_dir in run_dirs:
+        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
+        groups.setdefault((config.model, config.maze), []).append((config.seed, Path(run_dir)))
+    rows = []
+    for (model, maze), runs in sorted(groups.items()):
+        runs.sort()
+        late = [(successes, episodes) for _, run in runs
+                for step, successes, episodes in checkpoint_scores(run) if step >= late_step]
+        finals = [json.loads((run / 'eval.json').read_text()) for _, run in runs]
+        rows.append({'model': model, 'maze': maze, 'seeds': [seed for seed, _ in runs],
+                     'late': len(late), 'late_all': sum(s == n for s, n in late),
+                     'late_few': sum(5 * s <= n for s, n in late),
+                     'best_late': max((s for s, _ in late), default=None),
+                     'finals': [final['successes'] for final in finals],
+                     'episodes': finals[0]['episodes']})
+    return rows
+
+
+def steadiness_markdown(rows: list[dict], late_step: int = LATE_STEP) -> str:
+    """Return the steadiness rows as a Markdown table."""
+    lines = [f'| model | maze | actors from {late_step // 1000}k at every test | at most a '
+             'fifth | best late | final actors (per seed) |', '|---|---|---:|---:|---|---|']
+    for row in rows:
+        n = row['episodes']
+        best = '' if row['best_late'] is None else f'{row["best_late"]}/{n}'
+        finals = ', '.join(f'{final}/{n}' for final in row['finals'])
+        lines.append(f'| {row["model"]} | {row["maze"]} | {row["late_all"]}/{row["late"]} | '
+                     f'{row["late_few"]}/{row["late"]} | {best} | {finals} |')
+    return '\n'.join(lines)
 
 
 def mixed_settings(run_dirs: list[str | Path]) -> dict[tuple[str, str], list[str]]:
@@ -167,6 +230,10 @@ def run_table(args: argparse.Namespace) -> int:
         raise ConfigError(f'{" ".join(args.runs)}: no finished run (eval.json) to tabulate')
     for (model, maze), keys in sorted(mixed_settings(run_dirs).items()):
         print(f'warning: {model} {maze} pools runs that differ in {keys}', file=sys.stderr)
+    if args.steadiness:
+        rows = steadiness_rows(run_dirs)
+        print(json.dumps(rows) if args.json else steadiness_markdown(rows))
+        return 0
     rows = table_rows(run_dirs)
     if args.paper:
         paper = paper_table()
@@ -197,4 +264,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     table.add_argument('--json', action='store_true',
                        help='a JSON list, one object per (model, maze)')
     table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')
+    table.add_argument('--steadiness', action='store_true',
+                       help=f'instead: per cell, how the checkpoint actors from '
+                            f'{LATE_STEP:,} steps on scored (checkpoint_evals.csv), beside '
+                            "each seed's final actor")
     table.set_defaults(func=run_table)
