@@ -24,6 +24,8 @@ REPO = Path(__file__).resolve().parent.parent
 class Processes:
     """Children of one test, with their output in files; all killed at the end."""
 
+    log_suffix = '.err'  # the files ``logs`` shows when a wait fails
+
     def __init__(self, env: dict, log_dir: Path) -> None:
         self.env, self.log_dir = env, log_dir
         self.children: dict[str, subprocess.Popen] = {}
@@ -46,7 +48,7 @@ class Processes:
 
     def logs(self) -> str:
         return '\n'.join(f'--- {path.name}\n{path.read_text()[-3000:]}'
-                         for path in sorted(self.log_dir.glob('*.err')))
+                         for path in sorted(self.log_dir.glob(f'*{self.log_suffix}')))
 
     def wait(self, name: str, timeout_s: float) -> int:
         try:

@@ -29,11 +29,11 @@ import sys
 import textwrap
 import time
 
+from node_processes import REPO, Processes, wait_for
 import numpy as np
 import pytest
 import yaml
 
-REPO = Path(__file__).resolve().parent.parent
 ROS_SETUP = Path('/opt/ros/jazzy/setup.bash')
 LOOPBACK_CONFIG = REPO / 'qrl_nav' / 'config' / 'cyclonedds_loopback.xml'
 pytestmark = [
@@ -88,13 +88,15 @@ def ros(workspace, tmp_path, request):
     processes.kill_all()
 
 
-class Ros:
+class Ros(Processes):
     """Children of one test, each in its own process group, with their output in files."""
 
+    log_suffix = '.log'  # stdout and stderr together, as a shell shows them
+
     def __init__(self, env: dict, ws: Path, log_dir: Path) -> None:
-        self.env, self.ws, self.log_dir = env, ws, log_dir
+        super().__init__(env, log_dir)
+        self.ws = ws
         log_dir.mkdir()
-        self.children: dict[str, subprocess.Popen] = {}
 
     def start(self, name: str, *argv: str, **env) -> subprocess.Popen:
         """Start ``argv`` (e.g. ``'ros2', 'run', ...``) in a new session, as from a shell."""
@@ -111,16 +113,6 @@ class Ros:
 
     def log(self, name: str) -> str:
         return (self.log_dir / f'{name}.log').read_text()
-
-    def logs(self) -> str:
-        return '\n'.join(f'--- {path.name}\n{path.read_text()[-3000:]}'
-                         for path in sorted(self.log_dir.glob('*.log')))
-
-    def wait(self, name: str, timeout_s: float) -> int:
-        try:
-            return self.children[name].wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f'{name} did not finish within {timeout_s} s\n{self.logs()}')
 
     def interrupt(self, name: str, timeout_s: float = 20.0) -> int:
         """Ctrl-C: SIGINT to the child's process group; return its exit code."""
@@ -149,14 +141,6 @@ class Ros:
             time.sleep(1.0)
         pytest.fail(f'ros2 {" ".join(args)} (rc {result.returncode}) never printed '
                     f'{expect!r}:\n{out}\n{self.logs()}')
-
-
-def wait_for(predicate, timeout_s: float, what: str, ros: Ros) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f'timed out after {timeout_s} s waiting for {what}\n{ros.logs()}')
-        time.sleep(0.2)
 
 
 # -- colcon -----------------------------------------------------------------------------
