@@ -35,20 +35,31 @@ LATE_STEP = 60_000
 """Checkpoints from here on are "late": the second half of a 120,000-step run."""
 
 
-def table_rows(run_dirs: list[str]) -> list[dict]:
-    """Pool the evaluations of runs by (model, maze), as Table 1 pools seeds 1, 2, 3."""
+def cells(run_dirs: list[str | Path]) -> dict[tuple[str, str], list[tuple[object, Path]]]:
+    """Group runs by (model, maze): per cell, sorted, its (TrainConfig, run dir) by seed."""
     from qrl_nav.learner.config import TrainConfig
 
-    groups: dict[tuple[str, str], list[dict]] = {}
+    groups: dict[tuple[str, str], list[tuple[TrainConfig, Path]]] = {}
     for run_dir in run_dirs:
-        eval_path = Path(run_dir) / 'eval.json'
-        if not eval_path.is_file():
-            raise ConfigError(f'{run_dir}: no eval.json (run `qrl-nav train` to the end)')
         config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
-        groups.setdefault((config.model, config.maze), []).append(
-            {'seed': config.seed, **json.loads(eval_path.read_text())})
+        groups.setdefault((config.model, config.maze), []).append((config, Path(run_dir)))
+    return {cell: sorted(runs, key=lambda run: run[0].seed)
+            for cell, runs in sorted(groups.items())}
+
+
+def final_evaluation(run_dir: Path) -> dict:
+    """Return a finished run's eval.json."""
+    eval_path = run_dir / 'eval.json'
+    if not eval_path.is_file():
+        raise ConfigError(f'{run_dir}: no eval.json (run `qrl-nav train` to the end)')
+    return json.loads(eval_path.read_text())
+
+
+def table_rows(run_dirs: list[str]) -> list[dict]:
+    """Pool the evaluations of runs by (model, maze), as Table 1 pools seeds 1, 2, 3."""
     rows = []
-    for (model, maze), evals in sorted(groups.items()):
+    for (model, maze), runs in cells(run_dirs).items():
+        evals = [{'seed': config.seed, **final_evaluation(run)} for config, run in runs]
         # Pool episodes: mean and std over all test episodes of all seeds.
         episodes = sum(e['episodes'] for e in evals)
         successes = sum(e['successes'] for e in evals)
@@ -62,7 +73,7 @@ def table_rows(run_dirs: list[str]) -> list[dict]:
             steps_var = sum((e['steps_std'] ** 2 + (e['steps_mean'] - steps_mean) ** 2)
                             * e['successes'] for e in steps) / successes
             steps_std = steps_var ** 0.5
-        rows.append({'model': model, 'maze': maze, 'seeds': sorted(e['seed'] for e in evals),
+        rows.append({'model': model, 'maze': maze, 'seeds': [e['seed'] for e in evals],
                      'successes': successes, 'episodes': episodes,
                      'reward_mean': reward_mean, 'reward_std': reward_var ** 0.5,
                      'steps_mean': steps_mean, 'steps_std': steps_std})
@@ -88,22 +99,15 @@ def steadiness_rows(run_dirs: list[str | Path], late_step: int = LATE_STEP) -> l
     :param late_step: checkpoints at or after this global step count
     :return: one dict per cell: ``model``, ``maze``, ``seeds``, ``late`` (checkpoints
         pooled over seeds), ``late_all`` (scoring every test episode), ``late_few``
-        (at most a fifth), ``best_late`` (most successes, with its ``episodes``),
+        (at most a fifth), ``best_late`` (most successes; None without late checkpoints),
         ``finals`` (each seed's final successes, by seed) and ``episodes``
     """
-    from qrl_nav.learner.config import TrainConfig
-
-    groups: dict[tuple[str, str], list[tuple[int, Path]]] = {}
-    for run_dir in run_dirs:
-        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml')
-        groups.setdefault((config.model, config.maze), []).append((config.seed, Path(run_dir)))
     rows = []
-    for (model, maze), runs in sorted(groups.items()):
-        runs.sort()
+    for (model, maze), runs in cells(run_dirs).items():
         late = [(successes, episodes) for _, run in runs
                 for step, successes, episodes in checkpoint_scores(run) if step >= late_step]
-        finals = [json.loads((run / 'eval.json').read_text()) for _, run in runs]
-        rows.append({'model': model, 'maze': maze, 'seeds': [seed for seed, _ in runs],
+        finals = [final_evaluation(run) for _, run in runs]
+        rows.append({'model': model, 'maze': maze, 'seeds': [c.seed for c, _ in runs],
                      'late': len(late), 'late_all': sum(s == n for s, n in late),
                      'late_few': sum(5 * s <= n for s, n in late),
                      'best_late': max((s for s, _ in late), default=None),
@@ -127,14 +131,9 @@ def steadiness_markdown(rows: list[dict], late_step: int = LATE_STEP) -> str:
 
 def mixed_settings(run_dirs: list[str | Path]) -> dict[tuple[str, str], list[str]]:
     """Return, per (model, maze), the config keys besides the seed on which its runs differ."""
-    from qrl_nav.learner.config import TrainConfig
-
-    configs: dict[tuple[str, str], list[dict]] = {}
-    for run_dir in run_dirs:
-        config = TrainConfig.from_yaml(Path(run_dir) / 'config.yaml').to_dict()
-        configs.setdefault((config['model'], config['maze']), []).append(config)
     mixed = {}
-    for cell, group in configs.items():
+    for cell, runs in cells(run_dirs).items():
+        group = [config.to_dict() for config, _ in runs]
         keys = sorted(key for key in group[0] if key != 'seed'
                       and any(config[key] != group[0][key] for config in group))
         if keys:
