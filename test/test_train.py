@@ -15,6 +15,7 @@ import torch
 from qrl_nav.cli import main
 from qrl_nav.learner.checkpoint import load_policy
 from qrl_nav.learner.ddpg import flat_parameters
+from qrl_nav.learner.run import cpu_model
 
 TINY = ['--model', 'c_7_7', '--maze', '3x3', '--seed', '3', '--learning-starts', '100',
         '--checkpoint-every', '200', '--quiet']
@@ -87,6 +88,21 @@ def test_smoke_train_writes_a_complete_run(tmp_path, capsys):
     assert 200 <= early['steps'] < 400
     assert main(['plot', str(out), '--out', str(tmp_path / 'curve.png')]) == 0
     assert (tmp_path / 'curve.png').stat().st_size > 1000
+
+
+XEON = ('processor\t: 0\nmodel name\t: Intel(R) Xeon(R) Processor\n'
+        'flags\t\t: fpu sse2 avx avx2 avx512f\n')
+EPYC = 'processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse2 avx avx2\n'
+
+
+def test_a_run_records_the_cpu_type_its_floats_depend_on(tmp_path):
+    # torch's kernels differ between AVX-512 and AVX2, and with them every float of a run
+    assert cpu_model(XEON) == 'Intel(R) Xeon(R) Processor (AVX-512)'
+    assert cpu_model(EPYC) == 'AMD EPYC (AVX2)'
+    assert cpu_model('model name\t: RISC-V board\n') == 'RISC-V board'
+    out = tmp_path / 'run'
+    assert main(['train', *TINY, '--steps', '200', '--no-eval', '--out', str(out)]) == 0
+    assert json.loads((out / 'summary.json').read_text())['machine'].startswith(cpu_model())
 
 
 def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):

@@ -55,8 +55,35 @@ RESUME_KEYS = ('model', 'maze', 'seed', *MODEL_OPTIONS, 'ddpg.actor_loss_clip')
 RECENT_EPISODES = 20  # episodes behind the progress figures
 
 
+def cpu_model(cpuinfo: str | None = None) -> str:
+    """
+    Return the CPU's model name and its widest vector unit, e.g. 'AMD EPYC (AVX2)'.
+
+    Both belong in a run's record: torch's matrix kernels and the C kernels pick their
+    code by the vector unit, so a seed repeats bit for bit only on the same CPU type
+    (a q_8_5 run repeated on AVX2 after AVX-512 differed in the 5th digit from step 5,000).
+
+    :param cpuinfo: the text of /proc/cpuinfo (None: read it)
+    """
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path('/proc/cpuinfo').read_text()
+        except OSError:
+            return platform.processor() or platform.machine()
+    lines = cpuinfo.splitlines()
+    fields = dict(line.split(':', 1) for line in lines if ':' in line)
+    fields = {key.strip(): value.strip() for key, value in fields.items()}
+    flags = fields.get('flags', '').split()
+    vector = next((name for flag, name in (('avx512f', 'AVX-512'), ('avx2', 'AVX2'),
+                                           ('avx', 'AVX'), ('sse2', 'SSE2'))
+                   if flag in flags), None)
+    model = fields.get('model name') or platform.processor() or platform.machine()
+    return f'{model} ({vector})' if vector else model
+
+
 def machine_description() -> str:
-    return (f'{platform.processor() or platform.machine()}, {os.cpu_count()} cores, '
+    """Return the machine a run ran on: CPU, cores, OS, Python and torch versions."""
+    return (f'{cpu_model()}, {platform.machine()}, {os.cpu_count()} cores, '
             f'{platform.system()} {platform.release()}, Python {platform.python_version()}, '
             f'torch {torch.__version__}')
 
