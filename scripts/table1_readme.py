@@ -81,6 +81,10 @@ def main() -> int:
           'seeds.\n')
     scored = [run for run in run_dirs if (run / 'checkpoint_evals.csv').is_file()]
     print(steadiness_markdown(steadiness_rows(scored)))
+    unscored = sorted(run.name for run in run_dirs if run not in scored)
+    if unscored:
+        print(f'\nWithout checkpoint scores (their kept actors did not survive the session '
+              f'that trained them): {", ".join(unscored)}.')
     print()
     print('\n'.join(family_times(run_dirs)))
     print()

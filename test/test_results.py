@@ -176,6 +176,12 @@ def test_steadiness_pools_the_late_checkpoints_of_every_seed(tmp_path, capsys):
                    'episodes': 10}
     assert main(['table', str(tmp_path), '--steadiness']) == 0
     assert '| q_8_5 | 3x3 | 10/14 | 3/14 | 10/10 | 10/10, 0/10 |' in capsys.readouterr().out
+    # a run without checkpoint scores is left out of its cell, and the table says so
     (tmp_path / 'q_8_5_3x3_s2' / 'checkpoint_evals.csv').unlink()
+    assert main(['table', str(tmp_path), '--steadiness']) == 0
+    out, err = capsys.readouterr()
+    assert '| q_8_5 | 3x3 | 7/7 | 0/7 | 10/10 | 10/10 |' in out
+    assert 'skipped 1 run(s) without checkpoint_evals.csv' in err and 'q_8_5_3x3_s2' in err
+    (tmp_path / 'q_8_5_3x3_s1' / 'checkpoint_evals.csv').unlink()
     assert main(['table', str(tmp_path), '--steadiness']) == 2
-    assert 'no checkpoint_evals.csv (qrl-nav evaluate --run' in capsys.readouterr().err
+    assert 'no finished run with checkpoint_evals.csv' in capsys.readouterr().err

@@ -230,7 +230,17 @@ def run_table(args: argparse.Namespace) -> int:
     for (model, maze), keys in sorted(mixed_settings(run_dirs).items()):
         print(f'warning: {model} {maze} pools runs that differ in {keys}', file=sys.stderr)
     if args.steadiness:
-        rows = steadiness_rows(run_dirs)
+        scored = [run for run in run_dirs if (run / 'checkpoint_evals.csv').is_file()]
+        unscored = [run.name for run in run_dirs if run not in scored]
+        if unscored:
+            print(f'skipped {len(unscored)} run(s) without checkpoint_evals.csv (qrl-nav '
+                  f'evaluate --run DIR --checkpoints writes it): {", ".join(unscored)}',
+                  file=sys.stderr)
+        if not scored:
+            raise ConfigError(f'{" ".join(args.runs)}: no finished run with '
+                              'checkpoint_evals.csv (qrl-nav evaluate --run DIR '
+                              '--checkpoints writes it)')
+        rows = steadiness_rows(scored)
         print(json.dumps(rows) if args.json else steadiness_markdown(rows))
         return 0
     rows = table_rows(run_dirs)
