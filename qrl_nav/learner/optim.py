@@ -14,6 +14,11 @@ operations run on the flat segment instead, with the same results.
 
 Module ``state_dict`` and optimiser ``state_dict`` keep their per-tensor layout (the tensors
 are views), so checkpoints read and write as before.
+
+Every weight starts at a 64-byte boundary of its buffer (zeros pad the gaps, and Adam and
+Polyak leave zeros zero), as a tensor of its own would: MKL's matrix products on an AVX2
+CPU round by their operands' alignment, so a weight at any other offset would give other
+floats than CleanRL's separately allocated ones.
 """
 
 import copy
@@ -25,6 +30,7 @@ import torch
 from torch import nn
 from torch.optim.optimizer import _get_scalar_dtype
 
+from qrl_nav.models.batched import ALIGNMENT
 from qrl_nav.models.native import build_and_load, cpu_signature
 
 SOURCE = Path(__file__).resolve().parents[1] / 'models' / 'adam_kernel.c'  # models/*.c ships
@@ -55,13 +61,16 @@ class FlatWeights:
         dtypes = {param.dtype for param in self.params}
         if len(dtypes) != 1:
             raise ValueError(f'FlatWeights: one dtype needed, got {sorted(map(str, dtypes))}')
-        self.data = torch.cat([param.detach().reshape(-1) for param in self.params])
+        self.offsets, size = aligned_offsets(self.params)
+        self.data = self.params[0].new_zeros(size)
+        for param, view in zip(self.params, self.views(self.data), strict=True):
+            view.copy_(param.detach())
         self.grad = torch.zeros_like(self.data)
-        self.segments, offset = [], 0
+        starts = [*self.offsets, size]  # a group spans its weights and their padding
+        self.segments, first = [], 0
         for group in groups:
-            count = sum(param.numel() for param in group)
-            self.segments.append((offset, offset + count))
-            offset += count
+            self.segments.append((starts[first], starts[first + len(group)]))
+            first += len(group)
         self._bind()
 
     def _bind(self) -> None:
@@ -80,16 +89,29 @@ class FlatWeights:
         copied.data = copy.deepcopy(self.data, memo)
         copied.grad = copy.deepcopy(self.grad, memo)
         copied.segments = list(self.segments)
+        copied.offsets = list(self.offsets)
         copied._bind()
         return copied
 
     def views(self, buffer: torch.Tensor) -> list[torch.Tensor]:
         """Return ``buffer`` (of the flat size) cut into the parameters' shapes."""
-        result, offset = [], 0
-        for param in self.params:
-            result.append(buffer[offset:offset + param.numel()].view(param.shape))
-            offset += param.numel()
-        return result
+        return [buffer[offset:offset + param.numel()].view(param.shape)
+                for param, offset in zip(self.params, self.offsets, strict=True)]
+
+
+def aligned_offsets(params: list[torch.Tensor]) -> tuple[list[int], int]:
+    """
+    Return each tensor's start in a flat buffer where each begins on an ALIGNMENT boundary.
+
+    :param params: tensors of one dtype, in buffer order
+    :return: (start offsets in elements, the buffer's size in elements)
+    """
+    step = max(1, ALIGNMENT // params[0].element_size())
+    offsets, offset = [], 0
+    for param in params:
+        offsets.append(offset)
+        offset += -(-param.numel() // step) * step
+    return offsets, offset
 
 
 def soft_update_flat(targets: list[FlatWeights], sources: list[FlatWeights],

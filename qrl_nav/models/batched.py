@@ -12,31 +12,61 @@ multiply-adds (torch's own small-matrix loop), and equals it elsewhere. Which on
 depends on the build, so each product shape is probed once: the batched call where it
 equals the per-network ``mm`` on random data, else a loop of that ``mm`` over the networks.
 Elementwise operations and the batch-axis ``sum`` round alike either way (tested).
+
+Where the matrices lie matters too: on an AVX2 CPU (AMD EPYC, torch 2.13's MKL) ``mm`` and
+``addmm`` round by the alignment of their first operand and of their ``out=`` (off a
+16-byte boundary, other floats than on tensors of their own; AVX-512 Xeons hid this). A
+network's slice of a stack is such a tensor; :func:`_product` copies an operand that
+does not start on a 64-byte boundary (torch's own alignment) and writes into ``out`` in
+place only when it does. The learner's flat buffers start every weight on one
+(``learner/optim.py``).
 """
 
 import torch
 from torch import nn
 
 _PROBES: dict = {}
+ALIGNMENT = 64
+"""Bytes: torch's CPU allocator's alignment, so outputs at it round as fresh ones do."""
+
+
+def _fresh(tensor: torch.Tensor) -> torch.Tensor:
+    """Return the tensor, or an aligned copy where it starts off the boundary (a slice)."""
+    return tensor if tensor.data_ptr() % ALIGNMENT == 0 else tensor.clone()
+
+
+def _product(function, *args: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
+    """
+    Return ``function(*args)`` (mm, addmm, bmm) rounded as on tensors of their own.
+
+    The operands are made aligned (:func:`_fresh`), and ``out``, if given, is written in
+    place only when it is aligned too.
+    """
+    args = tuple(_fresh(arg) for arg in args)
+    if out is None:
+        return function(*args)
+    if out.data_ptr() % ALIGNMENT == 0:
+        return function(*args, out=out)
+    return out.copy_(function(*args))
 
 
 def _forward_batched(x: torch.Tensor, weight: torch.Tensor,
                      bias: torch.Tensor) -> torch.Tensor:
     # (N, B, in) x (N, in, out) + (N, 1, out) -> (N, B, out)
-    return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+    return _product(torch.baddbmm, bias.unsqueeze(1), x, weight.transpose(1, 2))
 
 
 def _forward_loop(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
     out = x.new_empty(x.shape[0], x.shape[1], weight.shape[1])
     for index in range(x.shape[0]):
-        torch.addmm(bias[index], x[index], weight[index].t(), out=out[index])
+        _product(torch.addmm, bias[index], x[index], weight[index].t(), out=out[index])
     return out
 
 
 def _weight_batched(grad: torch.Tensor, x: torch.Tensor,
                     out: torch.Tensor | None = None) -> torch.Tensor:
     # (N, out, B) x (N, B, in) -> (N, out, in)
-    return torch.bmm(grad.transpose(1, 2), x, out=out)
+    return _product(torch.bmm, grad.transpose(1, 2), x, out=out)
 
 
 def _weight_loop(grad: torch.Tensor, x: torch.Tensor,
@@ -44,19 +74,19 @@ def _weight_loop(grad: torch.Tensor, x: torch.Tensor,
     if out is None:
         out = x.new_empty(x.shape[0], grad.shape[2], x.shape[2])
     for index in range(x.shape[0]):
-        torch.mm(grad[index].t(), x[index], out=out[index])
+        _product(torch.mm, grad[index].t(), x[index], out=out[index])
     return out
 
 
 def _input_batched(grad: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
     # (N, B, out) x (N, out, in) -> (N, B, in)
-    return torch.bmm(grad, weight)
+    return _product(torch.bmm, grad, weight)
 
 
 def _input_loop(grad: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
     out = grad.new_empty(grad.shape[0], grad.shape[1], weight.shape[2])
     for index in range(grad.shape[0]):
-        torch.mm(grad[index], weight[index], out=out[index])
+        _product(torch.mm, grad[index], weight[index], out=out[index])
     return out
 
 
@@ -108,7 +138,7 @@ def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.T
     :param bias: (out,), or (N, out)
     """
     if weight.dim() == 2:
-        return torch.addmm(bias, x, weight.t())
+        return _product(torch.addmm, bias, x, weight.t())
     if _batched('forward', x, weight):
         return _forward_batched(x, weight, bias)
     return _forward_loop(x, weight, bias)
@@ -133,7 +163,7 @@ def linear_grads(x: torch.Tensor, weight: torch.Tensor, grad: torch.Tensor, *, w
     stacked = weight.dim() == 3
     if weights:
         if not stacked:
-            grad_weight = torch.mm(grad.t(), x, out=weight_out)
+            grad_weight = _product(torch.mm, grad.t(), x, out=weight_out)
         elif _batched('weight', x, weight):
             grad_weight = _weight_batched(grad, x, out=weight_out)
         else:
@@ -142,7 +172,7 @@ def linear_grads(x: torch.Tensor, weight: torch.Tensor, grad: torch.Tensor, *, w
         grad_bias = torch.sum(grad, 1 if stacked else 0, out=bias_out)
     if input_grad:
         if not stacked:
-            grad_x = torch.mm(grad, weight)
+            grad_x = _product(torch.mm, grad, weight)
         elif _batched('input', x, weight):
             grad_x = _input_batched(grad, weight)
         else:
