@@ -113,6 +113,12 @@ def assert_same_run(ours: Path, reference: Path) -> None:
     expected = scalars(reference)
     assert expected['charts/episodic_return'] and expected['losses/qf1_loss']
     assert scalars(ours) == expected, ours.name
+    # the sweep scored the kept actors while they were on its disk, as evaluate does
+    assert main(['evaluate', '--run', str(reference), '--checkpoints', '--episodes', '2',
+                 '--json']) == 0
+    assert (ours / 'checkpoint_evals.csv').read_text() == \
+        (reference / 'checkpoint_evals.csv').read_text(), ours.name
+    assert len((ours / 'checkpoint_evals.csv').read_text().splitlines()) == 1 + len(policies)
 
 
 def train_references(reference: Path) -> None:

@@ -12,6 +12,7 @@ options), read from its ``config.yaml`` or from the policy file's metadata.
 
 import csv
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -132,8 +133,11 @@ def evaluate_checkpoints(run_dir: str | Path, episodes: int, seed: int | None = 
         config = evaluation_config(actor, metadata, maze, seed, run_dir=run_dir)
         result = evaluate_actor(actor, config, episodes)
         rows.append({'global_step': metadata.get('steps'), **result})
-    with open(Path(run_dir) / 'checkpoint_evals.csv', 'w', newline='') as handle:
+    path = Path(run_dir) / 'checkpoint_evals.csv'
+    partial = path.with_name(path.name + '.tmp')  # a kill mid-write leaves no half table
+    with open(partial, 'w', newline='') as handle:
         writer = csv.DictWriter(handle, CHECKPOINT_EVAL_FIELDS)
         writer.writeheader()
         writer.writerows(rows)
+    os.replace(partial, path)
     return rows

@@ -14,6 +14,11 @@ start a run when its checkout is at another commit than the sweep's):
 | new, one seed | ``train --config <out>/configs/<model>_<maze>.yaml --seed S --out DIR`` |
 | new, stacked seeds | ``train --config ... --seeds S1 S2 ... --out <out>/<model>_<maze>`` |
 | partial | ``train --resume DIR`` (a trained, unevaluated run is only evaluated) |
+| done, kept actors unscored | ``evaluate --run DIR --checkpoints --episodes <eval_episodes>`` |
+
+The last row writes ``checkpoint_evals.csv`` (the test of every kept actor, which
+``qrl-nav table --steadiness`` reads) while the run's ``policies/`` are still on the disk
+that trained it: kept actors are not results to commit, and a session that ends takes them.
 
 Seeds of a stacked task that are not all new run one after another, each resumed alone;
 single and stacked runs are bit-identical, so this changes no result.
@@ -34,15 +39,21 @@ import subprocess
 import sys
 import time
 
+import yaml
+
 from qrl_nav.sweep.state import FileLock, LockBusy, run_phase, stale_files
 
 LOCK_WAIT_S = 60.0
 """How long a task waits for a run's lock (a killed sweep's trainers are dying)."""
 
+DEFAULT_EVAL_EPISODES = 10
+"""Test episodes per kept actor when a run's config does not say (Table 1's number)."""
+
 TAIL_LINES = 15
 """Lines of a failed run's log in its error report."""
 
 LOG_NAME = 'train.log'
+SCORES_NAME = 'checkpoint_evals.csv'
 
 # Runs as `python -c LAUNCHER <task pid> -m qrl_nav.cli ...`: PR_SET_PDEATHSIG (1) = SIGKILL
 # (9) survives the exec, so the trainer dies with the task; a task already dead between
@@ -199,6 +210,43 @@ def run_process(runs: list[dict], args: list[str], locks: dict, out: str) -> tup
     return timings, results
 
 
+def score_command(run: dict) -> list[str] | None:
+    """
+    Return ``qrl-nav evaluate --checkpoints`` for a done run whose kept actors are unscored.
+
+    :param run: {'name', 'dir', ...}
+    :return: the arguments, or None (already scored, or no kept actors)
+    """
+    run_dir = Path(run['dir'])
+    if (run_dir / SCORES_NAME).is_file() or not any((run_dir / 'policies').glob('policy_*.pt')):
+        return None
+    try:
+        episodes = int(yaml.safe_load((run_dir / 'config.yaml').read_text())['eval_episodes'])
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        episodes = DEFAULT_EVAL_EPISODES
+    return ['evaluate', '--run', str(run_dir), '--checkpoints', '--episodes', str(episodes),
+            '--json']
+
+
+def score_run(run: dict, locks: dict, out: str) -> tuple[dict | None, str | None]:
+    """
+    Score a done run's kept actors (see :func:`score_command`).
+
+    :return: (its timings for sweep.json, or None when there was nothing to score; the
+        error, or None)
+    """
+    args = score_command(run)
+    if args is None:
+        return None, None
+    outcome = spawn(args, [locks[run['name']]], [Path(run['dir']) / LOG_NAME], out)
+    timings = {key: value for key, value in outcome.items() if key != 'tail'}
+    timings.update(runs=[run['name']], train_s=None, scored=True)
+    if outcome['returncode'] == 0 and (Path(run['dir']) / SCORES_NAME).is_file():
+        return timings, None
+    return timings, (f'scoring its checkpoints: exit {outcome["returncode"]}: '
+                     + '\n'.join(outcome['tail']))
+
+
 def run_task(task: dict) -> dict:
     """
     Bring every run of a task to its end (see the module docstring).
@@ -238,6 +286,14 @@ def run_task(task: dict) -> dict:
             timings, outcomes = run_process(runs, args, locks, task['out'])
             result['processes'].append(timings)
             result['runs'].update(outcomes)
+        for run in task['runs']:
+            if not result['runs'].get(run['name'], {}).get('ok'):
+                continue
+            timings, error = score_run(run, locks, task['out'])
+            if timings is not None:
+                result['processes'].append(timings)
+            if error is not None:
+                result['runs'][run['name']].update(ok=False, error=error)
     finally:
         for name, lock in locks.items():
             lock.release(remove=result['runs'].get(name, {}).get('ok', False))
