@@ -21,6 +21,7 @@ from qrl_nav.results.table import (
     beside_paper,
     markdown,
     paper_table,
+    split_scored,
     steadiness_markdown,
     steadiness_rows,
     table_rows,
@@ -79,12 +80,11 @@ def main() -> int:
     print(f'Steadiness: the checkpoint actors from {LATE_STEP:,} steps on (every 10,000 '
           'steps, 10 test episodes each, the same test as the final actor), pooled over '
           'seeds.\n')
-    scored = [run for run in run_dirs if (run / 'checkpoint_evals.csv').is_file()]
+    scored, unscored = split_scored(run_dirs)
     print(steadiness_markdown(steadiness_rows(scored)))
-    unscored = sorted(run.name for run in run_dirs if run not in scored)
     if unscored:
         print(f'\nWithout checkpoint scores (their kept actors did not survive the session '
-              f'that trained them): {", ".join(unscored)}.')
+              f'that trained them): {", ".join(sorted(run.name for run in unscored))}.')
     print()
     print('\n'.join(family_times(run_dirs)))
     print()

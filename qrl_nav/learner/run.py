@@ -47,6 +47,7 @@ from qrl_nav.learner.checkpoint import (
 from qrl_nav.learner.config import TrainConfig, build_learner
 from qrl_nav.learner.replay import ReplayBuffer
 from qrl_nav.learner.tensorboard import TensorBoardLog
+from qrl_nav.models.native import cpu_signature
 
 EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'collision',
                   'qf1_loss', 'actor_loss', 'qf1_values', 'wall_s', 'actor_out_of_bounds')
@@ -63,14 +64,10 @@ def cpu_model(cpuinfo: str | None = None) -> str:
     code by the vector unit, so a seed repeats bit for bit only on the same CPU type
     (a q_8_5 run repeated on AVX2 after AVX-512 differed in the 5th digit from step 5,000).
 
-    :param cpuinfo: the text of /proc/cpuinfo (None: read it)
+    :param cpuinfo: /proc/cpuinfo's text (None: its model and flags lines, as the C
+        kernels' build cache reads them)
     """
-    if cpuinfo is None:
-        try:
-            cpuinfo = Path('/proc/cpuinfo').read_text()
-        except OSError:
-            return platform.processor() or platform.machine()
-    lines = cpuinfo.splitlines()
+    lines = (cpu_signature() if cpuinfo is None else cpuinfo).splitlines()
     fields = dict(line.split(':', 1) for line in lines if ':' in line)
     fields = {key.strip(): value.strip() for key, value in fields.items()}
     flags = fields.get('flags', '').split()

@@ -91,6 +91,12 @@ def checkpoint_scores(run_dir: str | Path) -> list[tuple[int, int, int]]:
                 for row in csv.DictReader(handle)]
 
 
+def split_scored(run_dirs: list[Path]) -> tuple[list[Path], list[Path]]:
+    """Return (runs with ``checkpoint_evals.csv``, runs without), each in the given order."""
+    scored = [run for run in run_dirs if (Path(run) / 'checkpoint_evals.csv').is_file()]
+    return scored, [run for run in run_dirs if run not in scored]
+
+
 def steadiness_rows(run_dirs: list[str | Path], late_step: int = LATE_STEP) -> list[dict]:
     """
     Per (model, maze): the late checkpoint actors that passed every or almost no test.
@@ -230,12 +236,11 @@ def run_table(args: argparse.Namespace) -> int:
     for (model, maze), keys in sorted(mixed_settings(run_dirs).items()):
         print(f'warning: {model} {maze} pools runs that differ in {keys}', file=sys.stderr)
     if args.steadiness:
-        scored = [run for run in run_dirs if (run / 'checkpoint_evals.csv').is_file()]
-        unscored = [run.name for run in run_dirs if run not in scored]
+        scored, unscored = split_scored(run_dirs)
         if unscored:
             print(f'skipped {len(unscored)} run(s) without checkpoint_evals.csv (qrl-nav '
-                  f'evaluate --run DIR --checkpoints writes it): {", ".join(unscored)}',
-                  file=sys.stderr)
+                  f'evaluate --run DIR --checkpoints writes it): '
+                  f'{", ".join(run.name for run in unscored)}', file=sys.stderr)
         if not scored:
             raise ConfigError(f'{" ".join(args.runs)}: no finished run with '
                               'checkpoint_evals.csv (qrl-nav evaluate --run DIR '
