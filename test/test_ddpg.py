@@ -115,9 +115,54 @@ def test_parameter_groups_must_cover_every_weight():
 
 @pytest.mark.parametrize('model, clip, manual', [
     ('c_7_7', 'clip', True), ('c_7_7', 'none', True), ('c_7_7', 'straight_through', True),
-    ('c_7_7', 'invert', False), ('q_4_3', 'clip', False)])
-def test_classical_networks_skip_autograd_unless_inverting(model, clip, manual):
+    ('c_7_7', 'invert', False), ('q_4_3', 'clip', True), ('h_4_3', 'none', True),
+    ('q_4_3', 'invert', False)])
+def test_networks_skip_autograd_unless_inverting(model, clip, manual):
     assert learner(model, actor_loss_clip=clip).manual is manual
+
+
+def test_circuits_off_the_kernel_update_by_autograd():
+    actor, critic = build_actor_critic('q_4_3', generator=torch.Generator().manual_seed(0),
+                                       method='blocks')
+    assert not DDPG(actor, critic, DDPGConfig()).manual
+
+
+@pytest.mark.parametrize('model, options, config', [
+    ('q_4_3', {}, {'actor_loss_clip': 'clip'}),
+    ('q_4_3', {'output_weight': 4.0}, {'actor_loss_clip': 'clip'}),
+    ('q_4_3', {'output_weight': 4.0}, {'actor_loss_clip': 'straight_through'}),
+    ('q_4_3', {'output_weight': 4.0}, {'clip_actions': False}),
+    ('q_4_3', {'circuit_actor_output': 'tanh', 'feature_scaling': 'pi'}, {}),
+    ('h_4_3', {'output_weight': 4.0}, {}),
+    ('h_4_3', {'feature_scaling': 'pi'}, {'actor_loss_clip': 'straight_through'}),
+    ('q_8_5', {'circuit_layer0': 'rotations'}, {})])
+def test_circuit_update_without_autograd_is_autograds_to_the_bit(model, options, config):
+    """Four updates of the cached forward and backward against the autograd path."""
+    options = dict(options)
+    output_weight = options.pop('output_weight', None)
+    learners = []
+    for manual in (True, False):
+        actor, critic = build_actor_critic(model, generator=torch.Generator().manual_seed(3),
+                                           **options)
+        if output_weight is not None:  # w <Z> leaves the bounds: the clip acts
+            with torch.no_grad():
+                actor.output_weights.fill_(output_weight)
+        ddpg = DDPG(actor, critic, DDPGConfig(policy_frequency=1, **config))
+        assert ddpg.manual
+        ddpg.manual = manual
+        learners.append(ddpg)
+    for step in range(4):
+        batch = fixed_batch(size=(64, 48, 64, 64)[step], seed=step)
+        ours, theirs = (ddpg.update(batch) for ddpg in learners)
+        assert ours == theirs, step
+    for name in ('actor', 'qf1', 'actor_target', 'qf1_target'):
+        for key, value in getattr(learners[1], name).state_dict().items():
+            assert torch.equal(getattr(learners[0], name).state_dict()[key], value), (name, key)
+    for key in ('actor_optimizer', 'q_optimizer'):
+        theirs = getattr(learners[1], key).state_dict()['state']
+        for index, moments in getattr(learners[0], key).state_dict()['state'].items():
+            for name, value in moments.items():
+                assert torch.equal(value, theirs[index][name]), (key, index, name)
 
 
 def test_mean_gradient_is_one_over_the_count_in_the_values_dtype(monkeypatch):

@@ -186,11 +186,12 @@ class DDPG:
 
     Each network's weights are views of one flat buffer
     (:class:`qrl_nav.learner.optim.FlatWeights`), so an Adam step is one C kernel call per
-    parameter group and the soft updates one ``lerp_``. Classical networks
-    (``forward_cached`` and ``backward_cached``) are updated without autograd, by their own
-    backward pass of autograd's operations; circuit and hybrid networks by autograd, their
-    gradients copied into the flat buffer in one call. Either way the weights after an update
-    are CleanRL's lines' to the bit (test/test_ddpg.py).
+    parameter group and the soft updates one ``lerp_``. Networks with ``forward_cached`` and
+    ``backward_cached`` (MLPs; circuits and hybrids on the C kernel) are updated without
+    autograd, by their own backward pass of autograd's operations; others, and the
+    'invert' actor loss, by autograd, their gradients copied into the flat buffer in one
+    call. Either way the weights after an update are CleanRL's lines' to the bit
+    (test/test_ddpg.py).
     """
 
     def __init__(self, actor: nn.Module, critic: nn.Module, config: DDPGConfig) -> None:
@@ -207,9 +208,9 @@ class DDPG:
         # networks would drift from single ones; this Adam is torch's single-tensor one
         self.actor_optimizer = Adam(groups['actor'], flat=self.flat['actor'])
         self.q_optimizer = Adam(groups['qf1'], flat=self.flat['qf1'])
-        # Classical networks skip autograd; a tanh actor never leaves its bounds, so the
-        # actor-loss treatments that are the identity inside them ('invert' is not) agree.
-        self.manual = (all(hasattr(module, 'forward_cached') for module in (actor, critic))
+        # Networks with a cached forward and backward (MLPs, circuits on the C kernel) skip
+        # autograd; 'invert' keeps its autograd node.
+        self.manual = (all(_runs_cached(module) for module in (actor, critic))
                        and config.actor_loss_clip != 'invert')
         self.updates = 0
 
@@ -286,7 +287,7 @@ class DDPG:
         """Autograd's gradient of ``loss`` for network ``name`` into its flat buffer; step."""
         grads = torch.autograd.grad(loss, self.flat[name].params)
         torch._foreach_copy_(self.flat[name].grad_views, grads)
-        optimizer.step()
+        _optimizer_step(optimizer)
 
     def _soft_updates(self) -> None:
         soft_update_flat([self.flat['actor_target'], self.flat['qf1_target']],
@@ -316,18 +317,22 @@ class DDPG:
 
     def _update_manual(self, batch: dict[str, torch.Tensor]) -> dict:
         """
-        :meth:`_update_autograd`'s arithmetic without autograd, for classical networks.
+        :meth:`_update_autograd`'s arithmetic without autograd (MLPs, circuits on the kernel).
 
         The gradients are autograd's: of the mean squared error, ``(1 / count) * (2 diff)``
         (MeanBackward0, PowBackward0; both factors are exact scalings, so one product by
-        ``2 / count`` rounds alike), of ``-mean(Q)``, ``-1 / count`` everywhere. A tanh
-        actor's ``bias + scale * tanh`` never leaves [bias - scale, bias + scale] (rounding
-        is monotonic and ``scale * 1`` exact), so the clip to the bounds is an identity,
-        and its backward too: both are skipped.
+        ``2 / count`` rounds alike), of ``-mean(Q)``, ``-1 / count`` everywhere, of the clip
+        to the bounds, the gradient where the action is within them and 0 elsewhere
+        (ClampBackward1). A tanh actor's ``bias + scale * tanh`` never leaves [bias - scale,
+        bias + scale] (rounding is monotonic and ``scale * 1`` exact), so for a ``bounded``
+        actor the clip is an identity, and its backward too: both are skipped.
         """
         obs, actions = batch['obs'], batch['actions']
         rewards, next_obs, dones = batch['rewards'], batch['next_obs'], batch['dones']
+        bounded = self.actor.bounded
         next_state_actions, _ = self.actor_target.forward_cached(next_obs)
+        if not bounded:
+            next_state_actions = self._judged(next_state_actions)
         qf1_next_target, _ = self.qf1_target.forward_cached(next_obs, next_state_actions)
         next_q_value = (rewards.unsqueeze(-1)
                         + (1.0 - dones.unsqueeze(-1)) * self.config.gamma * qf1_next_target)
@@ -336,19 +341,24 @@ class DDPG:
         qf1_losses = (diff ** 2).mean(dim=(-2, -1))
         grad_q = diff * (2.0 * _mean_gradient(diff))
         self.qf1.backward_cached(cache, grad_q, weights=True, action_grad=False)
-        self.q_optimizer.step()
+        _optimizer_step(self.q_optimizer)
         self.updates += 1
         metrics = {'losses/qf1_loss': qf1_losses.tolist(),
                    'losses/qf1_values': qf1_a_values.mean(dim=(-2, -1)).tolist()}
         if self.updates % self.config.policy_frequency == 0:
             action, actor_cache = self.actor.forward_cached(obs)
-            q_pi, critic_cache = self.qf1.forward_cached(obs, action)
+            mode, bounds = self.config.actor_loss_clip, self.bounds()
+            judged = action if bounded else actor_loss_action(action, *bounds, mode)
+            q_pi, critic_cache = self.qf1.forward_cached(obs, judged)
             actor_losses = -q_pi.mean(dim=(-2, -1))
             grad_action = self.qf1.backward_cached(critic_cache, self._actor_loss_grad(q_pi),
                                                    weights=False, action_grad=True)
-            metrics.update(out_of_bounds(action, *self.bounds()))  # 0 for a tanh actor
+            if mode == 'clip' and not bounded:  # ClampBackward1: no gradient outside
+                inside = (action >= bounds[0]).logical_and_(action <= bounds[1])
+                grad_action = torch.where(inside, grad_action, 0.0)
+            metrics.update(out_of_bounds(action, *bounds))  # 0 for a tanh actor
             self.actor.backward_cached(actor_cache, grad_action)
-            self.actor_optimizer.step()
+            _optimizer_step(self.actor_optimizer)
             self._soft_updates()
             metrics['losses/actor_loss'] = actor_losses.tolist()
         return metrics
@@ -381,6 +391,23 @@ class DDPG:
         self.actor_optimizer.load_state_dict(state['actor_optimizer'])
         self.q_optimizer.load_state_dict(state['q_optimizer'])
         self.updates = int(state['updates'])
+
+
+def _optimizer_step(optimizer: torch.optim.Optimizer) -> None:
+    """Step: this package's Adam without torch's per-call wrapper, any other as it is."""
+    step_flat = getattr(optimizer, 'step_flat', None)
+    if step_flat is not None:
+        step_flat()
+    else:
+        optimizer.step()
+
+
+def _runs_cached(module: nn.Module) -> bool:
+    """Return whether a network updates without autograd (``forward_cached`` runs here)."""
+    if not hasattr(module, 'forward_cached'):
+        return False
+    runs_cached = getattr(module, 'runs_cached', None)
+    return runs_cached is None or runs_cached()
 
 
 def flat_parameters(module: nn.Module) -> torch.Tensor:

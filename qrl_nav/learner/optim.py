@@ -160,9 +160,25 @@ def _adam_kernel(library: ctypes.CDLL, sqrt: int, param: torch.Tensor, grad: tor
     :raises ValueError: unless the four tensors are contiguous float32 CPU tensors of one
         size (C reads and writes ``param.numel()`` elements of each)
     """
-    size = param.numel()
-    for name, tensor in (('param', param), ('grad', grad), ('exp_avg', exp_avg),
-                         ('exp_avg_sq', exp_avg_sq)):
+    tensors = (param, grad, exp_avg, exp_avg_sq)
+    _check_kernel_tensors(tensors)
+    _adam_call(library, sqrt, param.numel(), [t.data_ptr() for t in tensors], step, lr, beta1,
+               beta2, eps)
+
+
+def _adam_call(library: ctypes.CDLL, sqrt: int, size: int, pointers: list[int], step: float,
+               lr: float, beta1: float, beta2: float, eps: float) -> None:
+    """Call the C Adam on checked tensors: torch's scalars, computed as torch does."""
+    step_size = lr / (1 - beta1 ** step)
+    bias_correction2_sqrt = (1 - beta2 ** step) ** 0.5
+    library.qrl_adam(size, *pointers, 1 - beta1, beta2, 1 - beta2, bias_correction2_sqrt, eps,
+                     -step_size, sqrt)
+
+
+def _check_kernel_tensors(tensors: tuple[torch.Tensor, ...]) -> None:
+    """Raise ValueError unless param, grad and moments are what the C Adam may step."""
+    size = tensors[0].numel()
+    for name, tensor in zip(('param', 'grad', 'exp_avg', 'exp_avg_sq'), tensors, strict=True):
         if tensor.numel() != size:
             raise ValueError(f'C Adam: {name} has {tensor.numel()} elements, expected {size} '
                              "(param's)")
@@ -170,11 +186,30 @@ def _adam_kernel(library: ctypes.CDLL, sqrt: int, param: torch.Tensor, grad: tor
                 or not tensor.is_contiguous()):
             raise ValueError(f'C Adam: {name} must be a contiguous float32 CPU tensor, got '
                              f'{tensor.dtype} on {tensor.device}, strides {tensor.stride()}')
-    step_size = lr / (1 - beta1 ** step)
-    bias_correction2_sqrt = (1 - beta2 ** step) ** 0.5
-    library.qrl_adam(size, param.data_ptr(), grad.data_ptr(), exp_avg.data_ptr(),
-                     exp_avg_sq.data_ptr(), 1 - beta1, beta2, 1 - beta2,
-                     bias_correction2_sqrt, eps, -step_size, sqrt)
+
+
+class _Segment:
+    """
+    One parameter group's slice of the flat buffers: weights, gradients, both moments.
+
+    The C Adam's checks of the four slices run once, here; a step compares their addresses
+    with the checked ones (a buffer swapped since falls back to :func:`adam_segment`).
+    """
+
+    def __init__(self, tensors: tuple[torch.Tensor, ...]) -> None:
+        self.tensors = tensors
+        self.fused = fused_adam() if tensors[0].dtype == torch.float32 else None
+        if self.fused is not None:
+            _check_kernel_tensors(tensors)
+        self.pointers = [t.data_ptr() for t in tensors]
+
+    def step(self, step: float, lr: float, beta1: float, beta2: float, eps: float) -> None:
+        """One Adam step of the segment (``step``: the count after it)."""
+        tensors = self.tensors
+        if self.fused is None or [t.data_ptr() for t in tensors] != self.pointers:
+            adam_segment(*tensors, step, lr, beta1, beta2, eps)
+            return
+        _adam_call(*self.fused, tensors[0].numel(), self.pointers, step, lr, beta1, beta2, eps)
 
 
 def _self_check(library: ctypes.CDLL, sqrt: int) -> bool:
@@ -311,6 +346,18 @@ class Adam(torch.optim.Adam):
             self._tensor_step()
         return None
 
+    def step_flat(self) -> None:
+        """
+        :meth:`step`, skipping torch's per-call wrapper (optimiser hooks, profiler record).
+
+        The learner's own call: its optimisers carry no hooks, and the wrapper costs more
+        than a step of a circuit's few hundred weights.
+        """
+        if self.flat is None or not self._plain():
+            self.step()
+            return
+        self._flat_step()
+
     def _plain(self) -> bool:
         """Return whether every group has the options this class runs itself."""
         return all(group.get(key) == value for group in self.param_groups
@@ -343,13 +390,22 @@ class Adam(torch.optim.Adam):
                 view.copy_(param.grad)
                 param.grad = view
 
+    def _segments(self) -> list[_Segment]:
+        """Return each group's :class:`_Segment`, made on first use (not copied or pickled)."""
+        segments = self.__dict__.get('_flat_segments')
+        if segments is None:
+            flat = self.flat
+            segments = self.__dict__['_flat_segments'] = [
+                _Segment((flat.data[start:stop], flat.grad[start:stop],
+                          self.exp_avg[start:stop], self.exp_avg_sq[start:stop]))
+                for start, stop in flat.segments]
+        return segments
+
     def _flat_step(self) -> None:
         self._gather_grads()
         self.steps.add_(1)
         self.step_count += 1
-        flat = self.flat
-        for group, (start, stop) in zip(self.param_groups, flat.segments, strict=True):
+        step = float(self.step_count)
+        for group, segment in zip(self.param_groups, self._segments(), strict=True):
             beta1, beta2 = group['betas']
-            adam_segment(flat.data[start:stop], flat.grad[start:stop],
-                         self.exp_avg[start:stop], self.exp_avg_sq[start:stop],
-                         float(self.step_count), group['lr'], beta1, beta2, group['eps'])
+            segment.step(step, group['lr'], beta1, beta2, group['eps'])

@@ -120,6 +120,10 @@ class MLPHead(nn.Module):
 class ClassicalActor(MLPHead):
     """Actor ``obs -> action_bias + action_scale * tanh(MLP(obs))`` (wheel units)."""
 
+    bounded = True
+    """tanh: every action lies within [bias - scale, bias + scale] (the learner's clip is
+    an identity)."""
+
     @staticmethod
     def layer_sizes(obs_dim: int, action_dim: int, hidden: tuple[int, int]) -> tuple[int, ...]:
         """Return ``(obs_dim, *hidden, action_dim)``."""
@@ -208,14 +212,27 @@ class ClassicalCritic(MLPHead):
                                      input_grad=action_grad)
         if not action_grad:
             return None
-        if not isinstance(self.input_scaling, nn.Identity):
-            with torch.enable_grad():  # a fixed map: autograd's own backward of it
-                raw = raw.detach().requires_grad_()
-                (grad_features,) = torch.autograd.grad(self.input_scaling(raw), raw,
-                                                       grad_features)
-        obs_dim = raw.shape[-1] - self.action_bias.numel()
-        # CatBackward0 (narrow), SubBackward0 (identity), DivBackward0 (grad / scale)
-        return grad_features[..., obs_dim:] / self.action_scale
+        return action_gradient(self, raw, grad_features)
+
+
+def action_gradient(critic: nn.Module, raw: torch.Tensor,
+                    grad_features: torch.Tensor) -> torch.Tensor:
+    """
+    Return a critic's gradient of the action from that of its scaled features.
+
+    :param critic: has ``input_scaling``, ``action_scale`` and ``action_bias``
+    :param raw: ``cat([obs, (action - bias) / scale])``, before the input scaling
+    :param grad_features: gradient with respect to ``input_scaling(raw)``
+    :return: (..., B, action_dim), autograd's to the bit
+    """
+    if not isinstance(critic.input_scaling, nn.Identity):
+        with torch.enable_grad():  # a fixed map: autograd's own backward of it
+            raw = raw.detach().requires_grad_()
+            (grad_features,) = torch.autograd.grad(critic.input_scaling(raw), raw,
+                                                   grad_features)
+    obs_dim = raw.shape[-1] - critic.action_bias.numel()
+    # CatBackward0 (narrow), SubBackward0 (identity), DivBackward0 (grad / scale)
+    return grad_features[..., obs_dim:] / critic.action_scale
 
 
 def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> tuple[torch.Tensor, list]:

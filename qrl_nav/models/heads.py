@@ -10,7 +10,9 @@ weights, the action scaling and an optional classical pre-layer (hybrids).
 import torch
 from torch import nn
 
-from qrl_nav.models.classical import register_action_bounds
+from qrl_nav.models import kernel
+from qrl_nav.models.batched import linear, linear_backward
+from qrl_nav.models.classical import action_gradient, register_action_bounds
 
 ACTOR_OUTPUTS = ('linear', 'tanh')
 """How a circuit actor maps ``y = w * <Z>`` to [-1, 1] before CleanRL's scale and bias."""
@@ -43,6 +45,65 @@ class CircuitHead(nn.Module):
         self.output_weights = nn.Parameter(
             torch.full((len(circuit.measured),), float(output_init), dtype=dtype))
         register_action_bounds(self, bounds_size, action_low, action_high, dtype)
+
+    def runs_cached(self) -> bool:
+        """Return whether ``forward_cached`` can run: the circuit is on the C kernel here."""
+        circuit = self.circuit
+        return (getattr(circuit, 'method', 'kernel') == 'kernel'
+                and circuit.n_qubits <= kernel.MAX_QUBITS
+                and kernel.available(circuit.lambdas.dtype))
+
+    def _expectations_cached(self, x: torch.Tensor) -> tuple[torch.Tensor, tuple]:
+        """
+        ``<Z>`` of the scaled, pre-processed input without autograd, keeping the states.
+
+        :param x: the head's input (the actor's obs, the critic's obs and normalised action)
+        :return: <Z>, (..., B, m), and what :meth:`_expectations_backward` needs
+        """
+        features = self.input_scaling(x)
+        pre_input = None
+        if not isinstance(self.pre_layer, nn.Identity):
+            pre_input = features
+            features = linear(features, self.pre_layer.weight, self.pre_layer.bias)
+        z, states = kernel.forward_states(self.circuit, features.contiguous())
+        return z, (pre_input, z, states)
+
+    def _expectations_backward(self, cache: tuple, grad_y: torch.Tensor, *, weights: bool,
+                               input_grad: bool) -> torch.Tensor | None:
+        """
+        Backpropagate ``sum(grad_y * y)`` for ``y = <Z> * output_weights``, as autograd does.
+
+        :param cache: from :meth:`_expectations_cached`
+        :param grad_y: gradient with respect to y
+        :param weights: write every weight's gradient into its ``grad``
+        :param input_grad: return the gradient with respect to the scaled input
+        :return: that gradient, or None
+        """
+        pre_input, z, states = cache
+        output_weights = self.output_weights
+        # MulBackward0: grad * other for <Z>, sum_to(grad * self) for the broadcast weights
+        grad_z = grad_y * output_weights
+        if weights:
+            _grad(output_weights).copy_((grad_y * z).sum_to_size(output_weights.shape))
+        circuit = self.circuit
+        grads = ([_grad(p).zero_() for p in (circuit.lambdas, circuit.weights,
+                                             circuit.initial_weights)] if weights else None)
+        trained_input = weights and pre_input is not None
+        grad_features = kernel.backward_states(circuit, states, grad_z,
+                                               input_grad=input_grad or trained_input,
+                                               grads=grads)
+        if pre_input is None:
+            return grad_features
+        layer = self.pre_layer
+        return linear_backward(pre_input, layer.weight, layer.bias, grad_features,
+                               weights=weights, input_grad=input_grad)
+
+
+def _grad(param: nn.Parameter) -> torch.Tensor:
+    """Return the parameter's ``grad`` (the learner's flat buffer view), made if missing."""
+    if param.grad is None:
+        param.grad = torch.zeros_like(param)
+    return param.grad
 
 
 class QuantumActor(CircuitHead):
@@ -92,6 +153,37 @@ class QuantumActor(CircuitHead):
             y = torch.tanh(y)
         return self.action_bias + self.action_scale * y
 
+    @property
+    def bounded(self) -> bool:
+        """Return whether every action lies within the bounds: tanh's, not ``w * <Z>``."""
+        return self.output == 'tanh'
+
+    def forward_cached(self, obs: torch.Tensor) -> tuple[torch.Tensor, tuple]:
+        """
+        :meth:`forward` without autograd (call under ``torch.no_grad``), keeping its states.
+
+        :param obs: (B, obs_dim), or (N, B, obs_dim) for stacked networks
+        :return: the actions and what :meth:`backward_cached` needs
+        """
+        z, cache = self._expectations_cached(obs)
+        y = z * self.output_weights
+        if self.output == 'tanh':
+            y = torch.tanh(y)
+        return self.action_bias + self.action_scale * y, (cache, y)
+
+    def backward_cached(self, cache: tuple, grad_action: torch.Tensor) -> None:
+        """
+        Write the weights' gradients of ``sum(grad_action * actions)`` into their ``grad``.
+
+        :param cache: from :meth:`forward_cached`
+        :param grad_action: gradient of the loss with respect to the actions
+        """
+        expectations, y = cache
+        grad_y = grad_action * self.action_scale  # MulBackward0
+        if self.output == 'tanh':
+            grad_y = torch.ops.aten.tanh_backward(grad_y, y)
+        self._expectations_backward(expectations, grad_y, weights=True, input_grad=False)
+
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
         """Output scaling weights (higher learning rate) and the rest."""
         return {'output': [self.output_weights],
@@ -136,6 +228,36 @@ class QuantumCritic(CircuitHead):
         normalised = (action - self.action_bias) / self.action_scale
         features = self.pre_layer(self.input_scaling(torch.cat([obs, normalised], dim=-1)))
         return self.circuit(features) * self.output_weights
+
+    def forward_cached(self, obs: torch.Tensor,
+                       action: torch.Tensor) -> tuple[torch.Tensor, tuple]:
+        """
+        :meth:`forward` without autograd (call under ``torch.no_grad``), keeping its states.
+
+        :param obs: (B, obs_dim), or (N, B, obs_dim) for stacked networks
+        :param action: (B, action_dim) or (N, B, action_dim), wheel units
+        :return: the Q-values and what :meth:`backward_cached` needs
+        """
+        normalised = (action - self.action_bias) / self.action_scale
+        raw = torch.cat([obs, normalised], dim=-1)
+        z, cache = self._expectations_cached(raw)
+        return z * self.output_weights, (cache, raw)
+
+    def backward_cached(self, cache: tuple, grad_q: torch.Tensor, *, weights: bool,
+                        action_grad: bool) -> torch.Tensor | None:
+        """
+        Backpropagate ``sum(grad_q * q)``: weight gradients into ``grad``, and/or to the action.
+
+        :param cache: from :meth:`forward_cached`
+        :param grad_q: gradient of the loss with respect to the Q-values
+        :param weights: write the weights' gradients
+        :param action_grad: return the gradient with respect to the action
+        :return: (..., B, action_dim) gradient of the action, or None
+        """
+        expectations, raw = cache
+        grad_features = self._expectations_backward(expectations, grad_q, weights=weights,
+                                                    input_grad=action_grad)
+        return action_gradient(self, raw, grad_features) if action_grad else None
 
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
         """Output scaling weight (higher learning rate) and the rest."""

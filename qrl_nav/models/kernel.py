@@ -32,8 +32,8 @@ from qrl_nav.models.native import (
     cpu_signature,
 )
 
-__all__ = ['KernelCircuitFunction', 'KernelUnavailable', 'available', 'cache_dir', 'compiler',
-           'library', 'simulate_kernel']
+__all__ = ['KernelCircuitFunction', 'KernelUnavailable', 'available', 'backward_states',
+           'cache_dir', 'compiler', 'forward_states', 'library', 'simulate_kernel']
 
 SOURCE = Path(__file__).with_name('circuit_kernel.c')
 FLAGS = ('-O3', '-march=native', '-std=c11', '-shared', '-fPIC')
@@ -161,22 +161,46 @@ def _header(circuit, tensors: list[torch.Tensor]) -> tuple[list, dict]:
     shapes = _shapes(circuit, x)
     for name, tensor in zip(INPUTS, tensors, strict=True):
         _expect(name, tensor, shapes[name], x.dtype)
+    measured, cones, axes, signs = _checked_buffers(circuit, shapes, x.dtype)
+    networks = shapes['x'][0] if len(shapes['x']) == 3 else 1
+    return [networks, shapes['x'][-2], circuit.n_qubits, circuit.n_layers, circuit.n_features,
+            len(circuit.measured), int(circuit.layer0 == 'entangled'), _pointer(measured),
+            _pointer(cones), _pointer(axes), *[_pointer(t) for t in tensors],
+            _pointer(signs)], shapes
+
+
+def _checked_buffers(circuit, shapes: dict, dtype: torch.dtype) -> tuple[torch.Tensor, ...]:
+    """
+    Return the circuit's measured wires, cones, axes and CZ signs, checked for C.
+
+    The checks read two buffers' values, so a circuit keeps the four buffers it last passed,
+    their version counters and the shapes they were checked against: a buffer replaced or
+    written in place, or other sizes, are checked again.
+
+    :raises ValueError: naming a buffer of the wrong shape, dtype or layout, or a wire or
+        axis C cannot index
+    """
     buffers = circuit._buffers  # nn.Module's table: a buffer attribute costs 2 us a lookup
-    measured, cones, axes, signs = (buffers[name] for name in BUFFERS)
+    found = tuple(buffers[name] for name in BUFFERS)
+    facts = (tuple(t._version for t in found), circuit.n_qubits, dtype,
+             *(shapes[name] for name in BUFFERS))
+    state = vars(circuit)
+    checked = state.get('_kernel_checked')
+    if (checked is not None and all(a is b for a, b in zip(checked[0], found, strict=True))
+            and checked[1] == facts):
+        return found
+    measured, cones, axes, signs = found
     for name, tensor in zip(BUFFERS[:3], (measured, cones, axes), strict=True):
         _expect(name, tensor, shapes[name], torch.int32)
-    _expect('cz_signs', signs, shapes['cz_signs'], x.dtype)
+    _expect('cz_signs', signs, shapes['cz_signs'], dtype)
     if any(not 0 <= qubit < circuit.n_qubits for qubit in measured.tolist()):
         raise ValueError(f'circuit kernel: kernel_measured {measured.tolist()} must be in '
                          f'0..{circuit.n_qubits - 1}')
     if any(axis not in (0, 1, 2) for axis in axes.tolist()):
         raise ValueError(f'circuit kernel: kernel_axes {axes.tolist()} must be 0 (X), 1 (Y) '
                          'or 2 (Z)')
-    networks = shapes['x'][0] if len(shapes['x']) == 3 else 1
-    return [networks, shapes['x'][-2], circuit.n_qubits, circuit.n_layers, circuit.n_features,
-            len(circuit.measured), int(circuit.layer0 == 'entangled'), _pointer(measured),
-            _pointer(cones), _pointer(axes), *[_pointer(t) for t in tensors],
-            _pointer(signs)], shapes
+    state['_kernel_checked'] = (found, facts)
+    return found
 
 
 def _saved_shape(circuit, x: torch.Tensor, lanes: int) -> tuple[int, ...]:
@@ -200,32 +224,39 @@ class KernelCircuitFunction(torch.autograd.Function):
     def forward(ctx, x: torch.Tensor, lambdas: torch.Tensor, weights: torch.Tensor,
                 initial_weights: torch.Tensor, circuit) -> torch.Tensor:
         tensors = _inputs(x, lambdas, weights, initial_weights)
-        saved = None
-        if any(ctx.needs_input_grad[:4]):
-            lanes = library(x.dtype).qrl_lanes()
-            _shapes(circuit, x)  # x's rank, before its shape sizes the saved states
-            saved = torch.empty(_saved_shape(circuit, x, lanes), dtype=x.dtype)
+        out, saved = _forward(circuit, tensors, any(ctx.needs_input_grad[:4]))
+        if saved is not None:
             ctx.circuit = circuit
             ctx.save_for_backward(*tensors, saved)
-        return _forward(circuit, tensors, saved)
+        return out
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad_out: torch.Tensor):
         *tensors, saved = ctx.saved_tensors
-        x, lambdas, weights, initial_weights = tensors
-        lib = library(x.dtype)
-        grad_out = grad_out.to(x.dtype).contiguous()
-        grad_x = torch.zeros_like(x) if ctx.needs_input_grad[0] else None
-        grads = [torch.zeros_like(t) for t in (lambdas, weights, initial_weights)]
-        header, shapes = _header(ctx.circuit, tensors)
-        _expect('saved', saved, _saved_shape(ctx.circuit, x, lib.qrl_lanes()), x.dtype)
-        _expect('grad_out', grad_out, shapes['out'], x.dtype)
-        status = lib.qrl_backward(*header, _pointer(saved),
-                                  _pointer(grad_out), _pointer(grad_x),
-                                  *[_pointer(g) for g in grads])
-        _check(status, 'backward')
+        grad_x = torch.zeros_like(tensors[0]) if ctx.needs_input_grad[0] else None
+        grads = [torch.zeros_like(t) for t in tensors[1:]]
+        _backward(ctx.circuit, tensors, saved, grad_out, grad_x, grads)
         return grad_x, *grads, None
+
+
+def _backward(circuit, tensors: list[torch.Tensor], saved: torch.Tensor,
+              grad_out: torch.Tensor, grad_x: torch.Tensor | None,
+              grads: list[torch.Tensor]) -> None:
+    """Run qrl_backward: add the gradients into ``grad_x`` (if given) and ``grads``."""
+    x = tensors[0]
+    lib = library(x.dtype)
+    grad_out = grad_out.to(x.dtype).contiguous()
+    header, shapes = _header(circuit, tensors)
+    _expect('saved', saved, _saved_shape(circuit, x, lib.qrl_lanes()), x.dtype)
+    _expect('grad_out', grad_out, shapes['out'], x.dtype)
+    if grad_x is not None:
+        _expect('grad_x', grad_x, shapes['x'], x.dtype)
+    for name, grad in zip(INPUTS[1:], grads, strict=True):
+        _expect(f'the gradient of {name}', grad, shapes[name], x.dtype)
+    status = lib.qrl_backward(*header, _pointer(saved), _pointer(grad_out), _pointer(grad_x),
+                              *[_pointer(g) for g in grads])
+    _check(status, 'backward')
 
 
 def _inputs(*tensors: torch.Tensor) -> list[torch.Tensor]:
@@ -233,16 +264,70 @@ def _inputs(*tensors: torch.Tensor) -> list[torch.Tensor]:
     return [t.detach().contiguous() for t in tensors]
 
 
-def _forward(circuit, tensors: list[torch.Tensor], saved: torch.Tensor | None) -> torch.Tensor:
-    """Run qrl_forward; return <Z> of shape (..., B, m), the final states into ``saved``."""
+def _forward(circuit, tensors: list[torch.Tensor],
+             keep_states: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Run qrl_forward; return <Z> of shape (..., B, m) and the final states if kept."""
     x = tensors[0]
     lib = library(x.dtype)
     header, shapes = _header(circuit, tensors)
     out = torch.empty(shapes['out'], dtype=x.dtype)
-    if saved is not None:
-        _expect('saved', saved, _saved_shape(circuit, x, lib.qrl_lanes()), x.dtype)
+    saved = (torch.empty(_saved_shape(circuit, x, lib.qrl_lanes()), dtype=x.dtype)
+             if keep_states else None)
     _check(lib.qrl_forward(*header, _pointer(out), _pointer(saved)), 'forward')
-    return out
+    return out, saved
+
+
+def forward_states(circuit, x: torch.Tensor) -> tuple[torch.Tensor, tuple]:
+    """
+    Run the circuit through the C kernel outside autograd, keeping what its backward needs.
+
+    :param circuit: as for :func:`simulate_kernel`
+    :param x: as for :func:`simulate_kernel`
+    :return: <Z>, (..., B, m), and the states for :func:`backward_states`
+    """
+    _check_circuit(circuit, x)
+    # the weights themselves, not detached copies (no autograd here): kept for the backward,
+    # with their version counters, so a step between the two passes is an error
+    tensors = [x.detach().contiguous(), circuit.lambdas, circuit.weights,
+               circuit.initial_weights]
+    out, saved = _forward(circuit, tensors, True)
+    return out, (tensors, saved, [t._version for t in tensors])
+
+
+def backward_states(circuit, states: tuple, grad_out: torch.Tensor, *, input_grad: bool,
+                    grads: list[torch.Tensor] | None) -> torch.Tensor | None:
+    """
+    Run the adjoint backward of :func:`forward_states`, as autograd's node computes it.
+
+    :param circuit: the circuit of the forward
+    :param states: from :func:`forward_states`
+    :param grad_out: gradient with respect to <Z>
+    :param input_grad: return the gradient with respect to x
+    :param grads: lambdas', weights' and initial weights' gradients, zeroed by the caller,
+        added into in place (None: computed into scratch and dropped)
+    :return: the gradient with respect to x, or None
+    """
+    tensors, saved, versions = states
+    if [t._version for t in tensors] != versions:
+        raise RuntimeError('circuit kernel: the weights or input changed in place between '
+                           'forward_states and backward_states')
+    grad_x = torch.zeros_like(tensors[0]) if input_grad else None
+    if grads is None:
+        grads = [torch.zeros_like(t) for t in tensors[1:]]
+    _backward(circuit, tensors, saved, grad_out, grad_x, grads)
+    return grad_x
+
+
+def _check_circuit(circuit, x: torch.Tensor) -> None:
+    """Raise unless the kernel can run ``circuit`` on ``x`` (device, qubits, dtype)."""
+    if x.device.type != 'cpu':
+        raise KernelUnavailable(f'the circuit kernel runs on the CPU, got {x.device}')
+    if circuit.n_qubits > MAX_QUBITS:
+        raise KernelUnavailable(f'the circuit kernel handles up to {MAX_QUBITS} qubits, got '
+                                f'{circuit.n_qubits}')
+    if x.dtype != circuit.lambdas.dtype:
+        raise ValueError(f"input dtype {x.dtype} differs from the circuit's "
+                         f'{circuit.lambdas.dtype}')
 
 
 def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
@@ -256,16 +341,9 @@ def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
     :return: (B, len(measured)) expectation values, (N, B, len(measured)) for a stack,
         differentiable once
     """
-    if x.device.type != 'cpu':
-        raise KernelUnavailable(f'the circuit kernel runs on the CPU, got {x.device}')
-    if circuit.n_qubits > MAX_QUBITS:
-        raise KernelUnavailable(f'the circuit kernel handles up to {MAX_QUBITS} qubits, got '
-                                f'{circuit.n_qubits}')
-    if x.dtype != circuit.lambdas.dtype:
-        raise ValueError(f"input dtype {x.dtype} differs from the circuit's "
-                         f'{circuit.lambdas.dtype}')
+    _check_circuit(circuit, x)
     parameters = (circuit.lambdas, circuit.weights, circuit.initial_weights)
     if torch.is_grad_enabled() and (x.requires_grad or any(p.requires_grad for p in parameters)):
         return KernelCircuitFunction.apply(x, *parameters, circuit)
     # no graph to build: skip autograd's bookkeeping (target networks, action selection)
-    return _forward(circuit, _inputs(x, *parameters), None)
+    return _forward(circuit, _inputs(x, *parameters), False)[0]
