@@ -121,10 +121,27 @@ def test_networks_skip_autograd_unless_inverting(model, clip, manual):
     assert learner(model, actor_loss_clip=clip).manual is manual
 
 
+class ForeignCircuit(torch.nn.Module):
+    """A circuit module of someone else's (as the bench's PennyLane one): no on_kernel."""
+
+    def __init__(self, circuit: torch.nn.Module) -> None:
+        super().__init__()
+        self.inner = circuit
+        self.lambdas, self.measured = circuit.lambdas, circuit.measured
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.inner(x)
+
+
 def test_circuits_off_the_kernel_update_by_autograd():
     actor, critic = build_actor_critic('q_4_3', generator=torch.Generator().manual_seed(0),
                                        method='blocks')
     assert not DDPG(actor, critic, DDPGConfig()).manual
+    actor, critic = build_actor_critic('q_4_3', generator=torch.Generator().manual_seed(0))
+    actor.circuit = ForeignCircuit(actor.circuit)
+    ddpg = DDPG(actor, critic, DDPGConfig(policy_frequency=1))
+    assert not ddpg.manual
+    assert 'losses/actor_loss' in ddpg.update(fixed_batch())
 
 
 @pytest.mark.parametrize('model, options, config', [

@@ -267,6 +267,10 @@ class ReuploadingCircuit(nn.Module):
                 f'features={self.n_features}, measured={self.measured}, method={self.method}, '
                 f'layer0={self.layer0}, encoding={self.encoding}')
 
+    def on_kernel(self) -> bool:
+        """Return whether this circuit asks for the C kernel and fits its qubit limit."""
+        return self.method == 'kernel' and self.n_qubits <= MAX_QUBITS
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """
         Return the expectation values <Z> of the measured qubits.

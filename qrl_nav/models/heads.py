@@ -48,10 +48,9 @@ class CircuitHead(nn.Module):
 
     def runs_cached(self) -> bool:
         """Return whether ``forward_cached`` can run: the circuit is on the C kernel here."""
-        circuit = self.circuit
-        return (getattr(circuit, 'method', 'kernel') == 'kernel'
-                and circuit.n_qubits <= kernel.MAX_QUBITS
-                and kernel.available(circuit.lambdas.dtype))
+        on_kernel = getattr(self.circuit, 'on_kernel', None)  # other circuits: autograd
+        return (on_kernel is not None and on_kernel()
+                and kernel.available(self.circuit.lambdas.dtype))
 
     def _expectations_cached(self, x: torch.Tensor) -> tuple[torch.Tensor, tuple]:
         """
@@ -60,11 +59,13 @@ class CircuitHead(nn.Module):
         :param x: the head's input (the actor's obs, the critic's obs and normalised action)
         :return: <Z>, (..., B, m), and what :meth:`_expectations_backward` needs
         """
-        features = self.input_scaling(x)
+        modules = self._modules  # nn.Module's table: an attribute costs a lookup through it
+        scaling, pre_layer = modules['input_scaling'], modules['pre_layer']
+        features = x if isinstance(scaling, nn.Identity) else scaling(x)
         pre_input = None
-        if not isinstance(self.pre_layer, nn.Identity):
+        if not isinstance(pre_layer, nn.Identity):
             pre_input = features
-            features = linear(features, self.pre_layer.weight, self.pre_layer.bias)
+            features = linear(features, pre_layer.weight, pre_layer.bias)
         z, states = kernel.forward_states(self.circuit, features.contiguous())
         return z, (pre_input, z, states)
 

@@ -81,6 +81,11 @@ class StackedCircuit(nn.Module):
                 f'features={self.n_features}, measured={self.measured}, layer0={self.layer0}, '
                 f'encoding={self.encoding}')
 
+    @staticmethod
+    def on_kernel() -> bool:
+        """Return True: a stack runs on the C kernel only."""
+        return True
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """
         Return the expectation values <Z> of the measured qubits of every network.
