@@ -104,6 +104,34 @@ def test_no_grad_forward_matches_grad_forward() -> None:
     assert torch.equal(plain, module(x).detach())
 
 
+def test_states_forward_and_backward_are_the_autograd_nodes() -> None:
+    """forward_states / backward_states (the learner's path) give autograd's values to the bit."""
+    module, x = circuit('kernel', n_qubits=5, n_layers=3), inputs(9, 4)
+    weights = torch.linspace(-1.0, 1.5, 2, dtype=x.dtype)
+    want = values_and_gradients(module, x)
+    with torch.no_grad():
+        output, states = kernel.forward_states(module, x)
+        grads = {name: torch.zeros_like(getattr(module, name)) for name in PARAMETERS}
+        grad_x = kernel.backward_states(module, states, weights.expand_as(output).contiguous(),
+                                        input_grad=True, grads=list(grads.values()))
+    order = [name for name, _ in module.named_parameters()]  # values_and_gradients' order
+    got = [output, grad_x, *[grads[name] for name in order]]
+    assert all(torch.equal(a, b) for a, b in zip(got, want, strict=True))
+    assert kernel.backward_states(module, states, weights.expand_as(output).contiguous(),
+                                  input_grad=False, grads=None) is None
+
+
+def test_a_weight_step_between_the_passes_is_an_error() -> None:
+    module, x = circuit('kernel'), inputs(5, 4)
+    with torch.no_grad():
+        output, states = kernel.forward_states(module, x)
+        module.weights.add_(0.1)  # the saved final states no longer belong to these weights
+        with pytest.raises(RuntimeError, match='changed in place between forward_states and '
+                                               'backward_states'):
+            kernel.backward_states(module, states, torch.ones_like(output), input_grad=False,
+                                   grads=None)
+
+
 @pytest.mark.parametrize('options', GATE_OPTIONS)
 @pytest.mark.parametrize('n_qubits,n_layers,n_features,measured', [
     (12, 3, 8, (0, 1)), (12, 3, 6, (5,)), (7, 4, 9, (3, 0, 6))])
