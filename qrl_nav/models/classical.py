@@ -179,8 +179,7 @@ class ClassicalCritic(MLPHead):
         :param action: (B, action_dim) in wheel units
         :return: (B, 1)
         """
-        normalised = (action - self.action_bias) / self.action_scale
-        return self.net(self.input_scaling(torch.cat([obs, normalised], dim=-1)))
+        return self.net(self.input_scaling(critic_input(self, obs, action)))
 
     def forward_cached(self, obs: torch.Tensor,
                        action: torch.Tensor) -> tuple[torch.Tensor, tuple]:
@@ -191,8 +190,7 @@ class ClassicalCritic(MLPHead):
         :param action: (B, action_dim) or (N, B, action_dim), wheel units
         :return: the Q-values and what :meth:`backward_cached` needs
         """
-        normalised = (action - self.action_bias) / self.action_scale
-        raw = torch.cat([obs, normalised], dim=-1)
+        raw = critic_input(self, obs, action)
         q, inputs = mlp_forward(self.net, self.input_scaling(raw))
         return q, (inputs, raw)
 
@@ -213,6 +211,12 @@ class ClassicalCritic(MLPHead):
         if not action_grad:
             return None
         return action_gradient(self, raw, grad_features)
+
+
+def critic_input(critic: nn.Module, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """Return ``cat([obs, (action - bias) / scale])``, every critic's input before scaling."""
+    normalised = (action - critic.action_bias) / critic.action_scale
+    return torch.cat([obs, normalised], dim=-1)
 
 
 def action_gradient(critic: nn.Module, raw: torch.Tensor,

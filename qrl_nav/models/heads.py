@@ -12,7 +12,7 @@ from torch import nn
 
 from qrl_nav.models import kernel
 from qrl_nav.models.batched import linear, linear_backward
-from qrl_nav.models.classical import action_gradient, register_action_bounds
+from qrl_nav.models.classical import action_gradient, critic_input, register_action_bounds
 
 ACTOR_OUTPUTS = ('linear', 'tanh')
 """How a circuit actor maps ``y = w * <Z>`` to [-1, 1] before CleanRL's scale and bias."""
@@ -160,12 +160,7 @@ class QuantumActor(CircuitHead):
         return self.output == 'tanh'
 
     def forward_cached(self, obs: torch.Tensor) -> tuple[torch.Tensor, tuple]:
-        """
-        :meth:`forward` without autograd (call under ``torch.no_grad``), keeping its states.
-
-        :param obs: (B, obs_dim), or (N, B, obs_dim) for stacked networks
-        :return: the actions and what :meth:`backward_cached` needs
-        """
+        """:meth:`forward` without autograd, as ``ClassicalActor.forward_cached``."""
         z, cache = self._expectations_cached(obs)
         y = z * self.output_weights
         if self.output == 'tanh':
@@ -173,12 +168,7 @@ class QuantumActor(CircuitHead):
         return self.action_bias + self.action_scale * y, (cache, y)
 
     def backward_cached(self, cache: tuple, grad_action: torch.Tensor) -> None:
-        """
-        Write the weights' gradients of ``sum(grad_action * actions)`` into their ``grad``.
-
-        :param cache: from :meth:`forward_cached`
-        :param grad_action: gradient of the loss with respect to the actions
-        """
+        """Write the weights' gradients, as ``ClassicalActor.backward_cached``."""
         expectations, y = cache
         grad_y = grad_action * self.action_scale  # MulBackward0
         if self.output == 'tanh':
@@ -226,35 +216,19 @@ class QuantumCritic(CircuitHead):
         :param action: (B, action_dim) in wheel units
         :return: (B, 1)
         """
-        normalised = (action - self.action_bias) / self.action_scale
-        features = self.pre_layer(self.input_scaling(torch.cat([obs, normalised], dim=-1)))
+        features = self.pre_layer(self.input_scaling(critic_input(self, obs, action)))
         return self.circuit(features) * self.output_weights
 
     def forward_cached(self, obs: torch.Tensor,
                        action: torch.Tensor) -> tuple[torch.Tensor, tuple]:
-        """
-        :meth:`forward` without autograd (call under ``torch.no_grad``), keeping its states.
-
-        :param obs: (B, obs_dim), or (N, B, obs_dim) for stacked networks
-        :param action: (B, action_dim) or (N, B, action_dim), wheel units
-        :return: the Q-values and what :meth:`backward_cached` needs
-        """
-        normalised = (action - self.action_bias) / self.action_scale
-        raw = torch.cat([obs, normalised], dim=-1)
+        """:meth:`forward` without autograd, as ``ClassicalCritic.forward_cached``."""
+        raw = critic_input(self, obs, action)
         z, cache = self._expectations_cached(raw)
         return z * self.output_weights, (cache, raw)
 
     def backward_cached(self, cache: tuple, grad_q: torch.Tensor, *, weights: bool,
                         action_grad: bool) -> torch.Tensor | None:
-        """
-        Backpropagate ``sum(grad_q * q)``: weight gradients into ``grad``, and/or to the action.
-
-        :param cache: from :meth:`forward_cached`
-        :param grad_q: gradient of the loss with respect to the Q-values
-        :param weights: write the weights' gradients
-        :param action_grad: return the gradient with respect to the action
-        :return: (..., B, action_dim) gradient of the action, or None
-        """
+        """Backpropagate ``sum(grad_q * q)``, as ``ClassicalCritic.backward_cached``."""
         expectations, raw = cache
         grad_features = self._expectations_backward(expectations, grad_q, weights=weights,
                                                     input_grad=action_grad)
