@@ -6,6 +6,7 @@ Killed mid-way and resumed, a sweep ends where ``qrl-nav train`` ends; a failing
 reported without stopping the others; sweep files are validated before anything runs.
 """
 
+import contextlib
 import csv
 import ipaddress
 import json
@@ -165,6 +166,15 @@ def trainer_pids(out: Path) -> set[int]:
     return pids - {None}
 
 
+def logged_steps(run: Path) -> int:
+    """Return the global step of a run's last logged episode (0 before the first)."""
+    try:
+        rows = (run / 'episodes.csv').read_text().splitlines()
+    except FileNotFoundError:
+        return 0
+    return int(rows[-1].split(',')[1]) if len(rows) > 1 and rows[-1].count(',') > 1 else 0
+
+
 def kill_mid_way(out: Path) -> tuple[list[tuple], dict[str, str]]:
     """
     Start the tiny sweep, SIGKILL it once the stacked q_4_3 seeds are past a checkpoint.
@@ -178,8 +188,8 @@ def kill_mid_way(out: Path) -> tuple[list[tuple], dict[str, str]]:
     try:
         deadline = time.monotonic() + 150
         while time.monotonic() < deadline and sweep.poll() is None:
-            if any(run_phase(out / run) == 'partial' and not (out / run / 'summary.json')
-                   .exists() for run in STACKED):
+            if any(run_phase(out / run) == 'partial' and logged_steps(out / run) < 300
+                   for run in STACKED):  # 100 steps and the final test still to go
                 break
             time.sleep(0.02)
         assert sweep.poll() is None, sweep.stdout.read()
@@ -195,7 +205,12 @@ def kill_mid_way(out: Path) -> tuple[list[tuple], dict[str, str]]:
         sweep.wait()
         deadline = time.monotonic() + 20
         while not all(map(stopped, trainers)) and time.monotonic() < deadline:
-            time.sleep(0.05)
+            # A stopped trainer can be continued before its parent's death kills it (seen
+            # as T -> R -> Z): stop it again at once, so it cannot finish its run meanwhile.
+            for pid in trainers:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGSTOP)
+            time.sleep(0.005)
         assert trainers and all(map(stopped, trainers)), f'trainers {trainers} outlived it'
     finally:
         try:
