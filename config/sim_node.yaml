@@ -7,7 +7,8 @@ sim_node:
   ros__parameters:
     maze: '3x3'              # maze name (3x3, 4x4, 5x5) or a maze YAML path
     lockstep: true           # one control period of sim time per command; false: wall-clock rate
-    control_period_s: 0.5    # sim time per command (50 x 10 ms physics steps)
+    control_period_s: 0.5    # sim time per command (50 physics steps)
+    physics_dt_s: 0.01       # Bullet's time step; 0.02 halves the physics' cost
     scan_rays: 360           # LiDAR rays over the full circle, angle_min -pi
     max_range_m: 5.0         # LiDAR range; farther reads +inf
     cmd_type: 'twist'        # 'twist' | 'twist_stamped' on cmd_vel, or 'wheels' on wheel_cmd

@@ -25,6 +25,7 @@ from qrl_nav.mdp.features import wrap_angle
 from qrl_nav.mdp.kinematics import DiffDrive
 from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
 from sim_node.mazes import Maze, known_mazes, load_maze
+from sim_node.world import ACTION_PERIOD_S, PHYSICS_DT_S, physics_steps
 
 PLAN_RESOLUTION_M = 0.02
 # Extra clearance beyond the base radius: the follower cuts corners by a few cm.
@@ -185,7 +186,7 @@ def pursuit_action(pose: tuple, target_xy: tuple, drive: DiffDrive = _DEFAULT_DR
 
 
 def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 100,
-               env=None, drive_model: str = 'physics') -> dict:
+               env=None, drive_model: str = 'physics', physics_dt_s: float = PHYSICS_DT_S) -> dict:
     """
     Drive the planned path through a :class:`~sim_node.env.MazeEnv` and record it.
 
@@ -194,6 +195,7 @@ def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 1
     :param max_steps: episode step limit
     :param env: an existing MazeEnv of this maze to use (else one is made and closed)
     :param drive_model: the made env's drive model (``'physics'`` or ``'kinematic'``)
+    :param physics_dt_s: the made env's physics step (s)
     :return: ``{'maze', 'success', 'collision', 'steps', 'return', 'path', 'plan'}``
         where ``path`` is the driven [(x, y), ...] including the start
     """
@@ -205,7 +207,8 @@ def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 1
         path = plan_path(maze, drive.base_radius_m + PLAN_MARGIN_M)
     own_env = env is None
     env = env if env is not None else MazeEnv(maze, max_steps=max_steps,
-                                                drive_model=drive_model)
+                                                drive_model=drive_model,
+                                                physics_dt_s=physics_dt_s)
     try:
         _, info = env.reset(seed=0)
         driven = [tuple(info['pose'][:2])]
@@ -229,16 +232,18 @@ def drive_path(maze: Maze | str, path: list | None = None, *, max_steps: int = 1
             'plan': [(round(x, 4), round(y, 4)) for x, y in path]}
 
 
-def calibrate(maze: Maze | str, drive_model: str = 'physics') -> dict:
+def calibrate(maze: Maze | str, drive_model: str = 'physics',
+              physics_dt_s: float = PHYSICS_DT_S) -> dict:
     """
     Run the scripted near-optimal driver on a maze.
 
     :param maze: maze name, path or Maze
     :param drive_model: ``'physics'`` (default) or ``'kinematic'`` (see sim_node.world)
+    :param physics_dt_s: Bullet's time step (s)
     :return: ``{'maze', 'success', 'steps', 'return', 'path', ...}`` plus the paper's
         reference (``paper_steps``, ``t1``, ``t2``) and ``accepted`` where the maze has one
     """
-    result = drive_path(maze, drive_model=drive_model)
+    result = drive_path(maze, drive_model=drive_model, physics_dt_s=physics_dt_s)
     name = result['maze']
     if name in THRESHOLDS:
         t1, t2 = THRESHOLDS[name]
@@ -265,10 +270,14 @@ def _markdown_table(results: list[dict]) -> str:
 
 
 def _run_calibrate(args: argparse.Namespace) -> int:
+    try:
+        physics_steps(ACTION_PERIOD_S, args.physics_dt_s)
+    except ValueError as error:
+        raise ConfigError(f'--physics-dt-s: {error}') from None
     names = known_mazes() if args.maze == 'all' else [args.maze]
     results = []
     for name in names:
-        result = calibrate(name, args.drive_model)
+        result = calibrate(name, args.drive_model, args.physics_dt_s)
         results.append(result)
         out_png = None
         if args.plot and len(names) == 1:
@@ -307,4 +316,6 @@ def add_commands(subparsers) -> None:
                         help='write calibration_maze_<name>.png per maze here')
     parser.add_argument('--drive-model', choices=('physics', 'kinematic'), default='physics',
                         help='robot model of the simulator (default physics)')
+    parser.add_argument('--physics-dt-s', type=float, default=PHYSICS_DT_S,
+                        help="Bullet's time step in s (default 0.01; 0.02 halves the cost)")
     parser.set_defaults(func=_run_calibrate)

@@ -12,7 +12,7 @@ from qrl_nav.mdp.features import FeatureConfig, observation, scan_indices
 from qrl_nav.mdp.kinematics import DiffDrive
 from qrl_nav.mdp.reward import RewardConfig
 from sim_node.mazes import Maze, load_maze
-from sim_node.world import SUBSTEPS_PER_ACTION, World
+from sim_node.world import PHYSICS_DT_S, World
 
 _DEFAULT_REWARD = RewardConfig()
 _DEFAULT_DRIVE = DiffDrive()
@@ -81,7 +81,8 @@ class MazeEnv(gymnasium.Env):
     ``start_noise_m``, ``start_noise_yaw_rad``, ``render_mode`` (None or 'rgb_array'),
     ``drive`` (:class:`~qrl_nav.mdp.kinematics.DiffDrive`), ``drive_model`` (``'physics'``:
     wheels under Bullet velocity control, or ``'kinematic'``: ideal wheels, ~9x faster;
-    see :mod:`sim_node.world`).
+    see :mod:`sim_node.world`), ``physics_dt_s`` (Bullet's step, 0.01 s; 0.02 about halves
+    the physics' cost, see the README's "Speed").
 
     ``info`` holds ``success``, ``collision``, ``distance_m``, ``pose`` (x, y, yaw),
     ``wheel_speeds`` (the clipped action applied) and ``steps``.
@@ -93,7 +94,8 @@ class MazeEnv(gymnasium.Env):
                  max_range_m: float = 5.0, max_steps: int = 100,
                  reward: RewardConfig = _DEFAULT_REWARD, start_noise_m: float = 0.0,
                  start_noise_yaw_rad: float = 0.0, render_mode: str | None = None,
-                 drive: DiffDrive = _DEFAULT_DRIVE, drive_model: str = 'physics') -> None:
+                 drive: DiffDrive = _DEFAULT_DRIVE, drive_model: str = 'physics',
+                 physics_dt_s: float = PHYSICS_DT_S) -> None:
         """Build the world; see the class docstring for the arguments."""
         if render_mode is not None and render_mode not in self.metadata['render_modes']:
             raise ValueError(f'render_mode {render_mode!r} is not one of '
@@ -118,7 +120,7 @@ class MazeEnv(gymnasium.Env):
                 f'start_noise_m {self.start_noise_m} could put the robot into an obstacle: '
                 f'the start has {start_clearance_m:.3f} m clearance')
         self.world = World(self.maze, scan_rays=scan_rays, max_range_m=max_range_m,
-                           drive=drive, drive_model=drive_model)
+                           drive=drive, drive_model=drive_model, physics_dt_s=physics_dt_s)
         self._feature_rays = scan_indices(self.world.scan_angle_min,
                                           self.world.scan_angle_increment,
                                           self.world.scan_rays, self.features.lidar_angles_rad)
@@ -208,7 +210,7 @@ class MazeEnv(gymnasium.Env):
         left_radps = min(max(left_radps, low_radps), high_radps)
         right_radps = min(max(right_radps, low_radps), high_radps)
         self._last_wheels = (left_radps, right_radps)
-        collided = self.world.step(left_radps, right_radps, SUBSTEPS_PER_ACTION)
+        collided = self.world.step(left_radps, right_radps)  # one action, 0.5 s
         x, y, _ = self.world.pose()
         outcome = self._episode.step(x, y, collided)
         self._path_xy.append((x, y))

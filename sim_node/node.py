@@ -106,7 +106,6 @@ from sim_node.world import LIDAR_HEIGHT_M, PHYSICS_DT_S, World
 
 CMD_TYPES = ('twist', 'twist_stamped', 'wheels')
 NS_PER_S = 1_000_000_000
-RESET_TICK_NS = round(PHYSICS_DT_S * NS_PER_S)
 _WORLD_DEFAULTS = inspect.signature(World).parameters
 # A reset pose this close to the maze start is taken as the start itself (quaternion
 # round trips are not bit exact).
@@ -120,7 +119,10 @@ PARAMETERS = {
     'maze': Param('3x3', 'maze name (3x3, 4x4, 5x5) or the path of a maze YAML file'),
     'lockstep': Param(True, 'true: one control period of sim time per command (training); '
                             'false: advance at the wall-clock rate, as a real robot'),
-    'control_period_s': Param(0.5, 'sim time per command (s; 10 ms physics steps)', 0.01, 10.0),
+    'control_period_s': Param(0.5, 'sim time per command (s; whole physics steps)', 0.01,
+                              10.0),
+    'physics_dt_s': Param(PHYSICS_DT_S, "Bullet's time step (s); 0.02 halves the physics' cost",
+                          0.001, 0.1),
     'scan_rays': Param(_WORLD_DEFAULTS['scan_rays'].default,
                        'LiDAR rays over the full circle, the first at -pi', 3, 4096),
     'max_range_m': dataclasses.replace(MAX_RANGE, description='LiDAR range (m); farther '
@@ -171,14 +173,15 @@ class Simulator:
     """
 
     def __init__(self, maze: str, scan_rays: int, max_range_m: float, control_period_s: float,
-                 drive: DiffDrive, lockstep: bool) -> None:
+                 drive: DiffDrive, lockstep: bool, physics_dt_s: float = PHYSICS_DT_S) -> None:
         self.maze = load_maze(maze)
         self.drive = drive
         self.lockstep = lockstep
-        self.substeps = max(1, round(control_period_s / PHYSICS_DT_S))
-        self.control_period_ns = round(self.substeps * PHYSICS_DT_S * NS_PER_S)
+        self.substeps = max(1, round(control_period_s / physics_dt_s))
+        self.control_period_ns = round(self.substeps * physics_dt_s * NS_PER_S)
+        self.reset_tick_ns = round(physics_dt_s * NS_PER_S)  # a reset: one physics step
         self.world = World(self.maze, scan_rays=scan_rays, max_range_m=max_range_m,
-                           drive=drive)
+                           drive=drive, physics_dt_s=physics_dt_s)
         self.sim_time_ns = 0
         self.pending_stamp_ns = None  # the observation waiting for an answer (lockstep)
         self.answered = True
@@ -253,7 +256,7 @@ class Simulator:
         self.world.reset(x, y, yaw)
         self.wheels = (0.0, 0.0)
         self.collided = False
-        self.sim_time_ns += RESET_TICK_NS
+        self.sim_time_ns += self.reset_tick_ns
         self.path = []
         return self.observation()
 
@@ -346,7 +349,8 @@ class SimNode(transport.Node):
         on_live_change(self, {'cmd_timeout_s': lambda value: setattr(self, 'cmd_timeout_s',
                                                                      value)})
         self.sim = Simulator(values['maze'], values['scan_rays'], values['max_range_m'],
-                             values['control_period_s'], drive_from(values), lockstep)
+                             values['control_period_s'], drive_from(values), lockstep,
+                             values['physics_dt_s'])
         self.last_cmd_s = time.monotonic()
         self.throttle = Throttle(1.0)
 

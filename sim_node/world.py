@@ -65,6 +65,8 @@ from sim_node.mazes import OBSTACLE_HALF_HEIGHT_M, WALL_HEIGHT_M, WALL_THICKNESS
 
 PHYSICS_DT_S = 0.01
 SUBSTEPS_PER_ACTION = 50
+ACTION_PERIOD_S = 0.5
+"""Sim time of one environment step: SUBSTEPS_PER_ACTION physics steps of PHYSICS_DT_S."""
 LIDAR_HEIGHT_M = 0.25
 BASE_HEIGHT_M = 0.09
 BASE_BOTTOM_CLEARANCE_M = 0.015
@@ -127,11 +129,28 @@ class _Client:
         return bound
 
 
+def physics_steps(period_s: float, physics_dt_s: float) -> int:
+    """
+    Return how many physics steps of ``physics_dt_s`` make ``period_s`` of sim time.
+
+    :raises ValueError: unless ``physics_dt_s`` is positive, finite and divides the period
+        into a whole number of steps (to 1e-9 s)
+    """
+    if not (math.isfinite(physics_dt_s) and 0.0 < physics_dt_s <= period_s):
+        raise ValueError(f'physics_dt_s must be in (0, {period_s}], got {physics_dt_s!r}')
+    steps = round(period_s / physics_dt_s)
+    if abs(steps * physics_dt_s - period_s) > 1e-9:
+        raise ValueError(f'physics_dt_s {physics_dt_s} does not divide {period_s} s into '
+                         f'whole physics steps (e.g. 0.01 or 0.02)')
+    return steps
+
+
 class World:
     """A maze and a robot in their own PyBullet DIRECT client."""
 
     def __init__(self, maze: Maze | str, scan_rays: int = 360, max_range_m: float = 5.0,
-                 drive: DiffDrive = _DEFAULT_DRIVE, drive_model: str = 'physics') -> None:
+                 drive: DiffDrive = _DEFAULT_DRIVE, drive_model: str = 'physics',
+                 physics_dt_s: float = PHYSICS_DT_S) -> None:
         """
         Build the world.
 
@@ -142,7 +161,12 @@ class World:
         :param drive_model: ``'physics'`` (wheels under Bullet velocity control, the
             robot moved by tyre friction) or ``'kinematic'`` (ideal wheels: the exact
             differential-drive arc, Bullet used for contacts and rays only; ~9x faster)
+        :param physics_dt_s: Bullet's time step; an environment step is
+            ``ACTION_PERIOD_S`` of them (``substeps_per_action``). 0.01 (the default, the
+            sweep's) or, about twice as fast, 0.02 (README, "Speed")
         """
+        self.physics_dt_s = float(physics_dt_s)
+        self.substeps_per_action = physics_steps(ACTION_PERIOD_S, self.physics_dt_s)
         if drive_model not in DRIVE_MODELS:
             raise ValueError(f'drive_model {drive_model!r} is not one of {DRIVE_MODELS}')
         self.drive_model = drive_model
@@ -158,7 +182,7 @@ class World:
         self.scan_angle_increment = 2.0 * math.pi / self.scan_rays
         self.sim_time_s = 0.0
         self._client = _Client()
-        self._client.setTimeStep(PHYSICS_DT_S)
+        self._client.setTimeStep(self.physics_dt_s)
         self._client.setGravity(0.0, 0.0, -9.81)
         self._client.setPhysicsEngineParameter(
             numSolverIterations=SOLVER_ITERATIONS,
@@ -308,22 +332,21 @@ class World:
             targetVelocities=[left_radps, right_radps],
             forces=[WHEEL_MAX_TORQUE_NM, WHEEL_MAX_TORQUE_NM])
 
-    def step(self, left_radps: float, right_radps: float,
-             substeps: int = SUBSTEPS_PER_ACTION) -> bool:
+    def step(self, left_radps: float, right_radps: float, substeps: int | None = None) -> bool:
         """
-        Hold wheel speeds for ``substeps`` physics steps of 10 ms (default 0.5 s).
+        Hold wheel speeds for ``substeps`` physics steps (default: one action, 0.5 s).
 
         No clipping here: the environment and the node clip to the wheel-speed bounds.
 
         :param left_radps: left wheel speed (rad/s)
         :param right_radps: right wheel speed (rad/s)
-        :param substeps: number of 10 ms physics steps
+        :param substeps: number of physics steps of ``physics_dt_s``
         :return: whether the robot touched a wall or an obstacle (checked every physics
             step; the action stops at the first contact)
         """
+        substeps = self.substeps_per_action if substeps is None else int(substeps)
         if self.drive_model == 'kinematic':
-            return self._step_kinematic(float(left_radps), float(right_radps), int(substeps))
-        substeps = int(substeps)
+            return self._step_kinematic(float(left_radps), float(right_radps), substeps)
         self._set_wheel_speeds(float(left_radps), float(right_radps))
         # The robot may still be faster than the new command (decelerating); the factor
         # covers the motors' overshoot.
@@ -338,9 +361,9 @@ class World:
         for index in range(substeps):
             step_simulation()
             if index >= first_query and self._touching(contact_points(robot_id, obstacles_id)):
-                self.sim_time_s += (index + 1) * PHYSICS_DT_S
+                self.sim_time_s += (index + 1) * self.physics_dt_s
                 return True
-        self.sim_time_s += substeps * PHYSICS_DT_S
+        self.sim_time_s += substeps * self.physics_dt_s
         return False
 
     def _first_reachable_substep(self, speed_bound_mps: float, substeps: int) -> int:
@@ -356,7 +379,7 @@ class World:
         :param substeps: physics steps in the action
         :return: 0-based index of the first step whose contacts must be queried
         """
-        step_reach_m = speed_bound_mps * PHYSICS_DT_S
+        step_reach_m = speed_bound_mps * self.physics_dt_s
         gap_m = self._clearance_m() - _REACH_SLACK_M
         if gap_m <= step_reach_m:
             return 0
@@ -395,7 +418,7 @@ class World:
                                                     drive.wheel_separation_m)
         self._kinematic_twist = (linear_mps, angular_radps)
         start = self._kinematic_pose
-        duration_s = substeps * PHYSICS_DT_S
+        duration_s = substeps * self.physics_dt_s
         first_query = self._first_reachable_substep(abs(linear_mps), substeps)  # exact speed
         if first_query >= substeps:
             self._kinematic_pose = self._arc_pose(start, linear_mps, angular_radps, duration_s)
@@ -404,7 +427,7 @@ class World:
         client = self._client
         height_m = drive.wheel_radius_m
         for index in range(first_query + 1, substeps + 1):
-            pose = self._arc_pose(start, linear_mps, angular_radps, index * PHYSICS_DT_S)
+            pose = self._arc_pose(start, linear_mps, angular_radps, index * self.physics_dt_s)
             self._kinematic_pose = pose
             client.resetBasePositionAndOrientation(
                 self._robot_id, [pose[0], pose[1], height_m],
@@ -412,7 +435,7 @@ class World:
             client.performCollisionDetection()
             if self._touching(client.getContactPoints(self._robot_id, self._obstacles_id)):
                 self._kinematic_twist = (0.0, 0.0)  # the bumper stops the robot
-                self.sim_time_s += index * PHYSICS_DT_S
+                self.sim_time_s += index * self.physics_dt_s
                 return True
         self.sim_time_s += duration_s
         return False

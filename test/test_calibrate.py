@@ -16,12 +16,14 @@ from sim_node.mazes import load_maze
 
 @pytest.fixture(scope='module')
 def results():
-    return {name: calibrate(name) for name in ('3x3', '4x4', '5x5')}
+    return {(name, dt): calibrate(name, physics_dt_s=dt) for name in ('3x3', '4x4', '5x5')
+            for dt in (0.01, 0.02)}
 
 
+@pytest.mark.parametrize('physics_dt_s', [0.01, 0.02])  # the default and the fast step
 @pytest.mark.parametrize('maze', ['3x3', '4x4', '5x5'])
-def test_calibration_meets_acceptance(results, maze):
-    result = results[maze]
+def test_calibration_meets_acceptance(results, maze, physics_dt_s):
+    result = results[maze, physics_dt_s]
     assert result['success'] and not result['collision']
     paper_steps = NEAR_OPTIMAL_STEPS[maze]
     assert abs(result['steps'] - paper_steps) <= 0.25 * paper_steps

@@ -55,6 +55,8 @@ BAD_TRAIN_CONFIGS = [
     ({'ddpg': {'clip_actions': 1}}, r'ddpg\.clip_actions: 1 is an int, expected a bool'),
     ({'ddpg': {'noise_units': 'm'}}, r"ddpg\.noise_units: 'm' is not one of"),
     ({'ddpg': {'tau': float('inf')}}, r'ddpg\.tau: inf is not a finite number'),
+    ({'physics_dt_s': 0.03}, r'physics_dt_s: physics_dt_s 0\.03 does not divide 0\.5 s'),
+    ({'physics_dt_s': 0}, r'physics_dt_s: physics_dt_s must be in \(0, 0\.5\]'),
 ]
 
 

@@ -330,7 +330,7 @@ def test_bench_json_holds_env_rates_and_each_update_beside_its_baseline(capsys) 
     assert main(['bench', '--models', 'c_7_7', '--quick', '--json', '--stacked', '0',
                  '--no-pennylane']) == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report['env_steps_per_s']) == {'physics', 'kinematic'}
+    assert set(report['env_steps_per_s']) == {'physics', 'kinematic', 'physics_dt_0.02'}
     assert all(rate > 0 for rate in report['env_steps_per_s'].values())
     (record,) = report['models']
     assert record['model'] == 'c_7_7' and set(record['update_ms']) == {'qrl_nav', 'cleanrl'}

@@ -229,6 +229,21 @@ def test_sim_lockstep_takes_one_answer_per_observation():
         sim.close()
 
 
+def test_sim_steps_of_20_ms_keep_the_control_period_and_tick_resets_by_one():
+    from sim_node.node import Simulator
+
+    sim = Simulator('3x3', 24, 5.0, 0.5, DRIVE, lockstep=True, physics_dt_s=0.02)
+    try:
+        assert (sim.substeps, sim.world.physics_dt_s) == (25, 0.02)
+        first = sim.reset(0.5, 0.5, 0.0)
+        after = sim.command((5.0, 5.0), stamp_of(first['scan']))
+        assert stamp_of(after['odom']) == stamp_of(first['scan']) + 500_000_000
+        again = sim.reset(0.5, 0.5, 0.0, stamp_of(after['scan']))
+        assert stamp_of(again['scan']) == stamp_of(after['scan']) + 20_000_000
+    finally:
+        sim.close()
+
+
 # -- the three together, over a scrambling in-memory bus -----------------------------------
 
 class Bus:

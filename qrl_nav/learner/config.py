@@ -34,6 +34,9 @@ class TrainConfig:
     circuit_encoding: str = 'xyz'  # encoding axes by position: X, Y, Z, X, ... or 'x', 'y', 'z'
     reward_variant: str = 'progress'  # see qrl_nav.mdp.reward.RewardConfig
     max_episode_steps: int = 100  # truncation
+    # Bullet's time step (s), 50 of them an action; 0.02 (25) halves the physics' cost and
+    # keeps the calibration (README "Speed"), but the sweep's runs were made at 0.01
+    physics_dt_s: float = 0.01
     eval_episodes: int = 10  # deterministic test episodes at the end
     eval_start_noise_m: float = 0.05  # start position noise of test episodes (uniform, m)
     eval_start_noise_yaw_rad: float = 0.05  # start yaw noise of test episodes (uniform, rad)
@@ -62,6 +65,7 @@ class TrainConfig:
                          ('eval_episodes', 1), ('threads', 1), ('seed', 0), ('eval_seed', 0),
                          ('eval_start_noise_m', 0.0), ('eval_start_noise_yaw_rad', 0.0)):
             check_range(key, getattr(self, key), low, MAX_SEED if 'seed' in key else None)
+        _check_physics_dt(self.physics_dt_s)
         if not self.maze:
             raise ConfigError("maze: '' is empty; give a maze name (3x3, 4x4, 5x5) or a YAML path")
         parse_model_name(self.model)
@@ -97,6 +101,16 @@ class TrainConfig:
         return asdict(self)
 
 
+def _check_physics_dt(physics_dt_s: float) -> None:
+    """Raise ConfigError unless an action (0.5 s) is a whole number of physics steps."""
+    from sim_node.world import ACTION_PERIOD_S, physics_steps
+
+    try:
+        physics_steps(ACTION_PERIOD_S, physics_dt_s)
+    except ValueError as error:
+        raise ConfigError(f'physics_dt_s: {error}') from None
+
+
 def make_env(config: TrainConfig, evaluation: bool = False):
     """Build the environment of a run (evaluation adds the seeded start-pose noise)."""
     from qrl_nav.mdp.reward import RewardConfig
@@ -106,7 +120,8 @@ def make_env(config: TrainConfig, evaluation: bool = False):
     noise_yaw = config.eval_start_noise_yaw_rad if evaluation else 0.0
     return MazeEnv(config.maze, max_steps=config.max_episode_steps,
                    reward=RewardConfig(variant=config.reward_variant),
-                   start_noise_m=noise_m, start_noise_yaw_rad=noise_yaw)
+                   start_noise_m=noise_m, start_noise_yaw_rad=noise_yaw,
+                   physics_dt_s=config.physics_dt_s)
 
 
 def build_learner(config: TrainConfig) -> DDPG:
