@@ -1,0 +1,1 @@
+physics_dt_s: 0.02
