@@ -22,10 +22,10 @@ import numpy as np
 
 from qrl_nav.errors import ConfigError
 from qrl_nav.mdp.features import wrap_angle
-from qrl_nav.mdp.kinematics import DiffDrive
+from qrl_nav.mdp.kinematics import ACTION_PERIOD_S, DiffDrive, physics_steps
 from qrl_nav.mdp.reward import NEAR_OPTIMAL_STEPS, THRESHOLDS
 from sim_node.mazes import Maze, known_mazes, load_maze
-from sim_node.world import ACTION_PERIOD_S, PHYSICS_DT_S, physics_steps
+from sim_node.world import PHYSICS_DT_S
 
 PLAN_RESOLUTION_M = 0.02
 # Extra clearance beyond the base radius: the follower cuts corners by a few cm.

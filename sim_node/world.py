@@ -60,13 +60,11 @@ import numpy as np
 import pybullet
 
 from qrl_nav.mdp.features import wrap_angle
-from qrl_nav.mdp.kinematics import DiffDrive, wheels_to_twist
+from qrl_nav.mdp.kinematics import ACTION_PERIOD_S, DiffDrive, physics_steps, wheels_to_twist
 from sim_node.mazes import OBSTACLE_HALF_HEIGHT_M, WALL_HEIGHT_M, WALL_THICKNESS_M, Maze, load_maze
 
 PHYSICS_DT_S = 0.01
-SUBSTEPS_PER_ACTION = 50
-ACTION_PERIOD_S = 0.5
-"""Sim time of one environment step: SUBSTEPS_PER_ACTION physics steps of PHYSICS_DT_S."""
+"""Bullet's default time step: 50 of them an action (ACTION_PERIOD_S)."""
 LIDAR_HEIGHT_M = 0.25
 BASE_HEIGHT_M = 0.09
 BASE_BOTTOM_CLEARANCE_M = 0.015
@@ -127,22 +125,6 @@ class _Client:
         bound = functools.partial(function, physicsClientId=self.client_id)
         setattr(self, name, bound)  # cache: later lookups skip __getattr__
         return bound
-
-
-def physics_steps(period_s: float, physics_dt_s: float) -> int:
-    """
-    Return how many physics steps of ``physics_dt_s`` make ``period_s`` of sim time.
-
-    :raises ValueError: unless ``physics_dt_s`` is positive, finite and divides the period
-        into a whole number of steps (to 1e-9 s)
-    """
-    if not (math.isfinite(physics_dt_s) and 0.0 < physics_dt_s <= period_s):
-        raise ValueError(f'physics_dt_s must be in (0, {period_s}], got {physics_dt_s!r}')
-    steps = round(period_s / physics_dt_s)
-    if abs(steps * physics_dt_s - period_s) > 1e-9:
-        raise ValueError(f'physics_dt_s {physics_dt_s} does not divide {period_s} s into '
-                         f'whole physics steps (e.g. 0.01 or 0.02)')
-    return steps
 
 
 class World:

@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from qrl_nav.mdp.kinematics import (
+    ACTION_PERIOD_S,
     DiffDrive,
     clip_wheels,
+    physics_steps,
     twist_command,
     twist_to_wheels,
     wheels_to_twist,
@@ -74,3 +76,14 @@ def test_twist_command_is_the_clipped_inverse_kinematics():
     slow = DiffDrive(wheel_speed_max_radps=2.0)
     assert twist_command(0.35, 0.0, slow) == (2.0, 2.0)  # the drive's own bounds
     assert twist_command(math.nan, 0.0) is None
+
+
+@pytest.mark.parametrize('physics_dt_s, steps', [(0.01, 50), (0.02, 25), (0.005, 100)])
+def test_an_action_is_a_whole_number_of_physics_steps(physics_dt_s, steps):
+    assert physics_steps(ACTION_PERIOD_S, physics_dt_s) == steps
+
+
+@pytest.mark.parametrize('physics_dt_s', [0.03, 0.0, -0.01, math.nan, math.inf, 0.6])
+def test_a_physics_step_that_does_not_divide_an_action_is_refused(physics_dt_s):
+    with pytest.raises(ValueError, match='physics_dt_s'):
+        physics_steps(ACTION_PERIOD_S, physics_dt_s)

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from sim_node.world import ACTION_PERIOD_S, World, physics_steps
+from qrl_nav.mdp.kinematics import ACTION_PERIOD_S
+from sim_node.world import World
 
 # Every wall and obstacle type, head-on, at an angle, at a corner, grazing, slowly and on
 # an arc: maze, start pose (x, y, yaw), wheel speeds.
@@ -142,13 +143,8 @@ def test_pose_and_velocity_follow_every_step_and_reset():
         world.close()
 
 
-@pytest.mark.parametrize('physics_dt_s, steps', [(0.01, 50), (0.02, 25), (0.005, 100)])
-def test_an_action_is_a_whole_number_of_physics_steps(physics_dt_s, steps):
-    assert physics_steps(ACTION_PERIOD_S, physics_dt_s) == steps
-
-
 @pytest.mark.parametrize('physics_dt_s', [0.03, 0.0, -0.01, math.nan, math.inf, 0.6])
-def test_a_physics_step_that_does_not_divide_an_action_is_refused(physics_dt_s):
+def test_a_world_refuses_a_physics_step_that_does_not_divide_an_action(physics_dt_s):
     with pytest.raises(ValueError, match='physics_dt_s'):
         World('3x3', scan_rays=3, physics_dt_s=physics_dt_s)
 

@@ -10,6 +10,7 @@ import yaml
 from qrl_nav.errors import ConfigError, check_field_types, check_keys, check_range
 from qrl_nav.learner.checkpoint import model_options
 from qrl_nav.learner.ddpg import DDPG, DDPGConfig
+from qrl_nav.mdp.kinematics import ACTION_PERIOD_S, physics_steps
 from qrl_nav.mdp.reward import REWARD_VARIANTS
 from qrl_nav.models.circuit import ENCODING_CHOICES, LAYER0_CHOICES
 from qrl_nav.models.heads import ACTOR_OUTPUTS as CIRCUIT_ACTOR_OUTPUTS
@@ -103,8 +104,6 @@ class TrainConfig:
 
 def _check_physics_dt(physics_dt_s: float) -> None:
     """Raise ConfigError unless an action (0.5 s) is a whole number of physics steps."""
-    from sim_node.world import ACTION_PERIOD_S, physics_steps
-
     try:
         physics_steps(ACTION_PERIOD_S, physics_dt_s)
     except ValueError as error:

@@ -2,6 +2,9 @@
 """
 Differential-drive kinematics: wheel angular speeds <-> body twist (REP 103).
 
+How long an action holds its wheel command is here too (``ACTION_PERIOD_S``, in whole
+physics steps: :func:`physics_steps`).
+
 Conventions: x forward, y left, z up; a positive angular speed turns counter-clockwise
 (left), so a right wheel faster than the left one gives a positive angular speed.
 """
@@ -126,3 +129,23 @@ def twist_command(linear_mps: float, angular_radps: float,
     left, right = twist_to_wheels(linear_mps, angular_radps, drive.wheel_radius_m,
                                   drive.wheel_separation_m)
     return clip_wheels(left, right, drive)
+
+
+ACTION_PERIOD_S = 0.5
+"""How long one action's wheel command is held: the MDP's time step (sim time, s)."""
+
+
+def physics_steps(period_s: float, physics_dt_s: float) -> int:
+    """
+    Return how many physics steps of ``physics_dt_s`` make ``period_s`` of sim time.
+
+    :raises ValueError: unless ``physics_dt_s`` is positive, finite and divides the period
+        into a whole number of steps (to 1e-9 s)
+    """
+    if not (math.isfinite(physics_dt_s) and 0.0 < physics_dt_s <= period_s):
+        raise ValueError(f'physics_dt_s must be in (0, {period_s}], got {physics_dt_s!r}')
+    steps = round(period_s / physics_dt_s)
+    if abs(steps * physics_dt_s - period_s) > 1e-9:
+        raise ValueError(f'physics_dt_s {physics_dt_s} does not divide {period_s} s into '
+                         f'whole physics steps (e.g. 0.01 or 0.02)')
+    return steps
