@@ -262,6 +262,32 @@ def test_a_wrong_array_is_a_value_error_naming_it(built_kernel: None, name: str,
         kernel.simulate_kernel(module, x)
 
 
+@pytest.mark.parametrize('name,value,message', BAD_ARRAYS)
+def test_an_array_that_breaks_after_a_good_call_is_still_named(built_kernel: None, name: str,
+                                                                value: torch.Tensor,
+                                                                message: str) -> None:
+    # a circuit keeps the checked sizes and buffers of its last call (kernel._plan)
+    module = kernel_circuit()
+    x = torch.ones(5, 4, dtype=F64)
+    kernel.simulate_kernel(module, x)
+    corrupt(module, name, value)
+    with pytest.raises(ValueError, match=message):
+        kernel.simulate_kernel(module, x)
+
+
+def test_a_buffer_written_in_place_after_a_good_call_is_checked_again(
+        built_kernel: None) -> None:
+    module = kernel_circuit()
+    x = torch.ones(5, 4, dtype=F64)
+    before = kernel.simulate_kernel(module, x)
+    module.kernel_measured[1] = 5
+    with pytest.raises(ValueError, match=r'kernel_measured \[0, 5\] must be in 0\.\.2'):
+        kernel.simulate_kernel(module, x)
+    module.kernel_measured[1] = 1
+    assert torch.equal(kernel.simulate_kernel(module, x), before)
+    assert kernel.simulate_kernel(module, torch.ones(7, 4, dtype=F64)).shape == (7, 2)
+
+
 @pytest.mark.parametrize('shape', [(5, 3), (2, 5, 4), (5,)])
 def test_a_wrong_input_shape_is_a_value_error(built_kernel: None, shape: tuple) -> None:
     with pytest.raises(ValueError, match=r'circuit kernel: x has shape'):

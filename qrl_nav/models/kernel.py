@@ -11,8 +11,11 @@ flags, the compiler and the CPU, so a shared home directory never hands one CPU 
 build. :mod:`~qrl_nav.models.native` builds and loads it, from a private cache only.
 
 C trusts the sizes it is given: every call checks the shape, dtype and layout of every
-array it passes against those sizes (:func:`_header`), so a wrong tensor is a ValueError
-naming it and the shape expected, never a read or write past a buffer.
+array it passes against those sizes, so a wrong tensor is a ValueError naming it and the
+shape expected, never a read or write past a buffer. The sizes and the circuit's four
+buffers are checked once and kept on the circuit (:class:`_Plan`) until a size attribute,
+a buffer (replaced or written in place) or the input's shape changes; x, the weights and
+the outputs are checked on every call.
 
 :class:`KernelCircuitFunction` makes it an autograd node: ``x, lambdas, weights,
 initial_weights -> <Z>``.
@@ -157,38 +160,81 @@ def _header(circuit, tensors: list[torch.Tensor]) -> tuple[list, dict]:
     :raises ValueError: naming any array whose shape, dtype or layout the sizes passed to C
         do not describe (C would read or write past it)
     """
-    x = tensors[0]
-    shapes = _shapes(circuit, x)
+    plan = _plan(circuit, tensors)
+    return [*plan.sizes, *[t.data_ptr() for t in tensors], plan.signs], plan.shapes
+
+
+def _require(name: str, tensor: torch.Tensor, shape: tuple[int, ...],
+             dtype: torch.dtype) -> None:
+    """:func:`_expect`, with the passing case first and in one expression (the hot path)."""
+    if not (tensor.shape == shape and tensor.dtype == dtype and tensor.is_contiguous()
+            and tensor.is_cpu):
+        _expect(name, tensor, shape, dtype)
+
+
+def _check_inputs(tensors: list[torch.Tensor], shapes: dict) -> None:
+    """Raise ValueError naming the first of x and the weights that C would misread."""
+    dtype = tensors[0].dtype
     for name, tensor in zip(INPUTS, tensors, strict=True):
-        _expect(name, tensor, shapes[name], x.dtype)
-    measured, cones, axes, signs = _checked_buffers(circuit, shapes, x.dtype)
-    networks = shapes['x'][0] if len(shapes['x']) == 3 else 1
-    return [networks, shapes['x'][-2], circuit.n_qubits, circuit.n_layers, circuit.n_features,
-            len(circuit.measured), int(circuit.layer0 == 'entangled'), _pointer(measured),
-            _pointer(cones), _pointer(axes), *[_pointer(t) for t in tensors],
-            _pointer(signs)], shapes
+        _require(name, tensor, shapes[name], dtype)
+
+
+class _Plan:
+    """
+    What every call for one input shape passes C besides that call's arrays.
+
+    A circuit keeps the plan it last made (:func:`_plan`): its sizes, its four buffers
+    (checked once), their version counters, and x's shape and dtype. When any of them
+    changes (a buffer replaced or written in place, a size attribute set, another batch),
+    a new plan is made and checked. x and the weights are checked on every call.
+    """
+
+    __slots__ = ('key', 'buffers', 'shapes', 'sizes', 'signs', 'saved_shape', 'library')
+
+    def __init__(self, circuit, tensors: list[torch.Tensor], key: tuple) -> None:
+        x = tensors[0]
+        self.key = key
+        self.shapes = _shapes(circuit, x)
+        _check_inputs(tensors, self.shapes)
+        self.buffers = _checked_buffers(circuit, self.shapes, x.dtype)
+        measured, cones, axes, signs = self.buffers
+        networks = self.shapes['x'][0] if len(self.shapes['x']) == 3 else 1
+        self.sizes = (networks, x.shape[-2], circuit.n_qubits, circuit.n_layers,
+                      circuit.n_features, len(circuit.measured),
+                      int(circuit.layer0 == 'entangled'), measured.data_ptr(),
+                      cones.data_ptr(), axes.data_ptr())
+        self.signs = signs.data_ptr()
+        self.library = library(x.dtype)
+        self.saved_shape = _saved_shape(circuit, x, self.library.qrl_lanes())
+
+
+def _plan(circuit, tensors: list[torch.Tensor]) -> _Plan:
+    """Return the circuit's plan for these arrays, checked: anew when anything it holds moved."""
+    state = vars(circuit)
+    table = circuit._buffers  # nn.Module's table: a buffer attribute costs 2 us a lookup
+    buffers = [table[name] for name in BUFFERS]
+    x = tensors[0]
+    # ids in the key are safe: the plan holds the buffers, so none is freed and its id reused
+    key = (x.shape, x.dtype, state.get('networks'), circuit.n_qubits, circuit.n_layers,
+           circuit.n_features, circuit.measured, circuit.layer0,
+           *[id(t) for t in buffers], *[t._version for t in buffers])
+    plan = state.get('_kernel_plan')
+    if plan is not None and plan.key == key:
+        _check_inputs(tensors, plan.shapes)
+        return plan
+    plan = _Plan(circuit, tensors, key)
+    state['_kernel_plan'] = plan
+    return plan
 
 
 def _checked_buffers(circuit, shapes: dict, dtype: torch.dtype) -> tuple[torch.Tensor, ...]:
     """
     Return the circuit's measured wires, cones, axes and CZ signs, checked for C.
 
-    The checks read two buffers' values, so a circuit keeps the four buffers it last passed,
-    their version counters and the shapes they were checked against: a buffer replaced or
-    written in place, or other sizes, are checked again.
-
     :raises ValueError: naming a buffer of the wrong shape, dtype or layout, or a wire or
         axis C cannot index
     """
-    buffers = circuit._buffers  # nn.Module's table: a buffer attribute costs 2 us a lookup
-    found = tuple(buffers[name] for name in BUFFERS)
-    facts = (tuple(t._version for t in found), circuit.n_qubits, dtype,
-             *(shapes[name] for name in BUFFERS))
-    state = vars(circuit)
-    checked = state.get('_kernel_checked')
-    if (checked is not None and all(a is b for a, b in zip(checked[0], found, strict=True))
-            and checked[1] == facts):
-        return found
+    found = tuple(circuit._buffers[name] for name in BUFFERS)
     measured, cones, axes, signs = found
     for name, tensor in zip(BUFFERS[:3], (measured, cones, axes), strict=True):
         _expect(name, tensor, shapes[name], torch.int32)
@@ -199,7 +245,6 @@ def _checked_buffers(circuit, shapes: dict, dtype: torch.dtype) -> tuple[torch.T
     if any(axis not in (0, 1, 2) for axis in axes.tolist()):
         raise ValueError(f'circuit kernel: kernel_axes {axes.tolist()} must be 0 (X), 1 (Y) '
                          'or 2 (Z)')
-    state['_kernel_checked'] = (found, facts)
     return found
 
 
@@ -244,18 +289,18 @@ def _backward(circuit, tensors: list[torch.Tensor], saved: torch.Tensor,
               grad_out: torch.Tensor, grad_x: torch.Tensor | None,
               grads: list[torch.Tensor]) -> None:
     """Run qrl_backward: add the gradients into ``grad_x`` (if given) and ``grads``."""
-    x = tensors[0]
-    lib = library(x.dtype)
-    grad_out = grad_out.to(x.dtype).contiguous()
-    header, shapes = _header(circuit, tensors)
-    _expect('saved', saved, _saved_shape(circuit, x, lib.qrl_lanes()), x.dtype)
-    _expect('grad_out', grad_out, shapes['out'], x.dtype)
+    plan = _plan(circuit, tensors)
+    dtype, shapes = tensors[0].dtype, plan.shapes
+    grad_out = grad_out.to(dtype).contiguous()
+    _require('saved', saved, plan.saved_shape, dtype)
+    _require('grad_out', grad_out, shapes['out'], dtype)
     if grad_x is not None:
-        _expect('grad_x', grad_x, shapes['x'], x.dtype)
+        _require('grad_x', grad_x, shapes['x'], dtype)
     for name, grad in zip(INPUTS[1:], grads, strict=True):
-        _expect(f'the gradient of {name}', grad, shapes[name], x.dtype)
-    status = lib.qrl_backward(*header, _pointer(saved), _pointer(grad_out), _pointer(grad_x),
-                              *[_pointer(g) for g in grads])
+        _require(f'the gradient of {name}', grad, shapes[name], dtype)
+    status = plan.library.qrl_backward(
+        *plan.sizes, *[t.data_ptr() for t in tensors], plan.signs, saved.data_ptr(),
+        grad_out.data_ptr(), _pointer(grad_x), *[g.data_ptr() for g in grads])
     _check(status, 'backward')
 
 
@@ -267,13 +312,13 @@ def _inputs(*tensors: torch.Tensor) -> list[torch.Tensor]:
 def _forward(circuit, tensors: list[torch.Tensor],
              keep_states: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Run qrl_forward; return <Z> of shape (..., B, m) and the final states if kept."""
-    x = tensors[0]
-    lib = library(x.dtype)
-    header, shapes = _header(circuit, tensors)
-    out = torch.empty(shapes['out'], dtype=x.dtype)
-    saved = (torch.empty(_saved_shape(circuit, x, lib.qrl_lanes()), dtype=x.dtype)
-             if keep_states else None)
-    _check(lib.qrl_forward(*header, _pointer(out), _pointer(saved)), 'forward')
+    plan = _plan(circuit, tensors)
+    dtype = tensors[0].dtype
+    out = torch.empty(plan.shapes['out'], dtype=dtype)
+    saved = torch.empty(plan.saved_shape, dtype=dtype) if keep_states else None
+    status = plan.library.qrl_forward(*plan.sizes, *[t.data_ptr() for t in tensors],
+                                      plan.signs, out.data_ptr(), _pointer(saved))
+    _check(status, 'forward')
     return out, saved
 
 
@@ -286,10 +331,11 @@ def forward_states(circuit, x: torch.Tensor) -> tuple[torch.Tensor, tuple]:
     :return: <Z>, (..., B, m), and the states for :func:`backward_states`
     """
     _check_circuit(circuit, x)
+    parameters = circuit._parameters
     # the weights themselves, not detached copies (no autograd here): kept for the backward,
     # with their version counters, so a step between the two passes is an error
-    tensors = [x.detach().contiguous(), circuit.lambdas, circuit.weights,
-               circuit.initial_weights]
+    tensors = [x.detach().contiguous(), parameters['lambdas'], parameters['weights'],
+               parameters['initial_weights']]
     out, saved = _forward(circuit, tensors, True)
     return out, (tensors, saved, [t._version for t in tensors])
 
@@ -320,14 +366,14 @@ def backward_states(circuit, states: tuple, grad_out: torch.Tensor, *, input_gra
 
 def _check_circuit(circuit, x: torch.Tensor) -> None:
     """Raise unless the kernel can run ``circuit`` on ``x`` (device, qubits, dtype)."""
+    dtype = circuit._parameters['lambdas'].dtype  # nn.Module's table, as for the buffers
     if x.device.type != 'cpu':
         raise KernelUnavailable(f'the circuit kernel runs on the CPU, got {x.device}')
     if circuit.n_qubits > MAX_QUBITS:
         raise KernelUnavailable(f'the circuit kernel handles up to {MAX_QUBITS} qubits, got '
                                 f'{circuit.n_qubits}')
-    if x.dtype != circuit.lambdas.dtype:
-        raise ValueError(f"input dtype {x.dtype} differs from the circuit's "
-                         f'{circuit.lambdas.dtype}')
+    if x.dtype != dtype:
+        raise ValueError(f"input dtype {x.dtype} differs from the circuit's {dtype}")
 
 
 def simulate_kernel(circuit, x: torch.Tensor) -> torch.Tensor:
