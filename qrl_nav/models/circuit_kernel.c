@@ -6,7 +6,8 @@
  * Samples are vectorised, not amplitudes: LANES samples go through every operation
  * together, one SIMD lane each (GCC/Clang vector extensions, so no loop has to be
  * auto-vectorised), and every gate is one pass over amplitude pairs whose body is 16
- * vector FMAs, whatever the qubit. A state is an array of vectors: amplitude a's real parts
+ * vector multiplies and 12 adds, whatever the qubit (built with -ffp-contract=off: no FMAs,
+ * so every compiler rounds alike). A state is an array of vectors: amplitude a's real parts
  * of the LANES samples at [2 a], their imaginary parts at [2 a + 1].
  *
  * Conventions (the same as circuit.py and gates.py): wire 0 is the most significant amplitude bit; a

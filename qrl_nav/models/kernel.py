@@ -39,8 +39,10 @@ __all__ = ['KernelCircuitFunction', 'KernelUnavailable', 'available', 'backward_
            'cache_dir', 'compiler', 'forward_states', 'library', 'simulate_kernel']
 
 SOURCE = Path(__file__).with_name('circuit_kernel.c')
-FLAGS = ('-O3', '-march=native', '-std=c11', '-shared', '-fPIC')
-PORTABLE_FLAGS = ('-O3', '-std=c11', '-shared', '-fPIC')
+# -ffp-contract=off: no a * b + c fused into an FMA, so GCC and Clang (whose default fuses)
+# round alike; GCC under -std=c11 already fused none (the same machine code either way)
+FLAGS = ('-O3', '-march=native', '-std=c11', '-ffp-contract=off', '-shared', '-fPIC')
+PORTABLE_FLAGS = ('-O3', '-std=c11', '-ffp-contract=off', '-shared', '-fPIC')
 """Tried when a compiler refuses -march=native (the kernel is then slower, not wrong)."""
 VARIANTS = {torch.float32: (), torch.float64: ('-DREAL_IS_DOUBLE',)}
 MAX_QUBITS = 30
