@@ -1,9 +1,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """The C library cache refuses what it did not build; the ctypes calls check every array."""
 
+import copy
+import gc
 import json
 import os
 from pathlib import Path
+import pickle
 import shutil
 import stat
 import subprocess
@@ -286,6 +289,19 @@ def test_a_buffer_written_in_place_after_a_good_call_is_checked_again(
     module.kernel_measured[1] = 1
     assert torch.equal(kernel.simulate_kernel(module, x), before)
     assert kernel.simulate_kernel(module, torch.ones(7, 4, dtype=F64)).shape == (7, 2)
+
+
+def test_a_copied_or_pickled_circuit_makes_its_own_plan(built_kernel: None) -> None:
+    module = kernel_circuit()
+    x = torch.ones(5, 4, dtype=F64)
+    expected = kernel.simulate_kernel(module, x)
+    assert vars(module).get('_kernel_plan') is not None
+    copies = [copy.deepcopy(module), pickle.loads(pickle.dumps(module))]
+    del module
+    gc.collect()  # the original's buffers are gone: a copy must not use their addresses
+    for other in copies:
+        assert vars(other).get('_kernel_plan') is None
+        assert torch.equal(kernel.simulate_kernel(other, x), expected)
 
 
 @pytest.mark.parametrize('shape', [(5, 3), (2, 5, 4), (5,)])

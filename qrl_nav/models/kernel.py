@@ -193,6 +193,11 @@ class _Plan:
 
     __slots__ = ('key', 'buffers', 'shapes', 'sizes', 'signs', 'saved_shape', 'library')
 
+    def __reduce__(self) -> tuple:
+        # a copy or a pickle of the circuit gets no plan: the addresses in `sizes` and the
+        # ids in `key` are the original's, and the copy makes its own on first use
+        return _no_plan, ()
+
     def __init__(self, circuit, tensors: list[torch.Tensor], key: tuple) -> None:
         x = tensors[0]
         self.key = key
@@ -208,6 +213,10 @@ class _Plan:
         self.signs = signs.data_ptr()
         self.library = library(x.dtype)
         self.saved_shape = _saved_shape(circuit, x, self.library.qrl_lanes())
+
+
+def _no_plan() -> None:
+    return None
 
 
 def _plan(circuit, tensors: list[torch.Tensor]) -> _Plan:
