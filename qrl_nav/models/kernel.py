@@ -151,21 +151,6 @@ INPUTS = ('x', 'lambdas', 'weights', 'initial_weights')
 BUFFERS = ('kernel_measured', 'kernel_cones', 'kernel_axes', 'cz_signs')
 
 
-def _header(circuit, tensors: list[torch.Tensor]) -> tuple[list, dict]:
-    """
-    Return the leading arguments of both entry points, every array checked against them.
-
-    :param circuit: the circuit (or a stack of circuits of one shape)
-    :param tensors: x, lambdas, weights, initial weights: contiguous, of the circuit's
-        dtype, referenced until the call returns; stacked, each with a leading network axis
-    :return: ctypes arguments, and the shapes of :func:`_shapes`
-    :raises ValueError: naming any array whose shape, dtype or layout the sizes passed to C
-        do not describe (C would read or write past it)
-    """
-    plan = _plan(circuit, tensors)
-    return [*plan.sizes, *[t.data_ptr() for t in tensors], plan.signs], plan.shapes
-
-
 def _require(name: str, tensor: torch.Tensor, shape: tuple[int, ...],
              dtype: torch.dtype) -> None:
     """:func:`_expect`, with the passing case first and in one expression (the hot path)."""
@@ -193,11 +178,6 @@ class _Plan:
 
     __slots__ = ('key', 'buffers', 'shapes', 'sizes', 'signs', 'saved_shape', 'library')
 
-    def __reduce__(self) -> tuple:
-        # a copy or a pickle of the circuit gets no plan: the addresses in `sizes` and the
-        # ids in `key` are the original's, and the copy makes its own on first use
-        return _no_plan, ()
-
     def __init__(self, circuit, tensors: list[torch.Tensor], key: tuple) -> None:
         x = tensors[0]
         self.key = key
@@ -213,6 +193,11 @@ class _Plan:
         self.signs = signs.data_ptr()
         self.library = library(x.dtype)
         self.saved_shape = _saved_shape(circuit, x, self.library.qrl_lanes())
+
+    def __reduce__(self) -> tuple:
+        # a copy or a pickle of the circuit gets no plan: the addresses in `sizes` and the
+        # ids in `key` are the original's, and the copy makes its own on first use
+        return _no_plan, ()
 
 
 def _no_plan() -> None:
