@@ -26,7 +26,7 @@ import textwrap
 import tracemalloc
 import warnings
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 import pytest
 import yaml
@@ -449,6 +449,7 @@ def test_metadata_lying_about_its_files_is_a_bag_error(tmp_path: Path, lie: str)
 @given(total=st.one_of(st.integers(-5, 10 ** 12), st.text(max_size=5), st.none()),
        scans=st.one_of(st.integers(-5, 10 ** 12), st.lists(st.integers(), max_size=3)),
        extra=st.booleans())
+@example(total=122, scans=0, extra=True)  # the example bag's true total, a lying files[0]
 def test_metadata_lying_about_counts_is_read_with_warnings(tmp_path: Path, total, scans,
                                                            extra: bool) -> None:
     folder = planted(tmp_path, 'bag', *EXAMPLE_FILES)
@@ -466,7 +467,9 @@ def test_metadata_lying_about_counts_is_read_with_warnings(tmp_path: Path, total
     result = read_all(folder)
     warned = ' '.join(result['info']['warnings'])
     assert result['decoded'] == true_total and result['skipped'] == {}
-    assert ('message_count' in warned) == (total != true_total or isinstance(total, bool))
+    # the top-level count's own warning: extra's files[0] entry has a message_count too
+    assert (('metadata.yaml says message_count' in warned)
+            == (total != true_total or isinstance(total, bool)))
     assert ('on /scan' in warned) == (scans != 17)
     assert ('/ghost' in warned) == extra
     assert ("files[0] names 'other_0.mcap'" in warned) == extra
