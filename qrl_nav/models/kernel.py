@@ -178,13 +178,14 @@ class _Plan:
 
     __slots__ = ('key', 'buffers', 'shapes', 'sizes', 'signs', 'saved_shape', 'library')
 
-    def __init__(self, circuit, tensors: list[torch.Tensor], key: tuple) -> None:
+    def __init__(self, circuit, tensors: list[torch.Tensor], buffers: tuple, key: tuple) -> None:
         x = tensors[0]
         self.key = key
         self.shapes = _shapes(circuit, x)
         _check_inputs(tensors, self.shapes)
-        self.buffers = _checked_buffers(circuit, self.shapes, x.dtype)
-        measured, cones, axes, signs = self.buffers
+        _check_buffers(circuit, buffers, self.shapes, x.dtype)
+        self.buffers = buffers
+        measured, cones, axes, signs = buffers
         networks = self.shapes['x'][0] if len(self.shapes['x']) == 3 else 1
         self.sizes = (networks, x.shape[-2], circuit.n_qubits, circuit.n_layers,
                       circuit.n_features, len(circuit.measured),
@@ -208,7 +209,7 @@ def _plan(circuit, tensors: list[torch.Tensor]) -> _Plan:
     """Return the circuit's plan for these arrays, checked: anew when anything it holds moved."""
     state = vars(circuit)
     table = circuit._buffers  # nn.Module's table: a buffer attribute costs 2 us a lookup
-    buffers = [table[name] for name in BUFFERS]
+    buffers = tuple(table[name] for name in BUFFERS)
     x = tensors[0]
     # ids in the key are safe: the plan holds the buffers, so none is freed and its id reused
     key = (x.shape, x.dtype, state.get('networks'), circuit.n_qubits, circuit.n_layers,
@@ -218,20 +219,19 @@ def _plan(circuit, tensors: list[torch.Tensor]) -> _Plan:
     if plan is not None and plan.key == key:
         _check_inputs(tensors, plan.shapes)
         return plan
-    plan = _Plan(circuit, tensors, key)
+    plan = _Plan(circuit, tensors, buffers, key)
     state['_kernel_plan'] = plan
     return plan
 
 
-def _checked_buffers(circuit, shapes: dict, dtype: torch.dtype) -> tuple[torch.Tensor, ...]:
+def _check_buffers(circuit, buffers: tuple, shapes: dict, dtype: torch.dtype) -> None:
     """
-    Return the circuit's measured wires, cones, axes and CZ signs, checked for C.
+    Check the circuit's measured wires, cones, axes and CZ signs (``BUFFERS``) for C.
 
     :raises ValueError: naming a buffer of the wrong shape, dtype or layout, or a wire or
         axis C cannot index
     """
-    found = tuple(circuit._buffers[name] for name in BUFFERS)
-    measured, cones, axes, signs = found
+    measured, cones, axes, signs = buffers
     for name, tensor in zip(BUFFERS[:3], (measured, cones, axes), strict=True):
         _expect(name, tensor, shapes[name], torch.int32)
     _expect('cz_signs', signs, shapes['cz_signs'], dtype)
@@ -241,7 +241,6 @@ def _checked_buffers(circuit, shapes: dict, dtype: torch.dtype) -> tuple[torch.T
     if any(axis not in (0, 1, 2) for axis in axes.tolist()):
         raise ValueError(f'circuit kernel: kernel_axes {axes.tolist()} must be 0 (X), 1 (Y) '
                          'or 2 (Z)')
-    return found
 
 
 def _saved_shape(circuit, x: torch.Tensor, lanes: int) -> tuple[int, ...]:
