@@ -23,7 +23,7 @@ from qrl_nav.models.zoo import FEATURE_SCALINGS
 # Flags that set TrainConfig fields of the same name, and DDPGConfig fields.
 CONFIG_FLAGS = ('model', 'maze', 'seed', 'steps', 'checkpoint_every', 'feature_scaling',
                 'circuit_actor_output', 'circuit_layer0', 'circuit_encoding', 'reward_variant',
-                'compile')
+                'compile', 'tail_average_steps')
 DDPG_FLAGS = ('learning_starts', 'exploration_noise', 'actor_loss_clip')
 
 
@@ -47,6 +47,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument('--circuit-encoding', choices=ENCODING_CHOICES,
                        help="encoding axis of position k: 'xyz' X, Y, Z, X, ... (default), "
                             "'x', 'y' or 'z' one axis")
+    train.add_argument('--tail-average-steps', type=int, metavar='W',
+                       help="average the actor's weights over the last W steps (one snapshot "
+                            'per 1,000) into policy_tail.pt, tested beside the final actor '
+                            '(default 20000; 0: none); training is unchanged')
     train.add_argument('--reward-variant')
     train.add_argument('--learning-starts', type=int)
     train.add_argument('--exploration-noise', type=float)

@@ -42,6 +42,9 @@ class TrainConfig:
     eval_start_noise_m: float = 0.05  # start position noise of test episodes (uniform, m)
     eval_start_noise_yaw_rad: float = 0.05  # start yaw noise of test episodes (uniform, rad)
     eval_seed: int = 1000  # seed of the test episodes' start noise
+    # steps at the run's end whose actors (one per 1,000 steps) are averaged into
+    # policy_tail.pt and tested beside the final actor; 0: none. Training is unchanged.
+    tail_average_steps: int = 20_000
     threads: int = 1  # torch threads (1 on shared machines: 2 threads can be 300x slower)
     # torch.compile the PyTorch circuit simulator, which runs only where the C kernel cannot
     # be built (no C compiler); the kernel itself needs no warm-up
@@ -63,7 +66,8 @@ class TrainConfig:
             if getattr(self, key) not in choices:
                 raise ConfigError(f'{key}: {getattr(self, key)!r} is not one of {list(choices)}')
         for key, low in (('steps', 1), ('checkpoint_every', 1), ('max_episode_steps', 1),
-                         ('eval_episodes', 1), ('threads', 1), ('seed', 0), ('eval_seed', 0),
+                         ('eval_episodes', 1), ('threads', 1), ('tail_average_steps', 0),
+                         ('seed', 0), ('eval_seed', 0),
                          ('eval_start_noise_m', 0.0), ('eval_start_noise_yaw_rad', 0.0)):
             check_range(key, getattr(self, key), low, MAX_SEED if 'seed' in key else None)
         _check_physics_dt(self.physics_dt_s)

@@ -104,11 +104,24 @@ def evaluation_config(actor: torch.nn.Module, metadata: dict, maze: str | None =
 
 
 def final_evaluation(out: Path, config: TrainConfig) -> dict:
-    """Test a finished run's ``policy.pt`` with the run's config; write ``eval.json``."""
+    """
+    Test a finished run's ``policy.pt`` with the run's config; write ``eval.json``.
+
+    A run with a tail-averaged actor (``policy_tail.pt``) has it tested first, on the same
+    episodes, into ``eval_tail.json``: ``eval.json`` marks a run done, so a done run has
+    both.
+
+    :return: the final actor's result; with ``'tail_average'``, the averaged actor's
+    """
+    tail = None
+    if (Path(out) / 'policy_tail.pt').is_file():
+        actor, _ = load_policy(str(Path(out) / 'policy_tail.pt'))
+        tail = evaluate_actor(actor, config, config.eval_episodes)
+        (Path(out) / 'eval_tail.json').write_text(json.dumps(tail, indent=2) + '\n')
     actor, _ = load_policy(str(out))
     result = evaluate_actor(actor, config, config.eval_episodes)
     (Path(out) / 'eval.json').write_text(json.dumps(result, indent=2) + '\n')
-    return result
+    return result if tail is None else {**result, 'tail_average': tail}
 
 
 def evaluate_checkpoints(run_dir: str | Path, episodes: int, seed: int | None = None,

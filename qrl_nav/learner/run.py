@@ -11,7 +11,9 @@ A run directory holds:
 | `checkpoint.pt` | everything to resume exactly; written at episode ends every N steps |
 | `policies/policy_<step>.pt` | the actor at each checkpoint, to evaluate learning afterwards |
 | `policy.pt` | the final actor, loadable by `evaluate --run` and `agent_node` |
+| `policy_tail.pt` | the mean of the actor's weights over the run's tail (:mod:`.tail`) |
 | `eval.json` | the final deterministic evaluation |
+| `eval_tail.json` | the same evaluation of `policy_tail.pt` |
 | `summary.json` | wall time, CPU time, steps per second, machine, source commit |
 | `events.out.tfevents.*` | TensorBoard scalars under CleanRL's tags (:mod:`.tensorboard`) |
 
@@ -46,6 +48,7 @@ from qrl_nav.learner.checkpoint import (
 )
 from qrl_nav.learner.config import TrainConfig, build_learner
 from qrl_nav.learner.replay import ReplayBuffer
+from qrl_nav.learner.tail import TailAverage
 from qrl_nav.learner.tensorboard import TensorBoardLog
 from qrl_nav.models.native import cpu_signature
 
@@ -54,6 +57,7 @@ EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'colli
 # What a resumed run must share with the command that resumes it.
 RESUME_KEYS = ('model', 'maze', 'seed', *MODEL_OPTIONS, 'ddpg.actor_loss_clip')
 RECENT_EPISODES = 20  # episodes behind the progress figures
+TAIL_POLICY = 'policy_tail.pt'
 
 
 def cpu_model(cpuinfo: str | None = None) -> str:
@@ -219,6 +223,7 @@ class Learning:
         torch.manual_seed(config.seed)
         self.learner = build_learner(config)
         self.buffer = ReplayBuffer(config.ddpg.buffer_size)
+        self.tail = TailAverage(config.tail_average_steps, config.steps)
         self.sample_rng = np.random.default_rng(config.seed)
         self.action_rng = np.random.default_rng(config.seed + 1)
         self.global_step = 0
@@ -279,7 +284,9 @@ class Learning:
         return self.global_step > self.config.ddpg.learning_starts
 
     def step_done(self) -> None:
-        """After a step and its update: the TensorBoard scalars of the step (every 100)."""
+        """After a step and its update: the tail average's snapshot, TensorBoard scalars."""
+        if self.tail.due(self.global_step):
+            self.tail.add(self.learner.actor, self.global_step)
         self.board.step(self.global_step, self.losses, self.elapsed_s())
 
     def update(self) -> dict:
@@ -343,7 +350,8 @@ class Learning:
             'action_rng': self.action_rng.bit_generator.state,
             'torch_rng': torch.get_rng_state(),
             'global_step': self.global_step, 'episode': self.episode,
-            'wall_s': self.wall_s, 'cpu_s': self.cpu_s, 'recent': self.recent, **extra})
+            'wall_s': self.wall_s, 'cpu_s': self.cpu_s, 'recent': self.recent,
+            'tail': self.tail.state_dict(), **extra})
         self.checkpoint_step = self.global_step
 
     def restore(self, state: dict) -> None:
@@ -361,6 +369,7 @@ class Learning:
         self.global_step, self.episode = state['global_step'], state['episode']
         self.wall_s, self.recent = state['wall_s'], list(state['recent'])
         self.cpu_s = state.get('cpu_s', 0.0)  # checkpoints before cpu_s existed: from now
+        self.tail.load_state_dict(state.get('tail'))  # before it existed: from now
         self.checkpoint_step = self.global_step
 
     def write_results(self, summary: dict, policy: bool = True) -> None:
@@ -374,7 +383,11 @@ class Learning:
             self.board.close()
             self.board = None
         if policy:
-            self.run_dir.save_policy(self.learner.actor, self.policy_metadata())
+            actor, metadata = self.learner.actor, self.policy_metadata()
+            self.run_dir.save_policy(actor, metadata)
+            if self.tail.count:
+                save_policy(self.out_dir / TAIL_POLICY, self.tail.actor(actor),
+                            **metadata, tail_average=self.tail.metadata())
         config = self.config
         self.run_dir.write_summary({
             'model': config.model, 'maze': config.maze, 'seed': config.seed,

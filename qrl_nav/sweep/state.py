@@ -231,7 +231,7 @@ def measure(out: str | Path, runs: dict[str, dict], slots: int) -> dict:
 
 def stale_files(run_dir: Path) -> Iterable[Path]:
     """Yield the files that a run killed before its first checkpoint left (all are redone)."""
-    names = ('config.yaml', 'episodes.csv', 'policy.pt', 'summary.json',
+    names = ('config.yaml', 'episodes.csv', 'policy.pt', 'policy_tail.pt', 'summary.json',
              'checkpoint.pt.tmp')
     yield from (run_dir / name for name in names if (run_dir / name).exists())
     yield from run_dir.glob('events.out.tfevents.*')
