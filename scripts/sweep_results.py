@@ -9,7 +9,8 @@ seed), which shows whether a run learned and then lost it. Then it prints the fi
 the finished runs that the repository keeps (the run directory's ``.gitignore`` names
 those it does not), one per line, for ``git add``.
 
-Usage: ``python scripts/table1_results.py docs/results/table1 [--episodes 10]``
+Usage: ``python scripts/sweep_results.py docs/results/claims [--episodes 10]`` (or
+``scripts/land_runs.sh DIR``, which commits what it lists)
 """
 
 import argparse
@@ -17,8 +18,8 @@ from pathlib import Path
 
 from qrl_nav.cli import main as cli_main
 
-KEPT = ('config.yaml', 'episodes.csv', 'eval.json', 'summary.json', 'policy.pt',
-        'checkpoint_evals.csv', 'training_curve.png')
+KEPT = ('config.yaml', 'episodes.csv', 'eval.json', 'eval_tail.json', 'summary.json',
+        'policy.pt', 'policy_tail.pt', 'checkpoint_evals.csv', 'training_curve.png')
 
 
 def finish(run: Path, episodes: int) -> None:

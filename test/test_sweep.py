@@ -421,3 +421,54 @@ def test_stale_locks_of_finished_runs_are_cleared_held_ones_kept(tmp_path, capsy
         assert (out / RUNS[1] / 'run.lock').exists()  # a live holder's lock stays
     finally:
         held.release()
+
+
+def test_claims_sweep_is_table1s_settings_for_seeds_4_to_20():
+    spec = load_sweep(REPO / 'config' / 'sweeps' / 'claims.yaml')
+    table1 = load_sweep(REPO / 'config' / 'sweeps' / 'table1.yaml')
+    assert spec.models == ('q_8_5', 'c_256_256', 'q_8_3', 'c_16_16')
+    assert spec.seeds == tuple(range(4, 21)) and len(spec.runs()) == 204
+    assert spec.order == 'seeds' and spec.stack == 3
+    for model in spec.models:  # the same TrainConfig as Table 1's, but for the seed
+        for maze in spec.mazes:
+            assert spec.config_dict(model, maze, 4) == table1.config_dict(model, maze, 4)
+
+
+def test_seed_order_gives_every_cell_a_round_before_the_next(tmp_path):
+    from qrl_nav.sweep.driver import plan, write_configs
+
+    path = tmp_path / 'grid.yaml'
+    path.write_text(yaml.safe_dump({'models': ['q_4_3', 'c_7_7'], 'mazes': ['3x3', '4x4'],
+                                    'seeds': [1, 2, 3, 4, 5], 'steps': 100, 'order': 'seeds',
+                                    'stack': 2}))
+    spec, out = load_sweep(path), tmp_path / 'out'
+    (out / 'q_4_3_3x3_s3').mkdir(parents=True)
+    (out / 'q_4_3_3x3_s3' / 'eval.json').write_text('{}')  # done: its round-mate runs alone
+    (out / 'c_7_7_4x4_s1').mkdir(parents=True)
+    (out / 'c_7_7_4x4_s1' / 'checkpoint.pt').write_text('')  # partial: no stacking
+    tasks, runs = plan(spec, out, write_configs(spec, out), None, stack=True)
+    planned = [[run['name'] for run in task['runs']] for task in tasks]
+    assert planned == [
+        ['q_4_3_3x3_s1', 'q_4_3_3x3_s2'], ['c_7_7_3x3_s1', 'c_7_7_3x3_s2'],
+        ['q_4_3_4x4_s1', 'q_4_3_4x4_s2'], ['c_7_7_4x4_s1'], ['c_7_7_4x4_s2'],
+        ['q_4_3_3x3_s4'], ['c_7_7_3x3_s3', 'c_7_7_3x3_s4'],
+        ['q_4_3_4x4_s3', 'q_4_3_4x4_s4'], ['c_7_7_4x4_s3', 'c_7_7_4x4_s4'],
+        ['q_4_3_3x3_s5'], ['c_7_7_3x3_s5'], ['q_4_3_4x4_s5'], ['c_7_7_4x4_s5']]
+    assert [task['stacked'] for task in tasks[:5]] == [True, True, True, False, False]
+    assert runs['q_4_3_3x3_s3']['state'] == 'done' and runs['q_4_3_3x3_s4']['group'] == 1
+    path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()), 'order': 'mazes'}))
+    tasks, _ = plan(load_sweep(path), out, write_configs(spec, out), None, stack=True)
+    assert [[run['name'] for run in task['runs']] for task in tasks][:3] == [
+        ['q_4_3_3x3_s1', 'q_4_3_3x3_s2'], ['q_4_3_3x3_s4'], ['q_4_3_3x3_s5']]
+
+
+@pytest.mark.parametrize('change, message', [
+    ({'order': 'random'}, "order: 'random' is not one of ['mazes', 'seeds']"),
+    ({'stack': 0}, 'stack: 0 is below the minimum 1'),
+    ({'stack': 'all'}, "stack: 'all' is not a whole number"),
+])
+def test_order_and_stack_errors_name_the_key(tmp_path, change, message):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(yaml.safe_dump({**GOOD, **change}))
+    with pytest.raises(ConfigError, match=message.replace('[', r'\[').replace(']', r'\]')):
+        load_sweep(path)

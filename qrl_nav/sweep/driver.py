@@ -108,46 +108,67 @@ def write_configs(spec: SweepSpec, out: Path) -> dict[tuple[str, str], Path]:
     return paths
 
 
+def rounds(seeds: tuple[int, ...], stack: int | None) -> list[tuple[int, ...]]:
+    """Split a sweep's seeds into rounds of ``stack`` (None: one round of all)."""
+    size = stack or len(seeds)
+    return [seeds[start:start + size] for start in range(0, len(seeds), size)]
+
+
 def plan(spec: SweepSpec, out: Path, configs: dict, code: str | None,
          stack: bool) -> tuple[list[dict], dict]:
     """
-    Plan the tasks for the runs not done, maze by maze, and sweep.json's run table.
+    Plan the tasks for the runs not done, in the sweep's order, and sweep.json's run table.
 
-    :return: (tasks for :func:`run_task`, run name -> {'model', 'maze', 'seed', 'steps',
-        'group' (runs sharing its process), 'state', 'error'})
+    Each (model, maze)'s seeds fall into rounds (:func:`rounds`); a round's new runs are one
+    stacked task where the model stacks, else one task each.
+
+    :return: (tasks for :func:`run_task`, in submission order; run name -> {'model',
+        'maze', 'seed', 'steps', 'group' (runs sharing its process), 'state', 'error'})
     """
     cells: dict[tuple[str, str], list] = {}
     for run in spec.runs():
         cells.setdefault((run.model, run.maze_label), []).append(run)
-    tasks, runs, probed = [], {}, {}
-    # Mazes outermost: a sweep stopped part-way has whole columns of Table 1 done, and
-    # each maze's circuit models (the sweep file lists them first, the slowest) go first.
-    order = sorted(cells, key=lambda cell: spec.maze_labels.index(cell[1]))
-    for model, label in order:
+    ordered, runs, probed = [], {}, {}
+    for model, label in cells:
         cell = cells[(model, label)]
-        todo = [run for run in cell if run_phase(out / run.name) != 'done']
         config = spec.config_dict(model, cell[0].maze, cell[0].seed)
-        stacked = stack and len(todo) > 1 and \
-            all(run_phase(out / run.name) == 'new' for run in todo)
-        if stacked:
-            key = (model, config['feature_scaling'], config['circuit_actor_output'])
-            if key not in probed:
-                probed[key] = stacks(config)
-            stacked = probed[key]
-        groups = [todo] if stacked else [[run] for run in todo]
-        for group in groups:
-            tasks.append({'runs': [{'name': run.name, 'dir': str(out / run.name),
-                                    'seed': run.seed} for run in group],
-                          'stacked': stacked, 'config': str(configs[(model, label)]),
-                          'prefix': str(out / f'{model}_{label}'), 'out': str(out),
-                          'code': code, 'submitted': None})
+        groups = []
+        for index, seeds in enumerate(rounds(spec.seeds, spec.stack)):
+            todo = [run for run in cell
+                    if run.seed in seeds and run_phase(out / run.name) != 'done']
+            stacked = stack and len(todo) > 1 and \
+                all(run_phase(out / run.name) == 'new' for run in todo)
+            if stacked:
+                key = (model, config['feature_scaling'], config['circuit_actor_output'])
+                if key not in probed:
+                    probed[key] = stacks(config)
+                stacked = probed[key]
+            for group in [todo] if stacked else [[run] for run in todo]:
+                groups.append(group)
+                task = {'runs': [{'name': run.name, 'dir': str(out / run.name),
+                                  'seed': run.seed} for run in group],
+                        'stacked': stacked, 'config': str(configs[(model, label)]),
+                        'prefix': str(out / f'{model}_{label}'), 'out': str(out),
+                        'code': code, 'submitted': None}
+                ordered.append(((index, label, model), task))
         for run in cell:
             group = next((len(g) for g in groups if run in g), 1)
-            done = run not in todo
+            done = run_phase(out / run.name) == 'done'
             runs[run.name] = {'model': model, 'maze': label, 'seed': run.seed,
                               'steps': spec.steps, 'group': group,
                               'state': 'done' if done else 'pending', 'error': None}
-    return tasks, runs
+    # 'mazes': maze by maze, so a sweep stopped part-way has whole columns of Table 1 done,
+    # each maze's circuit models (the sweep file lists them first, the slowest) first.
+    # 'seeds': round by round, then maze by maze, so every cell gets a round's seeds first.
+    maze_rank = {label: rank for rank, label in enumerate(spec.maze_labels)}
+    model_rank = {model: rank for rank, model in enumerate(spec.models)}
+
+    def rank(item: tuple) -> tuple:
+        (index, label, model), _ = item
+        cell = (maze_rank[label], model_rank[model])
+        return (index, *cell) if spec.order == 'seeds' else (*cell, index)
+
+    return [task for _, task in sorted(ordered, key=rank)], runs
 
 
 # --- Ray -----------------------------------------------------------------------------
@@ -361,8 +382,12 @@ def show_status(out: Path, as_json: bool) -> int:
                           'code': state.get('code')}))
         return 0
     print(f'{out}: {format_progress(progress)}')
-    print(f'sweep running: pid {driver.get("pid")} on {driver.get("host")}' if running else
-          'no sweep running: start the same command to continue it')
+    if running:
+        print(f'sweep running: pid {driver.get("pid")} on {driver.get("host")}')
+    elif progress['left'] or failed:
+        print('no sweep running: start the same command to continue it')
+    else:
+        print('no sweep running: every run is done')
     for name, error in failed.items():
         print(f'FAILED {name}: {(error or "").splitlines()[-1] if error else ""}')
     return 0

@@ -12,11 +12,21 @@ A sweep file (``config/sweeps/table1.yaml`` is the paper's Table 1)::
     overrides:                              # optional: TrainConfig keys for every run alike
       checkpoint_every: 5000
       ddpg: {learning_starts: 1000}
+    order: mazes                            # optional: mazes (default) or seeds
+    stack: 3                                # optional: at most this many seeds per process
 
 Every (model, maze, seed) is one run with the TrainConfig of ``qrl-nav train``'s defaults,
 ``overrides`` on top, and the grid's model, maze, seed and steps. An unknown key, a value
 of the wrong type, an unknown model or maze or an out-of-range value is a ConfigError
 naming the file, the key and what is allowed.
+
+``order`` is the order in which runs start. ``mazes``: maze by maze, so a sweep stopped
+part-way leaves whole columns of Table 1. ``seeds``: round by round over the seed list,
+every (model, maze) getting a round's seeds before any gets the next round's, so a sweep
+stopped part-way is balanced over its cells (within one round). A round is one seed, or
+with ``stack: N`` the next N seeds, which then train stacked in one process where the
+model stacks (bit-identical to single runs, and cheaper); without ``stack`` all new seeds
+of a (model, maze) stack into one process.
 """
 
 from dataclasses import dataclass, fields, is_dataclass
@@ -26,7 +36,8 @@ import yaml
 
 from qrl_nav.errors import ConfigError
 
-SPEC_KEYS = ('description', 'models', 'mazes', 'seeds', 'steps', 'overrides')
+SPEC_KEYS = ('description', 'models', 'mazes', 'seeds', 'steps', 'overrides', 'order', 'stack')
+ORDERS = ('mazes', 'seeds')
 REQUIRED_KEYS = ('models', 'mazes', 'seeds', 'steps')
 GRID_KEYS = ('model', 'maze', 'seed', 'steps')
 """TrainConfig keys the grid sets; overrides may not."""
@@ -55,6 +66,8 @@ class SweepSpec:
     seeds: tuple[int, ...]
     steps: int
     overrides: dict
+    order: str = 'mazes'  # one of ORDERS
+    stack: int | None = None  # seeds per stacked process (None: all new seeds of a cell)
 
     def config_dict(self, model: str, maze: str, seed: int) -> dict:
         """Return the TrainConfig (as a dict) of one cell."""
@@ -74,7 +87,8 @@ class SweepSpec:
     def to_dict(self) -> dict:
         return {'path': self.path, 'description': self.description,
                 'models': list(self.models), 'mazes': list(self.mazes),
-                'seeds': list(self.seeds), 'steps': self.steps, 'overrides': self.overrides}
+                'seeds': list(self.seeds), 'steps': self.steps, 'overrides': self.overrides,
+                'order': self.order, 'stack': self.stack}
 
 
 def _error(path: Path, key: str, message: str) -> ConfigError:
@@ -209,10 +223,16 @@ def load_sweep(path: str | Path) -> SweepSpec:
     description = values.get('description', '')
     if not isinstance(description, str):
         raise _error(path, 'description', f'{description!r} is not a string')
+    order = values.get('order', 'mazes')
+    if order not in ORDERS:
+        raise _error(path, 'order', f'{order!r} is not one of {list(ORDERS)}')
+    stack = values.get('stack')
     spec = SweepSpec(path=str(path), description=description, models=tuple(models),
                      mazes=tuple(mazes), maze_labels=tuple(labels), seeds=tuple(seeds),
                      steps=_whole_number(values['steps'], path, 'steps', 1),
-                     overrides=_check_overrides(values.get('overrides') or {}, path))
+                     overrides=_check_overrides(values.get('overrides') or {}, path),
+                     order=order,
+                     stack=None if stack is None else _whole_number(stack, path, 'stack', 1))
     try:  # the TrainConfig checks (ranges, choices) on one cell: they are alike but for names
         spec.config_dict(models[0], mazes[0], seeds[0])
     except ConfigError as error:

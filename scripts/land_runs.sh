@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Commit a sweep's finished runs (their small files, scores and curves) as they land:
+#   scripts/land_runs.sh docs/results/claims
+# Only the sweep directory's kept files are staged and committed; nothing else.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+sweep=${1:?usage: scripts/land_runs.sh SWEEP_DIR}
+files=$(.venv/bin/python scripts/sweep_results.py "$sweep" 2>/dev/null)
+[ -n "$files" ] || { echo "no finished run in $sweep"; exit 0; }
+echo "$files" | xargs git add --
+if git diff --cached --quiet -- "$sweep"; then
+  echo "nothing new in $sweep"; exit 0
+fi
+done=$(ls "$sweep"/*/eval.json 2>/dev/null | wc -l)
+git commit -q -m "$(basename "$sweep") sweep: $done runs done" -- "$sweep"
+git log -1 --oneline
