@@ -8,13 +8,14 @@ package_name = 'qrl_nav'
 # Pinned: the fake devices' calibration snapshots and the transpiler's routing (the depth
 # and CZ counts in docs/results/hardware/) change between releases.
 HARDWARE = ['qiskit==2.6.3', 'qiskit-aer==0.18.4', 'qiskit-ibm-runtime==0.51.0']
+RESULTS = ['scipy', 'statsmodels', 'rliable==1.2.0', 'arch==7.2.0', 'pandas<3']
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
     package_data={'qrl_nav': ['policies/*.pt', 'config/*.xml', 'config/*.yaml',
-                             'models/*.c', 'results/*.csv']},
+                             'models/*.c', 'results/*.csv', 'results/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -40,12 +41,16 @@ setup(
     ],
     extras_require={
         'sweep': ['ray==2.60.0'],  # qrl-nav sweep
+        # qrl-nav table --paper and claims: intervals, permutation tests, Holm, rliable's
+        # aggregates (rliable 1.2 needs arch < 8, and arch 7.2 breaks on pandas 3)
+        'results': RESULTS,
         # qrl-nav export, evaluate --backend (Qiskit circuits, Aer, IBM fake backends)
         'hardware': HARDWARE,
         # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
         'test': ['pytest', 'pytest-cov', 'hypothesis', 'rosbags', 'mcap-ros2-support',
                  'pennylane', 'pennylane-lightning', 'ruff', 'ray==2.60.0',
-                 'colcon-common-extensions', *HARDWARE, 'qiskit-qasm3-import==0.6.0'],
+                 'colcon-common-extensions', *HARDWARE, *RESULTS,
+                 'qiskit-qasm3-import==0.6.0'],
         'mutation': ['mutmut==3.8.1'],  # make mutation (scripts/mutation.py)
     },
     zip_safe=True,

@@ -14,6 +14,7 @@ COMMAND_MODULES = (
     'qrl_nav.learner.cli',
     'qrl_nav.learner.hardware',
     'qrl_nav.results.table',
+    'qrl_nav.results.claims',
     'qrl_nav.results.figures',
     'qrl_nav.sweep.driver',
     'qrl_nav.bench.cli',

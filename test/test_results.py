@@ -107,13 +107,17 @@ def test_table_beside_the_paper_from_a_sweep_directory(tmp_path, capsys):
     assert rows[('q_4_3', '3x3')]['vs_paper'] == 'above'  # 10/30 against 0/30
     assert main(['table', str(sweep), '--paper']) == 0
     markdown = capsys.readouterr().out.splitlines()
-    assert markdown[0].startswith('| model | maze | seeds | SR | paper SR | reward |')
-    assert '| q_8_5 | 5x5 | 1,2,3 | 30/30 | 10/30 | 12.50 +- 0.10 | 4.97 +- 7.61 | ' \
-           '20.00 +- 1.00 | 52.00 +- 0.01 | above |' in markdown
+    assert markdown[0].startswith('| model | maze | seeds | SR [95 % CI] | paper SR | SR vs paper '
+                                  '| reward [95 % CI] | paper reward | reward vs paper |')
+    row = next(line for line in markdown if line.startswith('| q_8_5 |'))
+    # Every run here scores 0/10 or 10/10: the runs' episodes correlate fully, so a cell of
+    # three seeds holds three trials, and 30/30 against the paper's 10/30 is no verdict.
+    assert row.startswith('| q_8_5 | 5x5 | 1-3 | 30/30 [0.46, 1.00] | 10/30 | consistent |')
+    assert '| 12.50 [12.50, 12.50] | 4.97 +- 7.61 | consistent | 20.00 +- 1.00 | 52.00 ' \
+           '+- 0.01 |' in row
     # Without --paper: today's table; a run named directly must be finished.
     assert main(['table', str(sweep / 'q_8_5_5x5_s1')]) == 0
-    assert '| q_8_5 | 5x5 | 1 | 10/10 | 12.50 +- 0.10 | 20.00 +- 1.00 |' in \
-        capsys.readouterr().out
+    assert '| q_8_5 | 5x5 | 1 | 10/10 [' in capsys.readouterr().out
     assert main(['table', str(sweep / 'c_7_7_3x3_s1')]) == 2
     assert 'no eval.json' in capsys.readouterr().err
 

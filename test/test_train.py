@@ -200,7 +200,9 @@ def test_table_pools_seeds_like_table_1(tmp_path, capsys):
     assert row['reward_mean'] == pytest.approx(6.0) and row['reward_std'] == pytest.approx(6.0)
     assert row['steps_mean'] == 20.0 and row['steps_std'] == 0.0
     assert main(['table', *dirs]) == 0
-    row = '| q_4_3 | 3x3 | 1,2 | 10/20 | 6.00 +- 6.00 | 20.00 +- 0.00 |'
+    # one run of 10/10 and one of 0/10: the episodes correlate fully (2 trials), and the
+    # reward's t interval over two seeds is 6 +- 12.71 * 6
+    row = '| q_4_3 | 3x3 | 1,2 | 10/20 [0.06, 0.94] | 6.00 [-70.24, 82.24] | 20.00 +- 0.00 |'
     assert row in capsys.readouterr().out
 
 

@@ -29,6 +29,7 @@ from qrl_nav.results.runs import find_runs
 PAPER_TABLE = Path(__file__).with_name('paper_table1.csv')
 PAPER_EPISODES = 30
 """Test episodes per cell in the paper: seeds 1, 2, 3 x 10 runs."""
+PAPER_SEEDS = 3
 
 STAT_KEYS = ('successes', 'reward_mean', 'reward_std', 'steps_mean', 'steps_std')
 LATE_STEP = 60_000
@@ -55,29 +56,96 @@ def final_evaluation(run_dir: Path) -> dict:
     return json.loads(eval_path.read_text())
 
 
+def tail_evaluation(run_dir: Path) -> dict | None:
+    """Return a run's eval_tail.json (its tail-averaged actor's test), None without one."""
+    path = run_dir / 'eval_tail.json'
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def pooled(evals: list[dict]) -> dict:
+    """Pool runs' test episodes: counts add up, reward and steps over all episodes."""
+    episodes = sum(e['episodes'] for e in evals)
+    successes = sum(e['successes'] for e in evals)
+    reward_mean = sum(e['reward_mean'] * e['episodes'] for e in evals) / episodes
+    reward_var = sum((e['reward_std'] ** 2 + (e['reward_mean'] - reward_mean) ** 2)
+                     * e['episodes'] for e in evals) / episodes
+    steps = [e for e in evals if e['successes']]
+    steps_mean = steps_std = None
+    if steps:
+        steps_mean = sum(e['steps_mean'] * e['successes'] for e in steps) / successes
+        steps_var = sum((e['steps_std'] ** 2 + (e['steps_mean'] - steps_mean) ** 2)
+                        * e['successes'] for e in steps) / successes
+        steps_std = steps_var ** 0.5
+    return {'successes': successes, 'episodes': episodes, 'reward_mean': reward_mean,
+            'reward_std': reward_var ** 0.5, 'steps_mean': steps_mean, 'steps_std': steps_std}
+
+
 def table_rows(run_dirs: list[str]) -> list[dict]:
     """Pool the evaluations of runs by (model, maze), as Table 1 pools seeds 1, 2, 3."""
     rows = []
     for (model, maze), runs in cells(run_dirs).items():
         evals = [{'seed': config.seed, **final_evaluation(run)} for config, run in runs]
-        # Pool episodes: mean and std over all test episodes of all seeds.
-        episodes = sum(e['episodes'] for e in evals)
-        successes = sum(e['successes'] for e in evals)
-        reward_mean = sum(e['reward_mean'] * e['episodes'] for e in evals) / episodes
-        reward_var = sum((e['reward_std'] ** 2 + (e['reward_mean'] - reward_mean) ** 2)
-                         * e['episodes'] for e in evals) / episodes
-        steps = [e for e in evals if e['successes']]
-        steps_mean = steps_std = None
-        if steps:
-            steps_mean = sum(e['steps_mean'] * e['successes'] for e in steps) / successes
-            steps_var = sum((e['steps_std'] ** 2 + (e['steps_mean'] - steps_mean) ** 2)
-                            * e['successes'] for e in steps) / successes
-            steps_std = steps_var ** 0.5
+        tails = [{'seed': config.seed, **tail} for config, run in runs
+                 if (tail := tail_evaluation(run)) is not None]
         rows.append({'model': model, 'maze': maze, 'seeds': [e['seed'] for e in evals],
-                     'successes': successes, 'episodes': episodes,
-                     'reward_mean': reward_mean, 'reward_std': reward_var ** 0.5,
-                     'steps_mean': steps_mean, 'steps_std': steps_std})
+                     **pooled(evals), 'runs': evals, 'tail_runs': tails})
     return rows
+
+
+def with_intervals(rows: list[dict]) -> list[dict]:
+    """
+    Add each cell's intervals, the seed being the unit (:mod:`.stats`).
+
+    The success rate's interval uses the design effect of the intra-run correlation pooled
+    over all rows (``design_effect``); the reward's is the t interval over the seeds' means.
+    A cell with tail-averaged runs gets the same for them under ``tail``. The per-run
+    ``runs`` and ``tail_runs`` are dropped.
+    """
+    from qrl_nav.results import stats
+
+    def deff(key: str) -> float:
+        rho = stats.pooled_icc([stats.success_runs([r['successes'] for r in row[key]],
+                                                   [r['episodes'] for r in row[key]])
+                                for row in rows])
+        return stats.design_effect(rho, episodes_per_run(rows))
+
+    deffs = {key: deff(key) for key in ('runs', 'tail_runs')}
+    reward_rho = stats.pooled_icc([[(r['reward_mean'], r['reward_std'] ** 2, r['episodes'])
+                                    for r in row['runs']] for row in rows])
+    reward_deff = stats.design_effect(reward_rho, episodes_per_run(rows))
+    out = []
+    for row in rows:
+        runs, tails = row['runs'], row['tail_runs']
+        cell = {key: value for key, value in row.items() if key not in ('runs', 'tail_runs')}
+        cell.update(intervals(runs, deffs['runs']), design_effect=deffs['runs'],
+                    reward_design_effect=reward_deff)
+        cell['tail'] = None
+        if tails:
+            cell['tail'] = {'seeds': [r['seed'] for r in tails], **pooled(tails),
+                            **intervals(tails, deffs['tail_runs']),
+                            'design_effect': deffs['tail_runs']}
+        out.append(cell)
+    return out
+
+
+def episodes_per_run(rows: list[dict]) -> float:
+    """Return the mean number of test episodes of a run (10 in Table 1)."""
+    counts = [run['episodes'] for row in rows for run in row['runs']]
+    return sum(counts) / len(counts) if counts else 1.0
+
+
+def intervals(runs: list[dict], deff: float) -> dict:
+    """Return the success rate and mean reward of a cell's runs, with their intervals."""
+    from qrl_nav.results import stats
+
+    successes = sum(r['successes'] for r in runs)
+    episodes = sum(r['episodes'] for r in runs)
+    low, high = stats.success_interval(successes, episodes, deff)
+    reward, reward_low, reward_high = stats.mean_interval([r['reward_mean'] for r in runs])
+    return {'seed_successes': [r['successes'] for r in runs],
+            'success_rate': successes / episodes, 'success_ci': [low, high],
+            'seed_rewards': [r['reward_mean'] for r in runs],
+            'seed_reward_mean': reward, 'reward_ci': [reward_low, reward_high]}
 
 
 def checkpoint_scores(run_dir: str | Path) -> list[tuple[int, int, int]]:
@@ -175,14 +243,48 @@ def versus_paper(row: dict, paper: dict) -> str:
     return 'above' if ours > theirs else 'level' if ours == theirs else 'below'
 
 
+def paper_verdicts(row: dict, paper: dict) -> dict:
+    """
+    Compare a cell (with :func:`with_intervals`' keys) with the paper's, seeds as the unit.
+
+    Success rate: Newcombe's interval of the difference and a score test, both sides with
+    the row's design effect (the paper's cell is three seeds of 10 episodes as well).
+    Reward: Welch's interval of our seeds' mean against the paper's mean, whose standard
+    error is its episode spread over the effective episodes (``reward_design_effect``), on
+    its three seeds' 2 degrees of freedom. A verdict is 'above' or 'below' only where the
+    interval excludes 0, else 'consistent'.
+    """
+    from qrl_nav.results import stats
+
+    deff = row['design_effect']
+    ours, theirs = (row['successes'], row['episodes']), (paper['successes'], PAPER_EPISODES)
+    diff, low, high = stats.difference_interval(ours, theirs, deff)
+    result = {'sr_difference': [diff, low, high], 'sr_p': stats.score_test(ours, theirs, deff),
+              'verdict': _verdict(low, high)}
+    if paper['reward_mean'] is not None and paper['reward_std'] is not None:
+        se = paper['reward_std'] * math.sqrt(row['reward_design_effect'] / PAPER_EPISODES)
+        r_diff, r_low, r_high, r_p = stats.welch_difference(
+            row['seed_rewards'], paper['reward_mean'], se, PAPER_SEEDS - 1)
+        result.update(reward_difference=[r_diff, r_low, r_high], reward_p=r_p,
+                      reward_verdict=_verdict(r_low, r_high))
+    return result
+
+
+def _verdict(low: float, high: float) -> str | None:
+    if math.isnan(low) or math.isnan(high):
+        return None
+    return 'above' if low > 0 else 'below' if high < 0 else 'consistent'
+
+
 def beside_paper(rows: list[dict], paper: dict[tuple[str, str], dict]) -> list[dict]:
-    """Add the paper's values (``paper``; None for a cell the paper has not) and the verdict."""
+    """Add the paper's values (``paper``; None for a cell the paper has not) and verdicts."""
     joined = []
     for row in rows:
         cell = paper.get((row['model'], row['maze']))
         theirs = None if cell is None else {key: cell[key] for key in STAT_KEYS}
-        verdict = None if cell is None else versus_paper(row, cell)
-        joined.append({**row, 'paper': theirs, 'vs_paper': verdict})
+        point = None if cell is None else versus_paper(row, cell)
+        verdicts = {} if cell is None else paper_verdicts(row, cell)
+        joined.append({**row, 'paper': theirs, 'vs_paper': point, **verdicts})
     return joined
 
 
@@ -192,38 +294,72 @@ def _mean_std(mean: float | None, std: float | None) -> str:
     return f'{mean:.2f} +- {"nan" if std is None else f"{std:.2f}"}'
 
 
+def _interval(low: float, high: float, digits: int = 2) -> str:
+    if math.isnan(low) or math.isnan(high):
+        return '[-]'
+    return f'[{low:.{digits}f}, {high:.{digits}f}]'
+
+
+def _seeds(seeds: list[int]) -> str:
+    """Write seeds compactly: 1-3 or 1-20, else the list."""
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f'{seeds[0]}-{seeds[-1]}'
+    return ','.join(map(str, seeds))
+
+
 def markdown(rows: list[dict]) -> str:
-    """Table 1 as Markdown; rows from :func:`beside_paper` get the paper's columns too."""
+    """
+    Table 1 as Markdown, each success rate and reward with its 95 % interval over seeds.
+
+    Rows from :func:`beside_paper` get the paper's columns and the verdicts; a table with
+    tail-averaged runs gets their success rate as a last column.
+    """
     with_paper = bool(rows) and 'paper' in rows[0]
-    header = ['model', 'maze', 'seeds', 'SR', 'reward', 'steps (successful)']
+    with_tail = any(row.get('tail') for row in rows)
+    header = ['model', 'maze', 'seeds', 'SR [95 % CI]', 'reward [95 % CI]',
+              'steps (successful)']
     if with_paper:
-        header = ['model', 'maze', 'seeds', 'SR', 'paper SR', 'reward', 'paper reward',
-                  'steps (successful)', 'paper steps', 'vs paper (SR)']
+        header = ['model', 'maze', 'seeds', 'SR [95 % CI]', 'paper SR', 'SR vs paper',
+                  'reward [95 % CI]', 'paper reward', 'reward vs paper', 'steps (successful)',
+                  'paper steps']
+    if with_tail:
+        header.append('SR, tail-averaged actor [95 % CI] (seeds)')
     lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
     for row in rows:
-        seeds = ','.join(map(str, row['seeds']))
-        success = f'{row["successes"]}/{row["episodes"]}'
-        reward = _mean_std(row['reward_mean'], row['reward_std'])
+        success = f'{row["successes"]}/{row["episodes"]} {_interval(*row["success_ci"])}'
+        reward = f'{row["seed_reward_mean"]:.2f} {_interval(*row["reward_ci"])}'
         steps = _mean_std(row['steps_mean'], row['steps_std'])
-        cells = [row['model'], row['maze'], seeds, success, reward, steps]
+        cells = [row['model'], row['maze'], _seeds(row['seeds']), success, reward, steps]
         if with_paper:
             paper = row['paper']
             theirs = ['-', '-', '-'] if paper is None else [
                 f'{paper["successes"]}/{PAPER_EPISODES}',
                 _mean_std(paper['reward_mean'], paper['reward_std']),
                 _mean_std(paper['steps_mean'], paper['steps_std'])]
-            cells = [row['model'], row['maze'], seeds, success, theirs[0], reward, theirs[1],
-                     steps, theirs[2], row['vs_paper'] or '-']
+            cells = [row['model'], row['maze'], _seeds(row['seeds']), success, theirs[0],
+                     row.get('verdict') or '-', reward, theirs[1],
+                     row.get('reward_verdict') or '-', steps, theirs[2]]
+        if with_tail:
+            tail = row.get('tail')
+            cells.append('-' if not tail else
+                         f'{tail["successes"]}/{tail["episodes"]} '
+                         f'{_interval(*tail["success_ci"])} ({_seeds(tail["seeds"])})')
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 
 
 def _csv_row(row: dict) -> dict:
-    flat = {key: value for key, value in row.items() if key != 'paper'}
-    flat['seeds'] = ' '.join(map(str, row['seeds']))
-    if 'paper' in row:
-        flat.update({f'paper_{key}': (row['paper'] or {}).get(key) for key in STAT_KEYS})
-    return flat
+    flat = {}
+    for key, value in row.items():
+        if key == 'paper':
+            flat.update({f'paper_{k}': (value or {}).get(k) for k in STAT_KEYS})
+        elif key == 'tail':
+            flat.update({f'tail_{k}': (value or {}).get(k)
+                         for k in ('seeds', 'successes', 'episodes', 'success_ci')})
+        else:
+            flat[key] = value
+    return {key: ' '.join(map(str, value)) if isinstance(value, list) else value
+            for key, value in flat.items()}
 
 
 def run_table(args: argparse.Namespace) -> int:
@@ -248,7 +384,7 @@ def run_table(args: argparse.Namespace) -> int:
         rows = steadiness_rows(scored)
         print(json.dumps(rows) if args.json else steadiness_markdown(rows))
         return 0
-    rows = table_rows(run_dirs)
+    rows = with_intervals(table_rows(run_dirs))
     if args.paper:
         paper = paper_table()
         rows = beside_paper(rows, paper)
@@ -273,8 +409,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                     'DIR is a run, a sweep directory or any directory holding runs.')
     table.add_argument('runs', nargs='+', metavar='DIR')
     table.add_argument('--paper', action='store_true',
-                       help="beside the paper's Table 1, with above / level / below on the "
-                            'success rate')
+                       help="beside the paper's Table 1, with a verdict (above / below / "
+                            'consistent) where the 95 % interval over seeds says so')
     table.add_argument('--json', action='store_true',
                        help='a JSON list, one object per (model, maze)')
     table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')
