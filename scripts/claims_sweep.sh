@@ -16,7 +16,7 @@ if [ "${1:-}" = --status ]; then
 fi
 commit=$(python3 -c "import json, sys; print(json.load(open(sys.argv[1]))['code'])" \
   "$out/sweep.json" 2>/dev/null || echo "${SWEEP_COMMIT:-$(git -C "$repo" rev-parse HEAD)}")
-commit=${commit%%+*}
+commit=$(git -C "$repo" rev-parse "${commit%%+*}^{commit}")
 if [ ! -d "$tree" ]; then
   git -C "$repo" worktree add --detach "$tree" "$commit"
 fi
