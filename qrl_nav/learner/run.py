@@ -163,7 +163,10 @@ class RunDir:
 
     def write_summary(self, summary: dict) -> None:
         """Write ``summary.json`` with the machine and the source commit added."""
-        summary = {**summary, 'machine': machine_description(), 'commit': source_commit()}
+        from qrl_nav.models.kernel import arithmetic
+
+        summary = {**summary, 'machine': machine_description(), 'commit': source_commit(),
+                   **arithmetic()}
         (self.path / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
 
 

@@ -31,6 +31,14 @@
  * Only gates in the light cone of the measured qubits are applied (the caller passes one
  * bit mask per fused layer); the CZ ring of a fused layer is folded into the first gate
  * pass of the next. Compiled twice, for float (REAL_IS_DOUBLE undefined) and for double.
+ *
+ * Every lane computes alone, so a sample's outputs are the same bits whatever the vector
+ * width. Only the weight gradients sum over samples: lane_add sums a vector's lanes in
+ * groups of an AVX2 vector's width (8 floats, 4 doubles), each group added to the total in
+ * order, so a 16-lane AVX-512 build sums a batch exactly as the 8-lane AVX2 build does.
+ * -DNATIVE_REDUCTION sums all of a vector's lanes at once instead (the native path), and
+ * -DVECTOR_BYTES=64 builds 16-lane vectors on any CPU (GCC splits them into AVX2 halves):
+ * the test of the canonical reduction.
  */
 
 #include <math.h>
@@ -38,10 +46,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#ifndef VECTOR_BYTES
 #ifdef __AVX512F__
 #define VECTOR_BYTES 64
 #else
 #define VECTOR_BYTES 32
+#endif
 #endif
 
 #ifdef REAL_IS_DOUBLE
@@ -64,10 +74,20 @@ int qrl_lanes(void) { return LANES; }
 
 static inline vec splat(real value) { return (vec){0} + value; }
 
-static inline real lane_sum(vec v) {
-  real sum = 0;
-  for (int b = 0; b < LANES; ++b) sum += v[b];
-  return sum;
+#ifdef NATIVE_REDUCTION
+#define REDUCTION_LANES LANES
+#else
+#define REDUCTION_LANES ((int)(32 / sizeof(real)))  /* an AVX2 vector: the canonical order */
+#endif
+
+/* total += the lanes of v, in groups of REDUCTION_LANES; groups holding only padding
+ * (past count, the chunk's samples) are skipped, as a narrower build never has them. */
+static inline void lane_add(real *total, vec v, int count) {
+  for (int start = 0; start < count; start += REDUCTION_LANES) {
+    real sum = 0;
+    for (int b = start; b < start + REDUCTION_LANES; ++b) sum += v[b];
+    *total += sum;
+  }
 }
 
 /* ------------------------------------------------------------------ trigonometry */
@@ -504,18 +524,19 @@ static void rotations_backward(const circuit *c, workspace *w, int fused, int qu
     h = rotate_left(h, cos_half[t], -sin_half[t], axis[t]);  /* R^T h */
     const vec grad = angle_gradient(h, w->prefix[t], axis[t]);
     if (t < encoding_start) {
-      grad_initial[qubit * 3 + t] += lane_sum(grad);
+      lane_add(&grad_initial[qubit * 3 + t], grad, count);
     } else if (t < encoding_start + f) {
       const int k = t - encoding_start, feature = (qubit + k) % f;
       const size_t i = ((size_t)layer * q + qubit) * f + k;
-      grad_lambdas[i] += lane_sum(grad * w->features[feature]);  /* padded lanes: x = 0 */
+      lane_add(&grad_lambdas[i], grad * w->features[feature], count);  /* padding: x = 0 */
       if (grad_x) {
         for (int b = 0; b < count; ++b) {
           grad_x[(size_t)(start + b) * f + feature] += grad[b] * c->lambdas[i];
         }
       }
     } else {
-      grad_weights[((size_t)layer * q + qubit) * 3 + (t - encoding_start - f)] += lane_sum(grad);
+      lane_add(&grad_weights[((size_t)layer * q + qubit) * 3 + (t - encoding_start - f)], grad,
+               count);
     }
   }
 }

@@ -22,6 +22,7 @@ initial_weights -> <Z>``.
 """
 
 import ctypes
+import os
 from pathlib import Path
 import threading
 
@@ -45,6 +46,11 @@ FLAGS = ('-O3', '-march=native', '-std=c11', '-ffp-contract=off', '-shared', '-f
 PORTABLE_FLAGS = ('-O3', '-std=c11', '-ffp-contract=off', '-shared', '-fPIC')
 """Tried when a compiler refuses -march=native (the kernel is then slower, not wrong)."""
 VARIANTS = {torch.float32: (), torch.float64: ('-DREAL_IS_DOUBLE',)}
+ARITHMETICS = ('canonical', 'portable', 'native')
+"""``QRL_NAV_ARITHMETIC`` (see ``qrl_nav/__init__.py``): the kernel sums a batch's gradients
+in AVX2's order (canonical, the default, and portable) or over its whole vector (native)."""
+VECTOR_BYTES = ('32', '64')
+"""``QRL_NAV_KERNEL_VECTOR_BYTES``: force the vector width (testing the canonical order)."""
 MAX_QUBITS = 30
 """The light cone travels as one int32 bit mask per layer."""
 MAX_C_INT = 2 ** 31 - 1
@@ -57,12 +63,46 @@ class KernelUnavailable(RuntimeError):
     """The C kernel could not be built or loaded (no compiler, unsupported dtype, ...)."""
 
 
+def build_defines() -> tuple[str, ...]:
+    """
+    Return the kernel's build options from the environment (see the C file's header).
+
+    :raises KernelUnavailable: naming a bad ``QRL_NAV_ARITHMETIC`` or
+        ``QRL_NAV_KERNEL_VECTOR_BYTES`` and the allowed values
+    """
+    arithmetic = os.environ.get('QRL_NAV_ARITHMETIC', 'canonical')
+    width = os.environ.get('QRL_NAV_KERNEL_VECTOR_BYTES')
+    if arithmetic not in ARITHMETICS:
+        raise KernelUnavailable(f'QRL_NAV_ARITHMETIC={arithmetic!r} is not one of '
+                                f'{list(ARITHMETICS)}')
+    if width is not None and width not in VECTOR_BYTES:
+        raise KernelUnavailable(f'QRL_NAV_KERNEL_VECTOR_BYTES={width!r} is not one of '
+                                f'{list(VECTOR_BYTES)}')
+    return (('-DNATIVE_REDUCTION',) if arithmetic == 'native' else ()) + \
+        ((f'-DVECTOR_BYTES={width}',) if width else ())
+
+
+def arithmetic() -> dict:
+    """
+    Return what a run's summary records of its arithmetic.
+
+    :return: ``{'arithmetic': QRL_NAV_ARITHMETIC, 'mkl_cbwr': MKL_CBWR or None,
+        'kernel_lanes': the loaded kernel's vector lanes, None where none was loaded}``
+    """
+    loaded = _LIBRARIES.get(torch.float32) or _LIBRARIES.get(torch.float64)
+    return {'arithmetic': os.environ.get('QRL_NAV_ARITHMETIC', 'canonical'),
+            'mkl_cbwr': os.environ.get('MKL_CBWR'),
+            'kernel_lanes': None if loaded is None else loaded.qrl_lanes()}
+
+
 def _build(dtype: torch.dtype) -> ctypes.CDLL:
     if dtype not in VARIANTS:
         raise KernelUnavailable(f'the C kernel handles float32 and float64, not {dtype}')
+    defines = build_defines()
     try:
         library = build_and_load('circuit_kernel', SOURCE,
-                                 [base + VARIANTS[dtype] for base in (FLAGS, PORTABLE_FLAGS)],
+                                 [base + VARIANTS[dtype] + defines
+                                  for base in (FLAGS, PORTABLE_FLAGS)],
                                  cpu_signature())
     except NativeUnavailable as error:
         raise KernelUnavailable(str(error)) from error
