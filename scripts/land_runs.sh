@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Commit a sweep's finished runs (their small files, scores and curves) as they land:
+# Commit a sweep's finished runs (their small files, scores and curves) as they land, with
+# the README's results block and the figures regenerated from them:
 #   scripts/land_runs.sh docs/results/claims
-# Only the sweep directory's kept files are staged and committed; nothing else.
+# Only those files are staged and committed; nothing else.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sweep=${1:?usage: scripts/land_runs.sh SWEEP_DIR}
@@ -11,6 +12,12 @@ echo "$files" | xargs git add --
 if git diff --cached --quiet -- "$sweep"; then
   echo "nothing new in $sweep"; exit 0
 fi
+.venv/bin/python scripts/results_readme.py docs/results/table1 docs/results/claims \
+  --write README.md 2>/dev/null
+.venv/bin/qrl-nav plot docs/results/table1 docs/results/claims --paper \
+  --out docs/results/figures >/dev/null 2>&1
+git add README.md docs/results/figures
 done=$(ls "$sweep"/*/eval.json 2>/dev/null | wc -l)
-git commit -q -m "$(basename "$sweep") sweep: $done runs done" -- "$sweep"
+git commit -q -m "$(basename "$sweep") sweep: $done runs done" -- "$sweep" README.md \
+  docs/results/figures
 git log -1 --oneline

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.skipif(not kernel.available(), reason='no C compiler fo
 
 # Forward, backward and three DDPG updates of circuit actors and critics; prints a hash of
 # every output, gradient and parameter, and the kernel's lanes.
-PROBE = r'''
+PROBE = r"""
 import hashlib, json, torch
 from qrl_nav.learner.config import TrainConfig, build_learner
 from qrl_nav.models import kernel
@@ -52,7 +52,7 @@ for model, batch in (('q_4_3', 64), ('q_8_5', 12), ('h_4_5', 5)):
     for p in [*learner.actor.parameters(), *learner.qf1.parameters()]:
         add(p)
 print(json.dumps({'digest': digest.hexdigest(), **kernel.arithmetic()}))
-'''
+"""
 
 
 def probe(**env: str) -> dict:
@@ -76,7 +76,7 @@ def test_a_16_lane_kernel_gives_the_8_lane_bits():
 # A few of the project's matrix products (an actor's first layer at batch 1, a critic's
 # last at batch 64, ...): on this AMD AVX2 CPU, MKL's pinned AVX2 path rounds some of them
 # differently from its default path.
-GEMMS = r'''
+GEMMS = r"""
 import hashlib, sys, torch
 if sys.argv[1] == 'qrl_nav':
     import qrl_nav  # noqa: F401 (what every entry point imports first)
@@ -89,7 +89,7 @@ for batch, fan_in, fan_out in ((64, 256, 1), (1, 6, 256), (64, 6, 256), (64, 256
     y = torch.nn.functional.linear(x, w, torch.randn(fan_out, generator=generator))
     digest.update(y.numpy().tobytes()); digest.update((y @ w).numpy().tobytes())
 print(digest.hexdigest())
-'''
+"""
 
 
 def gemms(importing: str, **env: str) -> str:

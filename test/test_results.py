@@ -152,8 +152,10 @@ def test_paper_figures_from_a_sweep(tmp_path, capsys):
                  str(tmp_path / 'figures')]) == 0
     assert 'left out 1 unfinished run(s) (no eval.json): q_8_5_3x3_s3' in \
         capsys.readouterr().err
-    for name in ('figure3.png', 'figure4.png'):
+    for name in ('figure3.png', 'figure4.png', 'success_rates.png'):
         assert (tmp_path / 'figures' / name).stat().st_size > 10_000
+    # the claims compare seeds with runs on all three mazes: none here, so no pairs to draw
+    assert not (tmp_path / 'figures' / 'improvement.png').exists()
     with pytest.raises(ConfigError, match='no run of the figures'):
         paper_figures([write_run(tmp_path / 'other', 'c_5_5', '3x3', 1, None, [1.0])],
                       tmp_path / 'none', window=5)

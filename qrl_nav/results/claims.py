@@ -210,6 +210,7 @@ def evaluate_claims(scores: dict, claims: dict) -> list[dict]:
                 pairs.append(pair)
                 continue
             pair.update(compare(a.mean(1), b.mean(1), claim['kind'], margin))
+            # P(a run of the second model beats one of the first, on a maze)
             pair['probability_of_improvement'] = probability_of_improvement(a, b)
             pairs.append(pair)
         tested = [pair for pair in pairs if pair.get('verdict') != 'no data']

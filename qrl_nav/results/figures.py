@@ -14,6 +14,10 @@ standard deviation over seeds, grouped as the paper groups them:
   {q_8_5, h_8_5, c_16_16}), one column per maze.
 - Figure 4 (:data:`FIGURE4_MODELS`): the best quantum (q_8_5) and hybrid (h_4_5)
   models of the paper's section 5.1 against c_256_256, one panel per maze.
+
+Beside them, from the same runs: every model's success rate with its 95 % interval over
+seeds next to the paper's point (``success_rates.png``), and rliable's probability of
+improvement for the pairs of the paper's success-rate claims (``improvement.png``).
 """
 
 import argparse
@@ -196,6 +200,86 @@ def paper_figures(run_dirs: list[Path], out_dir: str | Path, window: int) -> lis
     return written
 
 
+def success_figure(rows: list[dict], out: str | Path) -> None:
+    """
+    Each model's success rate with its 95 % interval over seeds, per maze, beside the paper's.
+
+    :param rows: :func:`qrl_nav.results.table.beside_paper` rows (with intervals)
+    """
+    plt = _pyplot()
+    models = [model for group in FIGURE3_GROUPS for model in group] + ['c_256_256']
+    fig, axes = plt.subplots(1, len(MAZES), figsize=(15, 4.5), sharey=True)
+    for ax, maze in zip(axes, MAZES):
+        cells = {row['model']: row for row in rows if row['maze'] == maze}
+        for index, model in enumerate(models):
+            row = cells.get(model)
+            if row is None:
+                continue
+            rate, (low, high) = row['success_rate'], row['success_ci']
+            colour = FAMILY_COLOURS[model[0]]
+            ax.errorbar(index, rate, yerr=[[rate - low], [high - rate]], fmt='o',
+                        color=colour, capsize=3, label='ours (95 % CI)' if index == 0 else None)
+            if row.get('paper'):
+                ax.plot(index + 0.25, row['paper']['successes'] / 30, 'x', color='black',
+                        label='paper' if index == 0 else None)
+        ax.set_xticks(range(len(models)), models, rotation=70, fontsize=8)
+        ax.set_title(maze)
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel('success rate')
+    axes[0].legend(loc='lower left', fontsize=8)
+    fig.suptitle('Table 1: success rate with its interval over seeds, beside the paper')
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def improvement_figure(claims: list[dict], out: str | Path) -> bool:
+    """
+    Rliable's probability-of-improvement plot of the claims' pairs (success-rate claims).
+
+    :param claims: :func:`qrl_nav.results.claims.evaluate_claims`' result
+    :return: whether a pair had the data for a figure
+    """
+    from rliable import plot_utils
+
+    points, intervals = {}, {}
+    for claim in claims:
+        for pair in claim['pairs']:
+            estimate = pair.get('probability_of_improvement')
+            if claim['metric'] != 'success_rate' or not estimate:
+                continue
+            first, second = pair['models']
+            key = f'{second},{first}'  # the estimate is P(second model > first model)
+            points[key] = estimate[0]
+            intervals[key] = np.array(estimate[1:])
+    if not points:
+        return False
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5, 0.45 * len(points) + 1))
+    plot_utils.plot_probability_of_improvement(points, intervals, ax=ax)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def interval_figures(run_dirs: list[Path], out_dir: str | Path) -> list[Path]:
+    """Draw ``success_rates.png`` and ``improvement.png`` (the claims' pairs) from the runs."""
+    from qrl_nav.results.claims import evaluate_claims, load_claims, seed_scores
+    from qrl_nav.results.table import beside_paper, paper_table, table_rows, with_intervals
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = [out_dir / 'success_rates.png']
+    success_figure(beside_paper(with_intervals(table_rows(run_dirs)), paper_table()),
+                   written[0])
+    claims = evaluate_claims(seed_scores(run_dirs), load_claims())
+    if improvement_figure(claims, out_dir / 'improvement.png'):
+        written.append(out_dir / 'improvement.png')
+    return written
+
+
 def run_plot(args: argparse.Namespace) -> int:
     run_dirs, _ = find_runs(args.runs, require='episodes.csv')
     if not run_dirs:
@@ -205,7 +289,8 @@ def run_plot(args: argparse.Namespace) -> int:
         if unfinished:
             print(f'left out {len(unfinished)} unfinished run(s) (no eval.json): '
                   f'{", ".join(p.name for p in unfinished)}', file=sys.stderr)
-        for path in paper_figures(run_dirs, args.out, args.window):
+        for path in [*paper_figures(run_dirs, args.out, args.window),
+                     *interval_figures(run_dirs, args.out)]:
             print(f'wrote {path}')
         return 0
     plot_runs(run_dirs, args.out, args.window)
@@ -221,10 +306,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                     'directory --out.')
     plot.add_argument('runs', nargs='+', metavar='DIR')
     plot.add_argument('--out', required=True, metavar='FILE.png|DIR',
-                      help='the figure, or with --paper the directory of figure3.png and '
-                           'figure4.png')
+                      help='the figure, or with --paper the directory of figure3.png, '
+                           'figure4.png, success_rates.png and improvement.png')
     plot.add_argument('--window', type=int, default=20, help='smoothing window (episodes)')
     plot.add_argument('--paper', action='store_true',
-                      help="the paper's Figures 3 and 4: seeds averaged with a band, models "
-                           'of similar size together')
+                      help="the paper's Figures 3 and 4 (seeds averaged with a band, models "
+                           "of similar size together), Table 1's success rates with their "
+                           "intervals and rliable's probability of improvement of the claims")
     plot.set_defaults(func=run_plot)

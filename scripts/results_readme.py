@@ -1,0 +1,123 @@
+# SPDX-License-Identifier: Apache-2.0
+"""
+The results block of the README and docs, generated from the committed runs.
+
+The paper's claims with their verdicts (``qrl-nav claims``), Table 1 with intervals over
+seeds and its verdicts against the paper (``qrl-nav table --paper``), each over the Table 1
+sweep and the claims sweep together, then how steady each cell's checkpoint actors were
+and what the seeds cost. ``test/test_results_readme.py`` regenerates it and fails when
+the committed block differs.
+
+Usage: ``python scripts/results_readme.py docs/results/table1 docs/results/claims``
+(prints Markdown); ``--write FILE`` replaces the block between ``<!-- results -->`` and
+``<!-- /results -->`` in FILE instead.
+"""
+
+import argparse
+import json
+from pathlib import Path
+import re
+
+from qrl_nav.errors import ConfigError
+from qrl_nav.results.claims import evaluate_claims, load_claims, seed_scores, sentence
+from qrl_nav.results.runs import find_runs
+from qrl_nav.results.table import (
+    LATE_STEP,
+    beside_paper,
+    markdown,
+    paper_table,
+    split_scored,
+    steadiness_markdown,
+    steadiness_rows,
+    table_rows,
+    with_intervals,
+)
+
+FAMILIES = {'q': 'quantum (q_*)', 'h': 'hybrid (h_*)', 'c': 'classical (c_*)'}
+MARKERS = ('<!-- results -->', '<!-- /results -->')
+
+
+def family_costs(run_dirs: list[Path]) -> list[str]:
+    """Per family: runs and CPU-hours per run (a stacked task's CPU shared by its seeds)."""
+    tasks: dict[str, dict[tuple, dict]] = {}
+    for run in run_dirs:
+        summary = json.loads((run / 'summary.json').read_text())
+        seeds = tuple(summary.get('stacked_seeds') or [summary['seed']])
+        tasks.setdefault(summary['model'][0], {})[(summary['model'], summary['maze'],
+                                                   seeds)] = summary
+    lines = ['| family | runs | CPU s per run | CPU-hours |', '|---|---:|---:|---:|']
+    for letter, name in FAMILIES.items():
+        found = tasks.get(letter, {})
+        if found:
+            runs = sum(len(key[2]) for key in found)
+            cpu = sum(summary['cpu_s'] for summary in found.values())
+            lines.append(f'| {name} | {runs} | {cpu / runs:,.0f} | {cpu / 3600:.1f} |')
+    return lines
+
+
+def finished(sweep: Path) -> list[Path]:
+    """Return a sweep directory's finished runs (none yet: an empty list)."""
+    try:
+        return find_runs([str(sweep)], require='eval.json')[0]
+    except ConfigError:
+        return []
+
+
+def block(sweeps: list[Path]) -> str:
+    """Return the Markdown block (see the module docstring)."""
+    by_sweep = {sweep: finished(sweep) for sweep in sweeps}
+    run_dirs = [run for runs in by_sweep.values() for run in runs]
+    parts = ['Finished runs: ' + ', '.join(f'{len(runs)} in `{sweep}`'
+                                           for sweep, runs in by_sweep.items()) + '.\n']
+    scores = seed_scores(run_dirs)
+    parts.append("**The paper's claims** (the final actor, as the paper tests it; each seed's "
+                 'score is its mean over the three mazes):\n')
+    parts += [f'- {sentence(claim)}' for claim in evaluate_claims(scores, load_claims())]
+    tails = seed_scores(run_dirs, actor='tail')
+    if any(len(seeds) >= 2 for seeds in tails.values()):
+        parts.append('\nThe same claims on the tail-averaged actors (the runs that have one):\n')
+        parts += [f'- {sentence(claim)}' for claim in evaluate_claims(tails, load_claims())]
+    rows = beside_paper(with_intervals(table_rows(run_dirs)), paper_table())
+    deff = rows[0]['design_effect']
+    parts.append(f'\n**Table 1** (success rate with its 95 % interval over seeds, the design '
+                 f'effect of the pooled intra-run correlation {deff:.2f}; a verdict against '
+                 f'the paper only where the interval of the difference excludes 0):\n')
+    parts.append(markdown(rows))
+    scored, unscored = split_scored(run_dirs)
+    parts.append(f'\n**Steadiness**: the checkpoint actors from {LATE_STEP:,} steps on (every '
+                 f'10,000 steps, tested as the final actor), pooled over seeds.\n')
+    parts.append(steadiness_markdown(steadiness_rows(scored)))
+    if unscored:
+        parts.append(f'\nWithout checkpoint scores: {len(unscored)} runs.')
+    parts.append("\n**What the seeds cost** (CPU time from the runs' summaries):\n")
+    for sweep, runs in by_sweep.items():
+        if runs:
+            parts.append(f'`{sweep}`:\n')
+            parts.append('\n'.join(family_costs(runs)) + '\n')
+    return '\n'.join(parts).rstrip() + '\n'
+
+
+def replace_block(text: str, new: str) -> str:
+    """Return text with the block between :data:`MARKERS` replaced by ``new``."""
+    start, end = (re.escape(marker) for marker in MARKERS)
+    if not re.search(f'{start}.*?{end}', text, flags=re.S):
+        raise SystemExit(f'no {MARKERS[0]} ... {MARKERS[1]} block to replace')
+    return re.sub(f'{start}.*?{end}', lambda _: f'{MARKERS[0]}\n{new}{MARKERS[1]}', text,
+                  flags=re.S)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[1])
+    parser.add_argument('sweeps', type=Path, nargs='+')
+    parser.add_argument('--write', type=Path, metavar='FILE')
+    args = parser.parse_args()
+    new = block(args.sweeps)
+    if args.write:
+        args.write.write_text(replace_block(args.write.read_text(), new))
+    else:
+        print(new, end='')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
