@@ -2,6 +2,8 @@
 """MazeEnv and World: Gymnasium API, determinism, physics facts, collision rule, mazes."""
 
 import math
+import subprocess
+import sys
 
 import gymnasium
 from gymnasium.utils.env_checker import check_env
@@ -55,6 +57,18 @@ def test_registered_ids(env_id, maze):
         assert info['pose'] == pytest.approx((0.5, 0.5, 0.0))
     finally:
         env.close()
+
+
+def test_an_id_naming_the_module_makes_the_env_in_a_fresh_process():
+    """Gymnasium 1.x has no plugin entry points: 'sim_node:<id>' imports the module first."""
+    probe = ("import gymnasium, sys\n"
+             "assert 'sim_node' not in sys.modules\n"
+             "env = gymnasium.make('sim_node:qrl_nav/Maze3x3-v0')\n"
+             "print(env.spec.max_episode_steps, env.unwrapped.maze.name)\n")
+    result = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.split()[-2:] == ['100', '3x3']
 
 
 def test_generic_id_takes_maze_argument():
