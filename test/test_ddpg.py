@@ -61,9 +61,15 @@ def test_updates_lower_critic_loss_on_a_fixed_batch(model):
     assert last < 0.8 * first
 
 
-@pytest.mark.parametrize('model', ['c_16_16', 'q_4_3'])  # the manual and the autograd path
-def test_actor_and_targets_update_every_policy_frequency(model):
-    ddpg = learner(model, policy_frequency=2)
+@pytest.mark.parametrize('model, config, manual', [
+    ('c_16_16', {}, True), ('q_4_3', {}, True),  # the path without autograd
+    ('c_16_16', {'actor_loss_clip': 'invert'}, False), ('q_4_3', {'method': 'blocks'}, False)])
+def test_actor_and_targets_update_every_policy_frequency(model, config, manual):
+    options = {'method': config.pop('method')} if 'method' in config else {}
+    actor, critic = build_actor_critic(model, generator=torch.Generator().manual_seed(0),
+                                       **options)
+    ddpg = DDPG(actor, critic, DDPGConfig(policy_frequency=2, **config))
+    assert ddpg.manual is manual
     batch = fixed_batch()
     target_before = flat_parameters(ddpg.actor_target).clone()
     actor_before = flat_parameters(ddpg.actor).clone()
