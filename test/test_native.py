@@ -291,6 +291,26 @@ def test_a_buffer_written_in_place_after_a_good_call_is_checked_again(
     assert kernel.simulate_kernel(module, torch.ones(7, 4, dtype=F64)).shape == (7, 2)
 
 
+@pytest.mark.parametrize('move', ['share_memory', 'data_swap'])
+def test_a_buffer_whose_data_moves_gets_a_new_plan(built_kernel: None, move: str) -> None:
+    """The same tensor objects, the same versions, new storage: C must read the new one."""
+    module = kernel_circuit()
+    x = torch.ones(5, 4, dtype=F64)
+    before = kernel.simulate_kernel(module, x)
+    old = [getattr(module, name).data_ptr() for name in kernel.BUFFERS]
+    if move == 'share_memory':
+        module.share_memory()
+    else:
+        for name in kernel.BUFFERS:
+            buffer = getattr(module, name)
+            buffer.data = buffer.data.clone()
+    new = [getattr(module, name).data_ptr() for name in kernel.BUFFERS]
+    assert all(a != b for a, b in zip(old, new)), 'the move left a buffer where it was'
+    assert torch.equal(kernel.simulate_kernel(module, x), before)
+    plan = vars(module)['_kernel_plan']
+    assert list(plan.sizes[-3:]) + [plan.signs] == new
+
+
 def test_a_copied_or_pickled_circuit_makes_its_own_plan(built_kernel: None) -> None:
     module = kernel_circuit()
     x = torch.ones(5, 4, dtype=F64)

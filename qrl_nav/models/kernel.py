@@ -211,9 +211,10 @@ class _Plan:
     What every call for one input shape passes C besides that call's arrays.
 
     A circuit keeps the plan it last made (:func:`_plan`): its sizes, its four buffers
-    (checked once), their version counters, and x's shape and dtype. When any of them
-    changes (a buffer replaced or written in place, a size attribute set, another batch),
-    a new plan is made and checked. x and the weights are checked on every call.
+    (checked once), their version counters, data pointers, sizes and strides, and x's shape
+    and dtype. When any of them changes (a buffer replaced, written in place or moved, a
+    size attribute set, another batch), a new plan is made and checked. x and the weights
+    are checked on every call.
     """
 
     __slots__ = ('key', 'buffers', 'shapes', 'sizes', 'signs', 'saved_shape', 'library')
@@ -251,10 +252,13 @@ def _plan(circuit, tensors: list[torch.Tensor]) -> _Plan:
     table = circuit._buffers  # nn.Module's table: a buffer attribute costs 2 us a lookup
     buffers = tuple(table[name] for name in BUFFERS)
     x = tensors[0]
-    # ids in the key are safe: the plan holds the buffers, so none is freed and its id reused
+    # ids in the key are safe: the plan holds the buffers, so none is freed and its id reused.
+    # What C reads is each buffer's data pointer, sizes and strides: the same tensor object
+    # can move its data without a version bump (share_memory_(), `buf.data = ...`).
     key = (x.shape, x.dtype, state.get('networks'), circuit.n_qubits, circuit.n_layers,
            circuit.n_features, circuit.measured, circuit.layer0,
-           *[id(t) for t in buffers], *[t._version for t in buffers])
+           *[id(t) for t in buffers], *[t._version for t in buffers],
+           *[(t.data_ptr(), t.shape, t.stride()) for t in buffers])
     plan = state.get('_kernel_plan')
     if plan is not None and plan.key == key:
         _check_inputs(tensors, plan.shapes)
