@@ -9,22 +9,29 @@
   </description>
   <maintainer email="qrl-nav@example.org">qrl_nav developers</maintainer>
   <license>Apache-2.0</license>
+  <author>The qrl_nav authors</author>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rmw_dds_common</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- Not in rosdep's base keys: installed with pip (see README). -->
-  <!-- torch, pybullet, gymnasium, mcap -->
+  <!-- Not in rosdep's keys, installed with pip into the Python that runs the nodes
+       (`pip install torch==2.13.0 && pip install .`, README "With ROS 2"): torch,
+       pybullet, gymnasium, mcap, zstandard, lz4, cyclonedds (the transport without
+       ROS 2); training extras: tensorboard; `pip install .[sweep]`: ray. -->
 
   <!-- Style: ruff with ament's rules (pyproject.toml, test/test_lint.py), not ament_flake8,
        ament_pep257 or ament_copyright, which no test runs. -->

@@ -8,6 +8,7 @@ package_name = 'qrl_nav'
 # Pinned: the fake devices' calibration snapshots and the transpiler's routing (the depth
 # and CZ counts in docs/results/hardware/) change between releases.
 HARDWARE = ['qiskit==2.6.3', 'qiskit-aer==0.18.4', 'qiskit-ibm-runtime==0.51.0']
+TRAIN = ['tensorboard', 'matplotlib']
 RESULTS = ['scipy', 'statsmodels', 'rliable==1.2.0', 'arch==7.2.0', 'pandas<3']
 
 setup(
@@ -21,6 +22,7 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.xml')),
         ('share/' + package_name + '/config/mazes', glob('config/mazes/*.yaml')),
+        ('share/' + package_name + '/config/robots', glob('config/robots/*.yaml')),
         ('share/' + package_name + '/config/sweeps', glob('config/sweeps/*.yaml')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
@@ -31,25 +33,26 @@ setup(
         'pybullet',
         'gymnasium>=1.0',
         'PyYAML',
-        'matplotlib',
         'mcap',
         'zstandard',  # MCAP chunks, decompressed by bag/mcap_scan.py
         'lz4',
         'cyclonedds>=11,<12',
         'tqdm',
-        'tensorboard',  # every run's event files (torch.utils.tensorboard writes them)
     ],
     extras_require={
-        'sweep': ['ray==2.60.0'],  # qrl-nav sweep
+        # training (qrl-nav train, demo, trainer_node): every run's TensorBoard events, and
+        # its plots; a robot that only runs agent_node needs neither
+        'train': TRAIN,
+        'sweep': [*TRAIN, 'ray==2.60.0'],  # qrl-nav sweep
         # qrl-nav table --paper and claims: intervals, permutation tests, Holm, rliable's
         # aggregates (rliable 1.2 needs arch < 8, and arch 7.2 breaks on pandas 3)
-        'results': RESULTS,
+        'results': [*RESULTS, 'matplotlib'],
         # qrl-nav export, evaluate --backend (Qiskit circuits, Aer, IBM fake backends)
         'hardware': HARDWARE,
         # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
         'test': ['pytest', 'pytest-cov', 'hypothesis', 'rosbags', 'mcap-ros2-support',
                  'pennylane', 'pennylane-lightning', 'ruff', 'ray==2.60.0',
-                 'colcon-common-extensions', *HARDWARE, *RESULTS,
+                 'colcon-common-extensions', *TRAIN, *HARDWARE, *RESULTS,
                  'qiskit-qasm3-import==0.6.0'],
         'mutation': ['mutmut==3.8.1'],  # make mutation (scripts/mutation.py)
     },

@@ -2,8 +2,10 @@
 # agent_node: policy inference for a differential-drive robot (see qrl_nav/nodes/agent_node.py).
 #   ros2 run qrl_nav agent_node --ros-args --params-file config/agent_node.yaml \
 #     -p policy:=<shipped name | policy.pt | run dir | checkpoint.pt | model name>
-# On another robot: remap scan, odom and cmd_vel, and set the LiDAR range the policy was
-# trained with; the wheel values convert the policy's wheel speeds into a body twist.
+# On another robot: remap scan, odom and cmd_vel, and give its profile (config/robots/,
+# `deploy.launch.py robot:=...`): the wheel values convert the policy's wheel speeds into a
+# body twist, the limits bound it. The LiDAR range the features are scaled by is the
+# policy's own (in its file), not the robot's.
 # policy has no entry here: rcl lets a node's entry in a parameter file beat -p, so it
 # would shadow -p policy:=... on the command line. The same holds for the model options
 # feature_scaling ('raw'), circuit_actor_output ('linear'), circuit_layer0 ('entangled')
@@ -13,13 +15,12 @@
 agent_node:
   ros__parameters:
     lidar_angles_rad: [-0.7853981633974483, 0.0, 0.7853981633974483]  # f1..f3 directions
-    max_range_m: 5.0                 # range that maps to feature 1.0
     wheel_radius_m: 0.035
     wheel_separation_m: 0.23
     wheel_speed_min_radps: 0.0
     wheel_speed_max_radps: 10.0
     cmd_type: 'twist'                # 'twist' | 'twist_stamped'
-    rate_hz: 2.0                     # free-running command rate (the paper's 0.5 s period)
+    rate_hz: 2.0                     # the policy's 0.5 s action; higher: timing it never saw
     lockstep: false                  # true: one command per new scan/odom pair (training)
     watchdog_timeout_s: 0.5          # zero command when scan or odom is older than this
     exploration_noise: 0.0           # Gaussian std (rad/s) added per wheel; training only

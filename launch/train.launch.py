@@ -54,6 +54,7 @@ def generate_launch_description() -> LaunchDescription:
                     {'policy': arg['model'], 'lockstep': True, 'cmd_type': 'twist_stamped',
                      'exploration_noise': arg['exploration_noise'], 'seed': arg['seed'],
                      'accept_policy_weights': True,  # the trainer's learner drives it
+                     'allow_untrained': True,  # fresh weights until the learner's arrive
                      **model_options, 'use_sim_time': True}])
     trainer = Node(
         package='qrl_nav', executable='trainer_node', name='trainer_node', output='screen',

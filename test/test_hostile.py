@@ -34,6 +34,7 @@ def commands_between(commands: list, start: float, end: float) -> list:
 @pytest.mark.parametrize('flood_s', [3.0, pytest.param(120.0, marks=pytest.mark.slow)])
 def test_agents_survive_hostile_messages(procs, tmp_path, flood_s):
     agent_args = ('qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                  '-p', 'allow_untrained:=true',
                   '-p', 'rate_hz:=20.0', '-p', 'watchdog_timeout_s:=0.5')
     deployed = procs.start('deployed', *agent_args)
     trusting = procs.start('trusting', *agent_args, '-p', 'accept_policy_weights:=true',

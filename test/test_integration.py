@@ -38,6 +38,7 @@ def test_lockstep_training_resume_bag_and_env_equality(procs, tmp_path):
     procs.start('sim', 'sim_node.node', '--ros-args', '-p', 'lockstep:=true',
                 '-p', 'cmd_type:=twist_stamped', '-r', 'cmd_vel:=/trainer/cmd_vel')
     procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                '-p', 'allow_untrained:=true',
                 '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
                 '-p', 'exploration_noise:=1.0', '-p', 'seed:=3',
                 '-p', 'accept_policy_weights:=true')
@@ -157,6 +158,7 @@ print(json.dumps({'marks': marks, 'commands': commands}), flush=True)
 
 def test_agent_survives_bad_scans_and_zeroes_stale_sensors(procs):
     agent = procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                '-p', 'allow_untrained:=true',
                         '-p', 'rate_hz:=20.0', '-p', 'watchdog_timeout_s:=0.5')
     procs.start('driver', code=FAULT_DRIVER)
     assert procs.wait('driver', 60) == 0, procs.logs()
@@ -203,6 +205,7 @@ def test_killing_sim_node_stops_the_agent(procs, tmp_path):
     sim = procs.start('sim', 'sim_node.node', '--ros-args', '-p', 'lockstep:=false',
                       '-p', 'control_period_s:=0.1')
     procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                '-p', 'allow_untrained:=true',
                 '-p', 'rate_hz:=10.0')
     stop_file = tmp_path / 'stop'
     procs.start('recorder', str(stop_file), code=RECORDER)
@@ -235,3 +238,13 @@ def test_bench_lockstep_reports_a_rate(procs):
     result = json.loads(procs.output('bench').strip().splitlines()[-1])
     assert result['steps'] == 100 and result['steps_per_s'] > 0
     assert set(result['cpu_ms_per_step']) == {'sim_node', 'agent_node'}
+
+
+@pytest.mark.dds
+def test_agent_node_refuses_a_model_name_unless_untrained_weights_are_allowed(procs):
+    """A forgotten maze suffix (c_256_256 for c_256_256_3x3) must not drive a robot."""
+    procs.start('refused', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_256_256')
+    assert procs.wait('refused', 60) == 2
+    log = (procs.log_dir / 'refused.err').read_text()
+    assert 'allow_untrained:=true' in log and 'c_256_256_3x3' in log
+    assert 'Traceback' not in log

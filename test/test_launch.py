@@ -49,7 +49,8 @@ def test_yaml_defaults_are_the_library_defaults():
         for name in ('wheel_radius_m', 'wheel_separation_m', 'wheel_speed_min_radps',
                      'wheel_speed_max_radps'):
             assert values[name] == getattr(drive, name), (node, name)
-        assert values['max_range_m'] == features.max_range_m
+        if node != 'agent_node':  # a policy carries its own range
+            assert values['max_range_m'] == features.max_range_m
     assert params('sim_node')['base_radius_m'] == drive.base_radius_m
     assert params('agent_node')['lidar_angles_rad'] == list(LIDAR_ANGLES_RAD)
     trainer = params('trainer_node')
@@ -92,7 +93,7 @@ def test_every_yaml_key_is_a_declared_parameter(tmp_path, request):
     env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')
     overrides = tmp_path / 'overrides.yaml'
     overrides.write_text(yaml.safe_dump({
-        'agent_node': {'ros__parameters': {'policy': 'c_7_7'}},
+        'agent_node': {'ros__parameters': {'policy': 'c_7_7', 'allow_untrained': True}},
         'trainer_node': {'ros__parameters': {'output_dir': str(tmp_path / 'run'),
                                              'record_bag': False}}}))
     result = subprocess.run([sys.executable, '-c', textwrap.dedent(DECLARED), str(tmp_path),
@@ -115,9 +116,35 @@ def load_launch_file(name: str):
     return module
 
 
+def test_robot_profiles_set_declared_agent_parameters_within_their_ranges():
+    from qrl_nav.nodes.agent_node import PARAMETERS
+    profiles = sorted((REPO / 'config' / 'robots').glob('*.yaml'))
+    assert {path.stem for path in profiles} >= {'turtlebot2', 'turtlebot3_burger',
+                                                 'turtlebot3_waffle_pi'}
+    for path in profiles:
+        values = yaml.safe_load(path.read_text())['agent_node']['ros__parameters']
+        for name, value in values.items():
+            assert name in PARAMETERS, f'{path.name}: {name} is no agent_node parameter'
+            param = PARAMETERS[name]
+            assert type(value) is type(param.default), (path.name, name)
+            if param.choices:
+                assert value in param.choices, (path.name, name)
+    burger = yaml.safe_load((REPO / 'config' / 'robots' / 'turtlebot3_burger.yaml').read_text())
+    assert burger['agent_node']['ros__parameters']['max_linear_mps'] == 0.22
+
+
+def test_deploy_launch_takes_a_robot_a_params_file_a_namespace_and_sim_time():
+    pytest.importorskip('launch_ros', reason='launch_ros is not importable from this venv; '
+                        'test_ros2.py runs the launch file under ros2 launch')
+    from launch.actions import DeclareLaunchArgument
+    description = load_launch_file('deploy.launch.py').generate_launch_description()
+    declared = {entity.name for entity in description.entities
+                if isinstance(entity, DeclareLaunchArgument)}
+    assert declared >= {'policy', 'robot', 'params_file', 'namespace', 'use_sim_time', 'sim'}
+
+
 @pytest.mark.parametrize('name, executables', [
     ('train.launch.py', {'sim_node', 'agent_node', 'trainer_node'}),
-    ('deploy.launch.py', {'sim_node', 'agent_node'}),
 ])
 def test_launch_files_describe_the_nodes(name, executables):
     pytest.importorskip('launch_ros', reason='launch_ros is not importable from this venv; '

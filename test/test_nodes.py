@@ -18,7 +18,7 @@ import pytest
 import torch
 
 from qrl_nav import transport
-from qrl_nav.errors import CheckpointError
+from qrl_nav.errors import CheckpointError, ConfigError
 from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import DDPGConfig, flat_parameters
 from qrl_nav.mdp.episode import EpisodeTracker, Observation
@@ -58,7 +58,7 @@ def odom_msg(x=0.5, y=0.5, yaw=0.0, linear=0.0, angular=0.0, stamp=1_000):
 
 
 def make_agent(**kwargs) -> Agent:
-    actor, _ = load_actor('c_7_7', seed=3)
+    actor, _, _ = load_actor('c_7_7', seed=3)
     return Agent(actor, FEATURES, **kwargs)
 
 
@@ -115,7 +115,7 @@ def test_agent_lockstep_answers_each_observation_once_with_its_stamp():
     assert stamp_of(command) == 5
     # the twist of the actor's wheel speeds for this scan and odom, clipped to [0, 10] rad/s
     obs = observation_from_messages(scan_msg(ranges, stamp=5), odom_msg(stamp=5), FEATURES)
-    actor, _ = load_actor('c_7_7', seed=3)
+    actor, _, _ = load_actor('c_7_7', seed=3)
     with torch.no_grad():
         wheels = actor(torch.as_tensor(obs)[None])[0].clamp(0.0, 10.0).tolist()
     assert twist_command(command.twist.linear.x, command.twist.angular.z) == pytest.approx(
@@ -167,7 +167,7 @@ def test_agent_watchdog_zeroes_stale_sensors():
 def test_agent_takes_weights_of_the_right_length_only():
     warnings = []
     agent = make_agent(warn=warnings.append, accept_weights=True)
-    other, _ = load_actor('c_7_7', seed=9)
+    other, _, _ = load_actor('c_7_7', seed=9)
     flat = flat_parameters(other)
     assert not agent.on_weights(msgs.Float32MultiArray(data=flat[:-1].tolist()),
                                 lambda: 'writer 42')
@@ -189,7 +189,7 @@ def test_agent_refuses_weights_unless_enabled():
     warnings = []
     agent = make_agent(warn=warnings.append)  # the default, as ros2 run and deploy
     before = flat_parameters(agent.actor).clone()
-    other, _ = load_actor('c_7_7', seed=9)
+    other, _, _ = load_actor('c_7_7', seed=9)
     for _ in range(3):
         assert not agent.on_weights(msgs.Float32MultiArray(data=flat_parameters(other).tolist()))
     assert torch.equal(flat_parameters(agent.actor), before)
@@ -202,6 +202,50 @@ def test_load_actor_errors_name_the_choices():
         load_actor('no_such_policy')
     with pytest.raises(CheckpointError, match='empty'):
         load_actor('')
+    with pytest.raises(ConfigError, match=r'allow_untrained:=true.*') as refused:
+        load_actor('c_256_256', allow_untrained=False)
+    assert 'c_256_256_3x3' in str(refused.value)  # the trained policies of that model
+    with pytest.raises(ConfigError, match='q_8_5_3x3, q_8_5_4x4, q_8_5_5x5'):
+        load_actor('q_8_5', allow_untrained=False)
+
+
+def test_commands_beyond_the_robots_limits_are_scaled_down_once_warned():
+    warnings = []
+    actor, _, _ = load_actor('c_7_7', seed=3)
+    agent = Agent(actor, FeatureConfig(), warn=warnings.append, max_linear_mps=0.22,
+                  max_angular_radps=2.84)
+    fast = agent.command(10.0, 10.0, 0)  # 0.35 m/s straight on: scaled to 0.22
+    assert fast.linear.x == pytest.approx(0.22) and fast.angular.z == pytest.approx(0.0)
+    turn = agent.command(0.0, 10.0, 0)  # 0.175 m/s and 1.52 rad/s: within both
+    assert turn.linear.x == pytest.approx(0.175) and turn.angular.z == pytest.approx(0.35 / 0.23)
+    spin = Agent(actor, FeatureConfig(), max_angular_radps=1.0).command(0.0, 10.0, 0)
+    assert spin.angular.z == pytest.approx(1.0)  # the curvature is kept
+    assert spin.linear.x == pytest.approx(0.175 / (0.35 / 0.23))
+    assert len(warnings) == 1 and 'scaled down' in warnings[0]
+
+
+def test_a_policy_file_carries_the_lidar_range_of_its_training(tmp_path):
+    from qrl_nav.cli import main
+    out = tmp_path / 'run'
+    assert main(['train', '--model', 'c_7_7', '--maze', '3x3', '--steps', '120',
+                 '--learning-starts', '60', '--quiet', '--no-eval', '--out', str(out)]) == 0
+    _, _, metadata = load_actor(str(out))
+    assert metadata['max_range_m'] == FeatureConfig.max_range_m == 5.0
+    _, _, shipped = load_actor('q_8_5_3x3')  # from before the key: the training value
+    assert shipped.get('max_range_m', FeatureConfig.max_range_m) == 5.0
+
+
+def test_a_lidar_shorter_than_the_policys_range_is_warned_once():
+    warnings = []
+    actor, _, _ = load_actor('c_7_7', seed=3)
+    agent = Agent(actor, FeatureConfig(max_range_m=5.0), warn=warnings.append)
+    scan = msgs.LaserScan(range_max=3.5)
+    agent.on_scan(scan, 0.0, 0)
+    agent.on_scan(scan, 0.1, 1)
+    assert len(warnings) == 1 and 'range_max 3.5 m' in warnings[0]
+    Agent(actor, FeatureConfig(max_range_m=5.0), warn=warnings.append).on_scan(
+        msgs.LaserScan(range_max=12.0), 0.0, 0)
+    assert len(warnings) == 1
 
 
 # -- sim --------------------------------------------------------------------------------

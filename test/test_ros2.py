@@ -177,7 +177,8 @@ def test_ros2_run_lockstep_training_equals_the_environment(ros, tmp_path):
               '-p', 'use_sim_time:=true', '-r', 'cmd_vel:=/trainer/cmd_vel')
     # integers for float parameters, as a user types them
     ros.start('agent', 'ros2', 'run', 'qrl_nav', 'agent_node', '--ros-args', *LOCKSTEP,
-              '-p', 'policy:=c_7_7', '-p', 'exploration_noise:=1', '-p', 'max_range_m:=5',
+              '-p', 'policy:=c_7_7', '-p', 'exploration_noise:=1', '-p', 'allow_untrained:=true',
+              '-p', 'max_linear_mps:=5',
               '-p', 'seed:=3', '-p', 'use_sim_time:=true', '-p', 'accept_policy_weights:=true')
     ros.start('trainer', 'ros2', 'run', 'qrl_nav', 'trainer_node', '--ros-args',
               '--params-file', str(params))
@@ -262,9 +263,10 @@ def test_ros2_launch_deploy_drives_to_the_goal_and_the_cli_sees_it(ros, tmp_path
               'policy:=c_256_256_3x3', 'sim:=true')
     assert '/sim_node' in ros.ros2_ok('node', 'list', '--no-daemon', expect='/agent_node',
                                       tries=20)
-    # conventions: reliable odometry, sensor-data scans, latched map and static transforms
+    # conventions: reliable odometry taken best effort by a free-running agent (so that it
+    # matches best-effort drivers too), sensor-data scans, latched map and static transforms
     out = ros.ros2_ok('topic', 'info', '-v', '/odom', '--no-daemon', expect='Subscription')
-    assert 'BEST_EFFORT' not in out and out.count('RELIABLE') >= 2, out
+    assert 'RELIABLE' in out and 'BEST_EFFORT' in out, out
     assert 'BEST_EFFORT' in ros.ros2_ok('topic', 'info', '-v', '/scan', '--no-daemon',
                                         expect='Subscription')
     assert 'TRANSIENT_LOCAL' in ros.ros2_ok('topic', 'info', '-v', '/map', '--no-daemon',
@@ -275,12 +277,13 @@ def test_ros2_launch_deploy_drives_to_the_goal_and_the_cli_sees_it(ros, tmp_path
     assert 'child_frame_id: odom' in out and 'frame_id: base_link' in out
     out = ros.ros2_ok('param', 'get', '/agent_node', 'use_sim_time', '--no-daemon',
                       expect='Boolean value is: True')
-    out = ros.ros2_ok('param', 'describe', '/agent_node', 'max_range_m', '--no-daemon',
+    out = ros.ros2_ok('param', 'describe', '/agent_node', 'max_range_override_m', '--no-daemon',
                       expect='Read only: true')
-    assert 'LiDAR range' in out and 'Min value: 0.1' in out and 'Max value: 100.0' in out
+    assert 'LiDAR range' in out and 'Min value: 0.0' in out and 'Max value: 100.0' in out
     assert 'Set parameter successful' in ros.ros2_ok(
         'param', 'set', '/agent_node', 'watchdog_timeout_s', '1', '--no-daemon')
-    refused = ros.ros2('param', 'set', '/agent_node', 'max_range_m', '4.0', '--no-daemon')
+    refused = ros.ros2('param', 'set', '/agent_node', 'max_range_override_m', '4.0',
+                       '--no-daemon')
     assert 'read-only' in refused.stdout + refused.stderr
     # a deployed agent refuses new weights, and names who sent them (read-only switch)
     ros.ros2_ok('param', 'get', '/agent_node', 'accept_policy_weights', '--no-daemon',
@@ -358,11 +361,15 @@ def test_agent_node_drives_a_robot_and_stops_it_when_it_shuts_down(ros, tmp_path
         ros.start('agent', 'ros2', 'run', 'qrl_nav', 'agent_node', '--ros-args',
                   '-p', 'policy:=c_256_256_3x3', '-p', 'rate_hz:=10')
     else:
+        assert topics[3] == 'twist_stamped'  # what the Burger profile's base takes
         ros.start('agent', 'ros2', 'launch', 'qrl_nav', 'deploy.launch.py',
-                  'policy:=c_256_256_3x3', 'sim:=false', f'scan_topic:={topics[0]}',
-                  f'odom_topic:={topics[1]}', f'cmd_vel_topic:={topics[2]}',
-                  f'cmd_type:={topics[3]}', 'rate_hz:=10')
+                  'policy:=c_256_256_3x3', 'sim:=false', 'robot:=turtlebot3_burger',
+                  f'scan_topic:={topics[0]}', f'odom_topic:={topics[1]}',
+                  f'cmd_vel_topic:={topics[2]}', 'rate_hz:=10')
     wait_for(lambda: 'c_256_256_3x3' in ros.log('agent'), 60, 'agent_node', ros)
+    if how == 'launch':
+        ros.ros2_ok('param', 'get', '/agent_node', 'max_linear_mps', '--no-daemon',
+                    expect='Double value is: 0.22')
     time.sleep(3.0)  # driving: sensors fresh, the policy's commands
     interrupted = time.monotonic()
     assert ros.interrupt('agent') == 0, ros.logs()
@@ -375,6 +382,17 @@ def test_agent_node_drives_a_robot_and_stops_it_when_it_shuts_down(ros, tmp_path
 
 
 # -- deploy, bags -----------------------------------------------------------------------
+
+def test_ros2_run_refuses_a_model_name_unless_untrained_weights_are_allowed(ros):
+    """A forgotten maze suffix must not drive a robot at random."""
+    refused = ros.ros2('run', 'qrl_nav', 'agent_node', '--ros-args', '-p', 'policy:=c_256_256')
+    text = refused.stdout + refused.stderr
+    assert refused.returncode != 0 and 'allow_untrained' in text and 'c_256_256_3x3' in text
+    ros.start('agent', 'ros2', 'run', 'qrl_nav', 'agent_node', '--ros-args',
+              '-p', 'policy:=c_256_256', '-p', 'allow_untrained:=true')
+    wait_for(lambda: 'fresh, untrained weights' in ros.log('agent'), 60, 'agent_node', ros)
+    assert ros.interrupt('agent') == 0, ros.logs()
+
 
 def test_deploy_over_rclpy_scores_as_the_in_process_evaluation(ros, tmp_path):
     """q_8_5_3x3 on 3x3 over rclpy: 10 lockstep episodes from the evaluation's 10 starts."""

@@ -44,6 +44,7 @@ def test_training_survives_killed_agent_and_sim(procs, tmp_path):
                 'cmd_type:=twist_stamped', '-p', 'resend_period_s:=0.5',
                 '-r', 'cmd_vel:=/trainer/cmd_vel'),
         'agent': ('qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
+                  '-p', 'allow_untrained:=true',
                   '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
                   '-p', 'exploration_noise:=1.0', '-p', 'seed:=5',
                   '-p', 'accept_policy_weights:=true')}

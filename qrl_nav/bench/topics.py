@@ -87,7 +87,8 @@ def _time_lockstep(steps: int, model: str, scan_rays: int, maze: str,
                           '-p', 'lockstep:=true', '-p', 'cmd_type:=twist_stamped',
                           '-p', f'scan_rays:={scan_rays}', '-p', f'maze:={maze}'], env=env),
         subprocess.Popen([sys.executable, '-m', 'qrl_nav.nodes.agent_node', '--ros-args',
-                          '-p', f'policy:={model}', '-p', 'lockstep:=true',
+                          '-p', f'policy:={model}', '-p', 'allow_untrained:=true',
+                          '-p', 'lockstep:=true',
                           '-p', 'cmd_type:=twist_stamped'], env=env),
     ]
     transport.init([])

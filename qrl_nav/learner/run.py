@@ -170,14 +170,19 @@ class RunDir:
         (self.path / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
 
 
-def policy_metadata(config: TrainConfig, steps: int, actor: torch.nn.Module) -> dict:
+def policy_metadata(config: TrainConfig, steps: int, actor: torch.nn.Module,
+                    max_range_m: float | None = None) -> dict:
     """
     Return what a policy file records of its run, so it is evaluated as the run was.
 
     :param config: the run's configuration
     :param steps: environment steps the actor was trained for
     :param actor: the actor, whose ``action_bias +- action_scale`` are the action bounds
+    :param max_range_m: the LiDAR range its features were scaled by (None: the
+        environment's, :class:`~qrl_nav.mdp.features.FeatureConfig`'s); agent_node reads it
     """
+    from qrl_nav.mdp.features import FeatureConfig
+
     low = float((actor.action_bias - actor.action_scale).min())
     high = float((actor.action_bias + actor.action_scale).max())
     return {**model_options(config.to_dict()), 'maze': config.maze, 'seed': config.seed,
@@ -185,7 +190,8 @@ def policy_metadata(config: TrainConfig, steps: int, actor: torch.nn.Module) -> 
             'reward_variant': config.reward_variant,
             'max_episode_steps': config.max_episode_steps,
             'eval_start_noise_m': config.eval_start_noise_m,
-            'eval_start_noise_yaw_rad': config.eval_start_noise_yaw_rad}
+            'eval_start_noise_yaw_rad': config.eval_start_noise_yaw_rad,
+            'max_range_m': FeatureConfig.max_range_m if max_range_m is None else max_range_m}
 
 
 def check_resumable(saved: TrainConfig, wanted: dict, source: str) -> None:

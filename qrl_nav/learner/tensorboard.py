@@ -33,6 +33,8 @@ is the same with or without them.
 
 from pathlib import Path
 
+from qrl_nav.errors import ConfigError
+
 LOSS_EVERY = 100
 """Steps between loss and SPS scalars (CleanRL's ``global_step % 100 == 0``)."""
 
@@ -50,7 +52,11 @@ class TensorBoardLog:
         :param run_dir: the run directory (event files go directly into it, as CleanRL's)
         :param start_step: the step the run starts from (its checkpoint's), 0 for a new run
         """
-        from torch.utils.tensorboard import SummaryWriter
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:  # torch's writer needs the tensorboard package
+            raise ConfigError('training writes TensorBoard events: pip install '
+                              '"qrl_nav[train]" (tensorboard, matplotlib)') from None
 
         purge_step = start_step + 1 if start_step else 0
         self.writer = SummaryWriter(str(run_dir), purge_step=purge_step)

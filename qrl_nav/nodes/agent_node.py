@@ -37,10 +37,27 @@ drive's kinematics (``wheel_radius_m``, ``wheel_separation_m``).
   it is decoded.
 
 ``policy`` is a shipped policy name, a ``policy.pt``, a run directory, a ``checkpoint.pt``,
-or a zoo model name (``c_7_7``, ``q_8_5``: fresh weights, for training where
-``policy_weights`` brings the learner's). Every parameter is in ``PARAMETERS`` (``ros2
-param describe /agent_node <name>``); ``exploration_noise`` and ``watchdog_timeout_s``
-can change while the node runs, the others are read at start.
+or a zoo model name (``c_7_7``, ``q_8_5``: fresh, untrained weights, for training where
+``policy_weights`` brings the learner's). A model name is refused unless
+``allow_untrained: true`` (``train.launch.py`` sets it): a forgotten maze suffix
+(``c_256_256`` for ``c_256_256_3x3``) must not drive a robot at random.
+
+The policy carries its observation contract: the LiDAR range that maps to feature 1.0
+(``max_range_m`` in its metadata; 5 m for the shipped ones and every run of this
+project). The robot's LiDAR only decides which rays are ``inf`` (no return: feature 1.0);
+one whose ``range_max`` is shorter gets one warning. ``max_range_override_m`` > 0 replaces
+the policy's range, with a warning: the policy then sees other features than it learned on.
+
+Commands beyond the robot's ``max_linear_mps`` / ``max_angular_radps`` (0: no limit; the
+robot profiles in ``config/robots/`` set them) are scaled down to them, logged once.
+
+QoS: the scan is sensor data (best effort, as ROS 2 LiDAR drivers publish it). In
+free-running mode odometry is taken best effort too, which matches reliable and
+best-effort publishers alike; lockstep keeps it reliable, as reproducible training needs.
+
+Every parameter is in ``PARAMETERS`` (``ros2 param describe /agent_node <name>``);
+``exploration_noise`` and ``watchdog_timeout_s`` can change while the node runs, the
+others are read at start.
 """
 
 from collections.abc import Callable
@@ -60,12 +77,12 @@ from qrl_nav.learner.checkpoint import (
     load_policy,
     load_weights,
     model_options,
+    shipped_policies,
 )
 from qrl_nav.learner.ddpg import load_flat_parameters
 from qrl_nav.mdp.features import LIDAR_ANGLES_RAD, FeatureConfig, observation_from_messages
 from qrl_nav.mdp.kinematics import wheels_to_twist
 from qrl_nav.nodes.common import (
-    MAX_RANGE,
     WHEEL_PARAMETERS,
     Param,
     Throttle,
@@ -91,10 +108,20 @@ PARAMETERS = {
     'lidar_angles_rad': Param(list(LIDAR_ANGLES_RAD),
                               'directions of the LiDAR features f1..f3 (rad, counter-clockwise '
                               'from straight ahead)'),
-    'max_range_m': MAX_RANGE,
+    'max_range_override_m': Param(0.0, "LiDAR range that maps to feature 1.0 instead of the "
+                                       "policy's own (m; 0: the policy's, as it was trained); "
+                                       'warns', 0.0, 100.0),
+    'allow_untrained': Param(False, 'run a bare model name with fresh, untrained weights '
+                                    '(training with trainer_node; train.launch.py sets true)'),
     **WHEEL_PARAMETERS,
+    'max_linear_mps': Param(0.0, "the robot's forward speed limit (m/s); faster commands are "
+                                 'scaled down to it; 0: none', 0.0, 100.0),
+    'max_angular_radps': Param(0.0, "the robot's turn rate limit (rad/s); faster commands are "
+                                    'scaled down to it; 0: none', 0.0, 100.0),
     'cmd_type': Param('twist', 'message type on cmd_vel', choices=CMD_TYPES),
-    'rate_hz': Param(2.0, 'command rate when free-running (Hz; the paper: 0.5 s per action)',
+    'rate_hz': Param(2.0, 'command rate when free-running (Hz). 2.0: the 0.5 s action the '
+                          'policy was trained with; a higher rate decides more often on '
+                          'fresher scans, a timing the policy never saw in training',
                      0.1, 100.0),
     'lockstep': Param(False, 'true: one command per new scan/odom pair with equal stamps '
                              '(training with sim_node); false: rate_hz on wall time'),
@@ -112,8 +139,18 @@ PARAMETERS = {
 }
 
 
-def load_actor(policy: str, seed: int = 0,
-               options: dict | None = None) -> tuple[torch.nn.Module, str]:
+def untrained_error(policy: str) -> ConfigError:
+    """Return the refusal of a bare model name, naming the switch and the trained policies."""
+    shipped = shipped_policies()
+    matching = [name for name in shipped if name.startswith(f'{policy}_')]
+    return ConfigError(f'policy {policy!r} is a model name: its weights would be fresh and '
+                       f'untrained. Name a trained policy ({", ".join(matching or shipped)}, '
+                       f'a policy.pt or a run directory), or set allow_untrained:=true to run '
+                       f'untrained weights (training with trainer_node)')
+
+
+def load_actor(policy: str, seed: int = 0, options: dict | None = None,
+               allow_untrained: bool = True) -> tuple[torch.nn.Module, str, dict]:
     """
     Build the actor named by the ``policy`` parameter (see the module docstring).
 
@@ -121,7 +158,9 @@ def load_actor(policy: str, seed: int = 0,
     :param seed: seed of the initial weights for a bare model name
     :param options: model options (``checkpoint.MODEL_OPTIONS``) of a bare model name; files
         carry their own
-    :return: (actor in eval mode, a description for the log)
+    :param allow_untrained: accept a bare model name (else a ConfigError names the switch)
+    :return: (actor in eval mode, a description for the log, the policy's metadata: empty
+        for a checkpoint or a model name)
     :raises CheckpointError: when nothing matches
     """
     from qrl_nav.models.zoo import build_actor_critic, parse_model_name
@@ -133,7 +172,7 @@ def load_actor(policy: str, seed: int = 0,
     checkpoint = path / 'checkpoint.pt' if path.is_dir() else path
     try:
         actor, metadata = load_policy(policy)
-        return actor, f'policy {policy} ({actor.model_name})'
+        return actor, f'policy {policy} ({actor.model_name})', metadata
     except CheckpointError as error:
         if checkpoint.is_file() and not (path / 'policy.pt').is_file():
             state = load_file(checkpoint, CHECKPOINT_FORMAT)
@@ -141,15 +180,17 @@ def load_actor(policy: str, seed: int = 0,
             actor, _ = build_actor_critic(config['model'], **model_options(config))
             load_weights(actor, state['learner']['actor'], str(checkpoint))
             actor.eval()
-            return actor, f'checkpoint {checkpoint} ({config["model"]})'
+            return actor, f'checkpoint {checkpoint} ({config["model"]})', {}
         try:
             parse_model_name(policy)
         except ConfigError:
             raise error from None
+    if not allow_untrained:
+        raise untrained_error(policy)
     actor, _ = build_actor_critic(policy, **model_options(options or {}),
                                   generator=torch.Generator().manual_seed(seed))
     actor.eval()
-    return actor, f'model {policy} with fresh weights (seed {seed})'
+    return actor, f'model {policy} with fresh, untrained weights (seed {seed})', {}
 
 
 class Agent:
@@ -158,7 +199,8 @@ class Agent:
     def __init__(self, actor: torch.nn.Module, features: FeatureConfig, cmd_type: str = 'twist',
                  lockstep: bool = False, watchdog_timeout_s: float = 0.5,
                  exploration_noise: float = 0.0, seed: int = 0, warn=None,
-                 accept_weights: bool = False) -> None:
+                 accept_weights: bool = False, max_linear_mps: float = 0.0,
+                 max_angular_radps: float = 0.0) -> None:
         if cmd_type not in CMD_TYPES:
             raise ConfigError(f'cmd_type {cmd_type!r} is not one of {list(CMD_TYPES)}')
         self.actor = actor
@@ -180,6 +222,8 @@ class Agent:
         high = (actor.action_bias + actor.action_scale).float()
         self.action_low = torch.maximum(low, torch.tensor(self.drive.wheel_speed_min_radps))
         self.action_high = torch.minimum(high, torch.tensor(self.drive.wheel_speed_max_radps))
+        self.max_linear_mps, self.max_angular_radps = max_linear_mps, max_angular_radps
+        self.warned = set()  # one-time warnings given (short range, limits)
         self.scan = self.odom = None
         self.scan_rx_s = self.odom_rx_s = -math.inf
         self.answered_stamp_ns = None
@@ -192,6 +236,12 @@ class Agent:
     def on_scan(self, msg, now_s: float, now_ns: int):
         """Store a scan; in lockstep, return the command if it completes an observation."""
         self.scan, self.scan_rx_s, self.zero_sent = msg, now_s, False
+        range_max = getattr(msg, 'range_max', 0.0)
+        if 0.0 < range_max < self.features.max_range_m and self.warn_once('range'):
+            self.warn(f'the LiDAR reports range_max {range_max:g} m, shorter than the '
+                      f"{self.features.max_range_m:g} m the policy's features are scaled by: "
+                      f'beyond {range_max:g} m it sees no return (feature 1.0), as in '
+                      f'training; obstacles between them are not seen')
         if not self.lockstep:
             return None
         if self.answered_stamp_ns == transport.time_to_ns(msg.header.stamp):
@@ -297,11 +347,30 @@ class Agent:
             action = torch.minimum(torch.maximum(action, self.action_low), self.action_high)
         return float(action[0]), float(action[1])
 
+    def warn_once(self, key: str) -> bool:
+        """Return True the first time ``key`` is asked for (a warning to give once)."""
+        first = key not in self.warned
+        self.warned.add(key)
+        return first
+
+    def limited(self, linear_mps: float, angular_radps: float) -> tuple[float, float]:
+        """Scale a command down to the robot's limits, keeping its curvature; warn once."""
+        scale = 1.0
+        if self.max_linear_mps > 0.0 and abs(linear_mps) > self.max_linear_mps:
+            scale = self.max_linear_mps / abs(linear_mps)
+        if self.max_angular_radps > 0.0 and abs(angular_radps) * scale > self.max_angular_radps:
+            scale = self.max_angular_radps / abs(angular_radps)
+        if scale < 1.0 and self.warn_once('limits'):
+            self.warn(f'the policy asked for {linear_mps:.3f} m/s, {angular_radps:.3f} rad/s, '
+                      f'beyond the limits ({self.max_linear_mps:g} m/s, '
+                      f'{self.max_angular_radps:g} rad/s): commands are scaled down to them '
+                      f'(logged once)')
+        return linear_mps * scale, angular_radps * scale
+
     def command(self, left_radps: float, right_radps: float, stamp: int):
-        """Build the Twist / TwistStamped message for wheel speeds."""
-        linear_mps, angular_radps = wheels_to_twist(left_radps, right_radps,
-                                                    self.drive.wheel_radius_m,
-                                                    self.drive.wheel_separation_m)
+        """Build the Twist / TwistStamped message for wheel speeds, within the limits."""
+        linear_mps, angular_radps = self.limited(*wheels_to_twist(
+            left_radps, right_radps, self.drive.wheel_radius_m, self.drive.wheel_separation_m))
         twist = msgs.Twist()
         twist.linear.x, twist.angular.z = linear_mps, angular_radps
         self.commands += 1
@@ -320,15 +389,25 @@ class AgentNode(transport.Node):
         values = declare_parameters(self, PARAMETERS)
         torch.set_num_threads(values['threads'])
         options = {name: values[name] for name in MODEL_OPTIONS}
-        actor, description = load_actor(values['policy'], values['seed'], options)
-        features = FeatureConfig(max_range_m=values['max_range_m'],
+        actor, description, metadata = load_actor(values['policy'], values['seed'], options,
+                                                  values['allow_untrained'])
+        max_range_m = metadata.get('max_range_m', FeatureConfig.max_range_m)
+        if values['max_range_override_m'] > 0.0:
+            self.get_logger().warn(
+                f"max_range_override_m {values['max_range_override_m']:g} m replaces the "
+                f"policy's {max_range_m:g} m: its features are scaled otherwise than in "
+                f'training')
+            max_range_m = values['max_range_override_m']
+        features = FeatureConfig(max_range_m=max_range_m,
                                  lidar_angles_rad=tuple(values['lidar_angles_rad']),
                                  drive=drive_from(values))
         cmd_type, lockstep = values['cmd_type'], values['lockstep']
         self.agent = Agent(actor, features, cmd_type, lockstep, values['watchdog_timeout_s'],
                            values['exploration_noise'], values['seed'],
                            warn=self.get_logger().warn,
-                           accept_weights=values['accept_policy_weights'])
+                           accept_weights=values['accept_policy_weights'],
+                           max_linear_mps=values['max_linear_mps'],
+                           max_angular_radps=values['max_angular_radps'])
         on_live_change(self, {
             'exploration_noise': lambda value: setattr(self.agent, 'exploration_noise', value),
             'watchdog_timeout_s': lambda value: setattr(self.agent, 'watchdog_timeout_s',
@@ -338,9 +417,10 @@ class AgentNode(transport.Node):
         self.cmd_pub = self.create_publisher(msg_type, 'cmd_vel', transport.RELIABLE_QOS)
         self.create_subscription(msgs.LaserScan, 'scan', self.scan_callback,
                                  transport.SENSOR_QOS)
-        # Odometry is reliable in ROS 2 (nav2, robot_localization); only scans are sensor data.
+        # Free-running: best effort matches reliable and best-effort odometry drivers alike.
+        # Lockstep: reliable, so that no observation of a reproducible run is lost.
         self.create_subscription(msgs.Odometry, 'odom', self.odom_callback,
-                                 transport.RELIABLE_QOS)
+                                 transport.RELIABLE_QOS if lockstep else transport.SENSOR_QOS)
         self.subscribe_weights()
 
         rate_hz = values['rate_hz']

@@ -12,10 +12,12 @@ runs (``live``; all others are read-only: the node reads them at start).
 from collections.abc import Callable
 import dataclasses
 import math
+import sys
 import time
 from typing import Any
 
 from qrl_nav import transport
+from qrl_nav.errors import QrlNavError
 from qrl_nav.mdp.features import FeatureConfig
 from qrl_nav.mdp.kinematics import DiffDrive
 
@@ -126,7 +128,12 @@ def run_node(make_node: Callable[[], transport.Node], args: list[str] | None = N
     :param stop: further exceptions that end spinning normally (a finished run)
     """
     transport.init(args)
-    node = make_node()
+    try:
+        node = make_node()
+    except QrlNavError as error:  # a bad parameter or policy: one line, not a traceback
+        transport.try_shutdown()
+        print(f'{getattr(make_node, "__name__", "node")}: error: {error}', file=sys.stderr)
+        raise SystemExit(2) from None
     try:
         transport.spin(node)
     except (KeyboardInterrupt, transport.ExternalShutdownException, *stop):

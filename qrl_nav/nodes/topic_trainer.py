@@ -78,7 +78,13 @@ from qrl_nav import transport
 from qrl_nav.errors import CheckpointError
 from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.ddpg import flat_parameters
-from qrl_nav.learner.run import RESUME_KEYS, Learning, check_resumable, load_run_config
+from qrl_nav.learner.run import (
+    RESUME_KEYS,
+    Learning,
+    check_resumable,
+    load_run_config,
+    policy_metadata,
+)
 from qrl_nav.mdp.episode import EpisodeTracker, Observation
 from qrl_nav.mdp.features import FeatureConfig, observation_from_messages, odom_pose
 from qrl_nav.mdp.kinematics import DiffDrive, twist_command, wheels_to_twist
@@ -368,6 +374,11 @@ class TopicTrainer(Learning):
                  + ('' if transition else ', interrupted'))
         if self.learn and self.checkpoint_due():
             self.save_checkpoint()
+
+    def policy_metadata(self) -> dict:
+        """Return the run's policy metadata, with the LiDAR range of this trainer's features."""
+        return policy_metadata(self.config, self.global_step, self.learner.actor,
+                               self.features.max_range_m)
 
     def complete_episodes(self) -> int:
         """Episodes that ended by the episode rule (success, collision or time limit)."""
