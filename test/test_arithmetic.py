@@ -127,3 +127,19 @@ def test_a_sweep_task_runs_and_records_the_arithmetic_it_is_given(tmp_path, monk
     assert outcome['runs'][run.name]['ok'], outcome
     summary = json.loads((Path(run) / 'summary.json').read_text())
     assert (summary['arithmetic'], summary['mkl_cbwr']) == ('portable', 'AVX2')
+    assert summary['torch_cpu_capability'] in ('AVX2', 'DEFAULT')  # never AVX512
+
+
+def test_a_fresh_process_runs_torchs_avx2_kernels_unless_native():
+    probe = ('import qrl_nav, torch; '
+             'print(torch.backends.cpu.get_cpu_capability())')
+    environment = {key: value for key, value in os.environ.items()
+                   if key not in ('ATEN_CPU_CAPABILITY', 'QRL_NAV_ARITHMETIC')}
+    if 'avx2' not in Path('/proc/cpuinfo').read_text():
+        pytest.skip('no AVX2 on this CPU')
+    canonical = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                               env=environment, timeout=120)
+    assert canonical.stdout.strip() == 'AVX2', canonical.stderr[-2000:]
+    native = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                            env={**environment, 'QRL_NAV_ARITHMETIC': 'native'}, timeout=120)
+    assert native.stdout.strip() in ('AVX2', 'AVX512'), native.stderr[-2000:]

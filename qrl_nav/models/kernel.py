@@ -86,11 +86,13 @@ def arithmetic() -> dict:
     """
     Return what a run's summary records of its arithmetic.
 
-    :return: ``{'arithmetic': QRL_NAV_ARITHMETIC, 'mkl_cbwr': MKL_CBWR or None,
+    :return: ``{'arithmetic': QRL_NAV_ARITHMETIC, 'torch_cpu_capability': the kernels torch
+        runs, 'mkl_cbwr': MKL_CBWR or None,
         'kernel_lanes': the loaded kernel's vector lanes, None where none was loaded}``
     """
     loaded = _LIBRARIES.get(torch.float32) or _LIBRARIES.get(torch.float64)
     return {'arithmetic': os.environ.get('QRL_NAV_ARITHMETIC', 'canonical'),
+            'torch_cpu_capability': torch.backends.cpu.get_cpu_capability(),
             'mkl_cbwr': os.environ.get('MKL_CBWR'),
             'kernel_lanes': None if loaded is None else loaded.qrl_lanes()}
 
