@@ -9,6 +9,7 @@ wait has a deadline, and the fixture kills whatever is left when a test ends.
 
 import json
 import math
+from pathlib import Path
 import re
 import time
 
@@ -17,6 +18,7 @@ import numpy as np
 import pytest
 import yaml
 
+REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.dds
 
 
@@ -158,7 +160,7 @@ print(json.dumps({'marks': marks, 'commands': commands}), flush=True)
 
 def test_agent_survives_bad_scans_and_zeroes_stale_sensors(procs):
     agent = procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args', '-p', 'policy:=c_7_7',
-                '-p', 'allow_untrained:=true',
+                        '-p', 'allow_untrained:=true',
                         '-p', 'rate_hz:=20.0', '-p', 'watchdog_timeout_s:=0.5')
     procs.start('driver', code=FAULT_DRIVER)
     assert procs.wait('driver', 60) == 0, procs.logs()
@@ -248,3 +250,25 @@ def test_agent_node_refuses_a_model_name_unless_untrained_weights_are_allowed(pr
     log = (procs.log_dir / 'refused.err').read_text()
     assert 'allow_untrained:=true' in log and 'c_256_256_3x3' in log
     assert 'Traceback' not in log
+
+
+@pytest.mark.dds
+def test_agent_node_drives_a_second_robot_to_the_goal(procs):
+    """
+    Drive a robot that is not sim_node to the goal, with the Burger's profile at 2 Hz.
+
+    Its own 360-ray LiDAR over 0..2 pi with a 3.5 m range, best-effort odometry at 25 Hz,
+    TurtleBot3 Burger limits and TwistStamped commands; the shipped q_8_5_3x3.
+    """
+    robot = (REPO / 'test' / 'second_robot.py').read_text()
+    procs.start('robot', '3x3', '120', code=robot)
+    agent = procs.start('agent', 'qrl_nav.nodes.agent_node', '--ros-args',
+                        '-p', 'policy:=q_8_5_3x3',
+                        '--params-file', str(REPO / 'config' / 'robots' /
+                                             'turtlebot3_burger.yaml'))
+    assert procs.wait('robot', 180) == 0, procs.output('robot') + procs.logs()
+    result = json.loads(procs.output('robot').strip().splitlines()[-1])
+    assert result['outcome'] == 'goal', result
+    log = (procs.log_dir / 'agent.err').read_text()
+    assert 'range_max 3.5 m' in log  # the one warning of a shorter LiDAR
+    assert agent.poll() is None, procs.logs()
