@@ -25,7 +25,8 @@ topic              type                                  QoS       meaning
 ``/tf``            tf2_msgs/TFMessage                    reliable  odom -> base_link (only
                                                                    while subscribed)
 ``/tf_static``     tf2_msgs/TFMessage                    latched   map -> odom (identity: the
-                                                                   odometry is exact) and
+                                                                   odometry is exact; off with
+                                                                   publish_map_to_odom) and
                                                                    base_link -> base_scan
 ``map``            nav_msgs/OccupancyGrid                latched   the maze, frame ``map``,
                                                                    5 cm cells, 100 = wall
@@ -134,6 +135,8 @@ PARAMETERS = {
                              0.05, 60.0),
     'cmd_timeout_s': Param(1.0, 'free-running: zero wheels after this long without a command '
                                 '(s)', 0.0, 60.0, live=True),
+    'publish_map_to_odom': Param(True, 'publish map -> odom (identity) on /tf_static; false '
+                                       'when a localiser of your own (AMCL) publishes it'),
 }
 
 
@@ -183,6 +186,7 @@ class Simulator:
         self.world = World(self.maze, scan_rays=scan_rays, max_range_m=max_range_m,
                            drive=drive, physics_dt_s=physics_dt_s)
         self.sim_time_ns = 0
+        self.map_to_odom = True  # map -> odom on tf_static (publish_map_to_odom)
         self.pending_stamp_ns = None  # the observation waiting for an answer (lockstep)
         self.answered = True
         self.collided = False
@@ -324,7 +328,8 @@ class Simulator:
         goal.scale.x = goal.scale.y = 2.0 * self.maze.goal_radius_m
         goal.scale.z = 0.02
         goal.color.r, goal.color.g, goal.color.b, goal.color.a = GOAL_COLOR_RGBA
-        return {'tf_static': msgs.TFMessage(transforms=[map_to_odom, scanner]), 'map': grid,
+        transforms = [map_to_odom, scanner] if self.map_to_odom else [scanner]
+        return {'tf_static': msgs.TFMessage(transforms=transforms), 'map': grid,
                 'goal_marker': goal}
 
     def resend(self) -> dict:
@@ -351,6 +356,7 @@ class SimNode(transport.Node):
         self.sim = Simulator(values['maze'], values['scan_rays'], values['max_range_m'],
                              values['control_period_s'], drive_from(values), lockstep,
                              values['physics_dt_s'])
+        self.sim.map_to_odom = values['publish_map_to_odom']
         self.last_cmd_s = time.monotonic()
         self.throttle = Throttle(1.0)
 

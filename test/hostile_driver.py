@@ -21,11 +21,10 @@ import struct
 import sys
 import time
 
-from cyclonedds._clayer import ddspy_write
 import numpy as np
 
 from qrl_nav import transport
-from qrl_nav.transport import msgs
+from qrl_nav.transport import cyclone_raw, msgs
 
 PHASE_S = 1.0
 FLOOD_S = float(os.environ.get('HOSTILE_FLOOD_S', '3'))  # the slow variant floods longer
@@ -123,7 +122,7 @@ def main(out_path: str, pids: list[int]) -> None:
 
     def write(key: str, message) -> None:
         if isinstance(message, bytes):
-            ddspy_write(pubs[key].writer._ref, message)
+            cyclone_raw.write(pubs[key].writer, message)
         else:
             pubs[key].publish(message)
 

@@ -250,6 +250,16 @@ def test_a_lidar_shorter_than_the_policys_range_is_warned_once():
 
 # -- sim --------------------------------------------------------------------------------
 
+def test_map_to_odom_on_tf_static_can_be_left_to_a_localiser():
+    from sim_node.node import Simulator
+    sim = Simulator('3x3', 24, 5.0, 0.5, DiffDrive(), lockstep=True)
+    frames = [t.child_frame_id for t in sim.static_messages()['tf_static'].transforms]
+    assert frames == ['odom', 'base_scan']
+    sim.map_to_odom = False  # publish_map_to_odom: false
+    frames = [t.child_frame_id for t in sim.static_messages()['tf_static'].transforms]
+    assert frames == ['base_scan']
+
+
 def test_sim_lockstep_takes_one_answer_per_observation():
     from sim_node.node import Simulator
 

@@ -190,13 +190,13 @@ transport.init()
 node = transport.Node('counting')
 callbacks, taken = [], []
 subscription = node.create_subscription(msgs.Twist, '/cmd_vel', callbacks.append, 10)
-from qrl_nav.transport import dds
-raw_take = dds.ddspy_take  # what the subscription takes: (bytes, sample info) pairs
+from qrl_nav.transport import cyclone_raw
+raw_take = cyclone_raw.take  # what the subscription takes: (bytes, sample info) pairs
 def take(reader, mask, n):
     pairs = raw_take(reader, mask, n)
     taken.extend('Twist' if info.valid_data else 'InvalidSample' for _, info in pairs)
     return pairs
-dds.ddspy_take = take
+cyclone_raw.take = take
 deadline = time.monotonic() + 15
 while 'InvalidSample' not in taken and time.monotonic() < deadline:
     transport.spin_once(node, 0.05)
@@ -390,3 +390,33 @@ def test_loopback_config_is_selected(monkeypatch):
     assert '<Peer address="127.0.0.1"/>' in text
     monkeypatch.setenv('CYCLONEDDS_URI', 'file:///elsewhere.xml')
     assert dds.select_loopback_config() == 'file:///elsewhere.xml'
+
+
+PRIVATE_NAMES_PROBE = """
+import importlib
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from qrl_nav.transport import dds
+from qrl_nav.transport.cyclone_raw import PRIVATE_NAMES
+from qrl_nav.transport.dds_msgs import Bool
+topic = Topic(dds.participant(), 'qrl_nav_private_names', Bool)
+endpoints = {'DataWriter': DataWriter(dds.participant(), topic),
+             'DataReader': DataReader(dds.participant(), topic)}
+for name in PRIVATE_NAMES:
+    owner, _, attribute = name.rpartition('.')
+    holder = endpoints.get(owner) or importlib.import_module(owner)
+    print(name, hasattr(holder, attribute))
+"""
+
+
+def test_the_private_cyclonedds_names_the_backend_uses_still_exist(dds_env):
+    """An upgrade of cyclonedds that removes one fails here, by name."""
+    from qrl_nav.transport.cyclone_raw import PRIVATE_NAMES
+    result = subprocess.run([sys.executable, '-c', PRIVATE_NAMES_PROBE], env=dds_env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr[-2000:]
+    found = dict(line.rsplit(' ', 1) for line in result.stdout.splitlines())
+    assert set(found) == set(PRIVATE_NAMES)
+    gone = [name for name, present in found.items() if present != 'True']
+    assert not gone, f'cyclonedds no longer has {gone}: update qrl_nav/transport/cyclone_raw.py'

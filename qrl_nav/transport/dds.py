@@ -34,7 +34,6 @@ import threading
 import time
 from typing import Any
 
-from cyclonedds._clayer import ddspy_take, ddspy_write
 from cyclonedds.core import (
     DDSException,
     GuardCondition,
@@ -54,7 +53,7 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.transport import common, dds_params
+from qrl_nav.transport import common, cyclone_raw, dds_params
 from qrl_nav.transport import dds_msgs as msgs
 from qrl_nav.transport.common import ExternalShutdownException
 from qrl_nav.transport.encode import ENCODERS, encode
@@ -289,7 +288,7 @@ class Publisher:
         # DataWriter.write serialises in Python field by field; ``encode`` writes the
         # same bytes in a few calls. Like DataWriter.write, pad to a multiple of 4.
         data = encode(msg)
-        result = ddspy_write(self.writer._ref, data + _ZEROS[:-len(data) % 4])
+        result = cyclone_raw.write(self.writer, data + _ZEROS[:-len(data) % 4])
         if result < 0:
             raise DDSException(result, f'writing to {self.topic_name}')
 
@@ -298,9 +297,7 @@ class Publisher:
 
     def wait_for_acks(self, timeout_s: float) -> bool:
         """Wait for every matched reliable reader's acknowledgement; False on timeout."""
-        # DataWriter.wait_for_acks of cyclonedds 11.0.1 raises AttributeError on a timeout
-        # (it looks up Exception.DDS_RETCODE_TIMEOUT), so call dds_wait_for_acks directly.
-        return self.writer._wait_for_acks(self.writer._ref, int(timeout_s * 1e9)) == 0
+        return cyclone_raw.wait_for_acks(self.writer, int(timeout_s * 1e9)) == 0
 
 
 class Subscription:
@@ -328,7 +325,7 @@ class Subscription:
 
     def take(self) -> list:
         """Return up to ``TAKE_BATCH`` (bytes, sample info) pairs, undecoded."""
-        taken = ddspy_take(self.reader._ref, _ANY_SAMPLE, TAKE_BATCH)
+        taken = cyclone_raw.take(self.reader, _ANY_SAMPLE, TAKE_BATCH)
         if isinstance(taken, int):
             raise DDSException(taken, f'taking from {self.topic_name}')
         # Disposals and unregistrations arrive as samples without valid_data: skip them.
