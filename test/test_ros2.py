@@ -275,6 +275,11 @@ def test_ros2_launch_deploy_drives_to_the_goal_and_the_cli_sees_it(ros, tmp_path
                       '--qos-durability', 'transient_local', '--qos-reliability', 'reliable',
                       expect='base_scan')
     assert 'child_frame_id: odom' in out and 'frame_id: base_link' in out
+    # the deploy guide's checks of the scan and the odometry (docs/deploy.md)
+    assert 'range_max' in ros.ros2_ok('topic', 'echo', '--once', '--no-daemon', '/scan',
+                                      expect='angle_increment')
+    assert 'angular' in ros.ros2_ok('topic', 'echo', '--once', '--no-daemon', '/odom',
+                                    expect='twist')
     out = ros.ros2_ok('param', 'get', '/agent_node', 'use_sim_time', '--no-daemon',
                       expect='Boolean value is: True')
     out = ros.ros2_ok('param', 'describe', '/agent_node', 'max_range_override_m', '--no-daemon',
