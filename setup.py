@@ -53,7 +53,7 @@ setup(
         'test': ['pytest', 'pytest-cov', 'hypothesis', 'rosbags', 'mcap-ros2-support',
                  'pennylane', 'pennylane-lightning', 'ruff', 'ray==2.60.0',
                  'colcon-common-extensions', *TRAIN, *HARDWARE, *RESULTS,
-                 'qiskit-qasm3-import==0.6.0'],
+                 'qiskit-qasm3-import==0.6.0', 'mkdocs-material'],
         'mutation': ['mutmut==3.8.1'],  # make mutation (scripts/mutation.py)
     },
     zip_safe=True,

@@ -13,11 +13,11 @@ if git diff --cached --quiet -- "$sweep"; then
   echo "nothing new in $sweep"; exit 0
 fi
 .venv/bin/python scripts/results_readme.py docs/results/table1 docs/results/claims \
-  --write README.md 2>/dev/null
+  --write README.md docs/results.md 2>/dev/null
 .venv/bin/qrl-nav plot docs/results/table1 docs/results/claims --paper \
   --out docs/results/figures >/dev/null 2>&1
-git add README.md docs/results/figures
+git add README.md docs/results.md docs/results/figures
 done=$(ls "$sweep"/*/eval.json 2>/dev/null | wc -l)
 git commit -q -m "$(basename "$sweep") sweep: $done runs done" -- "$sweep" README.md \
-  docs/results/figures
+  docs/results.md docs/results/figures
 git log -1 --oneline

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 """
-The results block of the README and docs, generated from the committed runs.
+The results blocks of the README and docs/results.md, generated from the committed runs.
 
 The paper's claims with their verdicts (``qrl-nav claims``), Table 1 with intervals over
 seeds and its verdicts against the paper (``qrl-nav table --paper``), each over the Table 1
@@ -9,8 +9,10 @@ and what the seeds cost. ``test/test_results_readme.py`` regenerates it and fail
 the committed block differs.
 
 Usage: ``python scripts/results_readme.py docs/results/table1 docs/results/claims``
-(prints Markdown); ``--write FILE`` replaces the block between ``<!-- results -->`` and
-``<!-- /results -->`` in FILE instead.
+(prints Markdown; ``--headline``: the README's short block, the claims' verdicts and
+Table 1's verdict count); ``--write FILE ...`` replaces the blocks between ``<!-- results
+-->`` and ``<!-- /results -->``, and ``<!-- headline -->`` and ``<!-- /headline -->``, in
+each FILE instead.
 """
 
 import argparse
@@ -35,6 +37,8 @@ from qrl_nav.results.table import (
 
 FAMILIES = {'q': 'quantum (q_*)', 'h': 'hybrid (h_*)', 'c': 'classical (c_*)'}
 MARKERS = ('<!-- results -->', '<!-- /results -->')
+HEADLINE = ('<!-- headline -->', '<!-- /headline -->')
+"""The README's short block: the claims' verdicts and Table 1's verdict count."""
 
 
 def family_costs(run_dirs: list[Path]) -> list[str]:
@@ -97,25 +101,46 @@ def block(sweeps: list[Path]) -> str:
     return '\n'.join(parts).rstrip() + '\n'
 
 
-def replace_block(text: str, new: str) -> str:
-    """Return text with the block between :data:`MARKERS` replaced by ``new``."""
-    start, end = (re.escape(marker) for marker in MARKERS)
+def headline(sweeps: list[Path]) -> str:
+    """Return the README's short block: each claim's verdict, and Table 1's verdicts."""
+    run_dirs = [run for sweep in sweeps for run in finished(sweep)]
+    claims = evaluate_claims(seed_scores(run_dirs), load_claims())
+    rows = beside_paper(with_intervals(table_rows(run_dirs)), paper_table())
+    counts = {verdict: sum(row.get('verdict') == verdict for row in rows)
+              for verdict in ('above', 'below', 'consistent')}
+    lines = [f'- {claim["id"]}. {claim["text"]}: **{claim["verdict"]}**' for claim in claims]
+    lines.append(f'- Table 1, {len(rows)} cells (success rate, 95 % interval over seeds): '
+                 f'{counts["above"]} above the paper, {counts["below"]} below, '
+                 f'{counts["consistent"]} consistent with it.')
+    return '\n'.join(lines) + '\n'
+
+
+def replace_block(text: str, new: str, markers: tuple[str, str] = MARKERS) -> str:
+    """Return text with the block between ``markers`` replaced by ``new``."""
+    start, end = (re.escape(marker) for marker in markers)
     if not re.search(f'{start}.*?{end}', text, flags=re.S):
-        raise SystemExit(f'no {MARKERS[0]} ... {MARKERS[1]} block to replace')
-    return re.sub(f'{start}.*?{end}', lambda _: f'{MARKERS[0]}\n{new}{MARKERS[1]}', text,
+        raise SystemExit(f'no {markers[0]} ... {markers[1]} block to replace')
+    return re.sub(f'{start}.*?{end}', lambda _: f'{markers[0]}\n{new}{markers[1]}', text,
                   flags=re.S)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[1])
     parser.add_argument('sweeps', type=Path, nargs='+')
-    parser.add_argument('--write', type=Path, metavar='FILE')
+    parser.add_argument('--write', type=Path, nargs='+', metavar='FILE',
+                        help='replace the results or headline block in each FILE')
+    parser.add_argument('--headline', action='store_true', help='print the short block')
     args = parser.parse_args()
-    new = block(args.sweeps)
-    if args.write:
-        args.write.write_text(replace_block(args.write.read_text(), new))
-    else:
-        print(new, end='')
+    if not args.write:
+        print(headline(args.sweeps) if args.headline else block(args.sweeps), end='')
+        return 0
+    for path in args.write:
+        text = path.read_text()
+        if MARKERS[0] in text:
+            text = replace_block(text, block(args.sweeps))
+        if HEADLINE[0] in text:
+            text = replace_block(text, headline(args.sweeps), HEADLINE)
+        path.write_text(text)
     return 0
 
 

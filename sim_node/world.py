@@ -49,8 +49,7 @@ each plus the two wheel motors, five iterations, each row an articulated-body so
 set up. Python around it (pose, clearance, contact queries, three rays) is the other
 10 %. A reset builds a fresh robot body: 1.3 M instructions, a seventh of one action.
 
-(About 500 lines, over the house's 400: one class around one Bullet client that builds,
-steps and senses; the body builders, ``_build_*``, are the piece to split off.)
+One class around one Bullet client builds the world, steps it and senses it.
 """
 
 import functools

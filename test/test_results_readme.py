@@ -1,22 +1,26 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The README's results block is what scripts/results_readme.py makes of the committed runs."""
+"""The results blocks of docs/results.md and the README are what the committed runs give."""
 
 from pathlib import Path
 import re
 import subprocess
 import sys
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
+SWEEPS = ['docs/results/table1', 'docs/results/claims']
 
 
-def test_readme_results_block_matches_the_committed_runs():
-    result = subprocess.run([sys.executable, 'scripts/results_readme.py', 'docs/results/table1',
-                             'docs/results/claims'], cwd=REPO, capture_output=True, text=True,
-                            timeout=600)
+@pytest.mark.parametrize('page, marker, flags', [
+    ('docs/results.md', 'results', []), ('README.md', 'headline', ['--headline'])])
+def test_results_blocks_match_the_committed_runs(page, marker, flags):
+    result = subprocess.run([sys.executable, 'scripts/results_readme.py', *SWEEPS, *flags],
+                            cwd=REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
-    readme = (REPO / 'README.md').read_text()
-    block = re.search(r'<!-- results -->\n(.*?)<!-- /results -->', readme, flags=re.S)
-    assert block, 'README.md has no <!-- results --> block'
+    text = (REPO / page).read_text()
+    block = re.search(f'<!-- {marker} -->\n(.*?)<!-- /{marker} -->', text, flags=re.S)
+    assert block, f'{page} has no <!-- {marker} --> block'
     assert block.group(1) == result.stdout, (
-        'README.md results block differs from the committed runs: run `python '
-        'scripts/results_readme.py docs/results/table1 docs/results/claims --write README.md`')
+        f'{page}: the {marker} block differs from the committed runs: run `python '
+        f'scripts/results_readme.py {" ".join(SWEEPS)} --write README.md docs/results.md`')

@@ -410,7 +410,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     table.add_argument('runs', nargs='+', metavar='DIR')
     table.add_argument('--paper', action='store_true',
                        help="beside the paper's Table 1, with a verdict (above / below / "
-                            'consistent) where the 95 % interval over seeds says so')
+                            'consistent) where the 95 %% interval over seeds says so')
     table.add_argument('--json', action='store_true',
                        help='a JSON list, one object per (model, maze)')
     table.add_argument('--csv', metavar='FILE.csv', help='also write the table as CSV')

@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
 """
-How often kept actors' raw actions leave the wheel bounds [0, 10] (issue 9, clip study).
+How often kept actors' raw actions leave the wheel bounds [0, 10] (the clip study).
 
 For every policy file given: the fraction of action components outside the bounds and
 their mean overshoot (rad/s, 0 inside, over all components) on
