@@ -1,3 +1,5 @@
+# Copyright 2026 The qrl_nav authors
+# SPDX-License-Identifier: Apache-2.0
 """Setup for the qrl_nav ROS 2 package (ament_python) and plain pip installs."""
 
 from glob import glob

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Deploy a policy: agent_node on a robot, or against sim_node in free-running mode.

@@ -1,3 +1,5 @@
+# Copyright 2026 The qrl_nav authors
+# SPDX-License-Identifier: Apache-2.0
 """
 Quantum, hybrid and classical DDPG navigation for a differential-drive robot.
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The `qrl-nav` command: each module that owns a command registers its subparser here."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """`qrl-nav demo`: the README's main job, end to end on the default 3x3 maze.
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Every plot of the project: mazes from above, driven paths, training curves (matplotlib).

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Per-package line and branch coverage, as a Markdown table, from coverage.py's JSON report.

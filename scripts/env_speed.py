@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Environment steps per CPU second of whichever checkout is first on PYTHONPATH.

@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Record the example bag ``bags/example_3x3``: one scripted episode on the 3x3 maze.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Mutation testing of the pure maths and the learner with mutmut, one module at a time.

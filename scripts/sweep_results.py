@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Finish the runs of a sweep that are done, for the repository: curve, checkpoint scores.

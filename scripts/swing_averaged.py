@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Test actors averaged over a run's recent checkpoints, beside the checkpoints themselves.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Would a tail-averaged actor test steadier than the final one? Replay it on kept actors.

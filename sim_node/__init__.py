@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 PyBullet maze simulator for qrl_nav: world, Gymnasium environment and ROS node.

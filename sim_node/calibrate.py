@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Calibration: a scripted near-optimal driver through :class:`~sim_node.env.MazeEnv`.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The paper's maze navigation MDP as a Gymnasium environment over :class:`World`."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Maze layouts as data: ``config/mazes/maze_<name>.yaml``, validated on load.

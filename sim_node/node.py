@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 sim_node: the maze world behind ROS 2 topics (``ros2 run qrl_nav sim_node``).

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The PyBullet maze world: arena, walls, obstacles, a TurtleBot 2 (Kobuki) and its LiDAR.

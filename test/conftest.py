@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Fixtures shared by the tests that run nodes as processes (``node_processes.py``)."""
 

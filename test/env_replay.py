@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Test helper: replay recorded transitions in ``MazeEnv`` and measure the differences."""
 

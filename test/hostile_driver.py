@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Test helper (a process of its own): feed agent_node hostile messages over DDS, phase by phase.

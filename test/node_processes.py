@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Test helper: nodes as real processes over Cyclone DDS on loopback, one test's worth.

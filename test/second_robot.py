@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 A second robot that is not sim_node, for agent_node to drive: small and plain on purpose.

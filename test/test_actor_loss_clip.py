@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """ddpg.actor_loss_clip: gradients against hand-computed values; the out-of-bounds metric."""
 

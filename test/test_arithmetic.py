@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The arithmetic of a run: the same bits whatever the kernel's vector width, MKL pinned.

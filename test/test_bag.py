@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Bags: written by qrl_nav, read back by rosbags and mcap_ros2; truncation and recovery."""
 

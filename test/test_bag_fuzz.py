@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Hostile bytes: the CDR decoder and the bag reader over random, mutated and crafted input.

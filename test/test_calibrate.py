@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Calibration: the scripted driver reproduces the paper's step counts and t1."""
 

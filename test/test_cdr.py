@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 CDR bytes, definitions and type hashes of every message type against rosbags (Jazzy).

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Checkpoint and policy files: loading never runs code; old checkpoints convert once."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Every YAML the project reads: unknown keys, wrong types and bad ranges name file and key."""
 

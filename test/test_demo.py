@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The README's main job, end to end with a shorter training budget (slow: ~2 minutes)."""
 

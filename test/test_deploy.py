@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """A shipped policy over DDS: sim_node, agent_node and the episode runner as processes."""
 

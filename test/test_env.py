@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """MazeEnv and World: Gymnasium API, determinism, physics facts, collision rule, mazes."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Finite shots and exact noise (``qrl_nav.models.sampled``, ``qrl_nav.models.noisy``).

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Hostile messages through real processes over DDS: the nodes stay up and never publish NaN.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The fused C circuit kernel: gradients, dtypes, batching, wrappers, fallback, build cache."""
 

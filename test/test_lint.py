@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The style check ROS reviewers run, as a test: ruff with ament's rules (pyproject.toml).
@@ -5,8 +6,8 @@ The style check ROS reviewers run, as a test: ruff with ament's rules (pyproject
 ament_flake8 and ament_pep257 are not what this package declares: ruff enforces their rules
 (99 columns, single quotes, pep257 docstrings) in one tool that installs with the test
 extra, and the Jazzy bundle's ament_flake8 and ament_pep257 cannot run here (no flake8 or
-pydocstyle for its Python). ament_copyright wants a ``Copyright <year> <holder>`` line,
-which the files' ``SPDX-License-Identifier`` lines do not carry.
+pydocstyle for its Python). ament_copyright's rule, a ``Copyright <year> <holder>`` line
+before the licence's, is checked here too: the holder is The qrl_nav authors.
 """
 
 from pathlib import Path
@@ -21,3 +22,17 @@ def test_ruff_finds_nothing() -> None:
     result = subprocess.run([str(ruff), 'check', '--no-cache', str(REPO)], cwd=REPO,
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_every_source_file_names_its_copyright_holder_and_licence() -> None:
+    """ament_copyright's rule: a ``Copyright <year> <holder>`` line, then the licence."""
+    files = subprocess.run(['git', 'ls-files', '*.py', '*.c'], cwd=REPO, capture_output=True,
+                           text=True, check=True).stdout.split()
+    missing = []
+    for name in files:
+        head = (REPO / name).read_text().splitlines()[:3]
+        copyright_lines = [line for line in head if 'Copyright' in line]
+        if not (copyright_lines and copyright_lines[0].endswith(' The qrl_nav authors')
+                and any('SPDX-License-Identifier: Apache-2.0' in line for line in head)):
+            missing.append(name)
+    assert files and not missing, missing

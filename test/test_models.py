@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Model zoo: names, weight counts (paper Table 1), action heads, critics, determinism."""
 

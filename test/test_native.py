@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The C library cache refuses what it did not build; the ctypes calls check every array."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Transitions rebuilt from recorded bags equal the environment's; offline training runs."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Parameters as both backends keep them: types, widening, ranges, read-only, list prefixes.

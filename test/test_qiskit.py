@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Exported circuits and fake-backend runs (``qrl_nav.models.qiskit_circuit``, the hardware extra).

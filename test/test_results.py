@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Table 1 beside the paper's, the paper's values against its text, and its figures."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The results blocks of docs/results.md and the README are what the committed runs give."""
 

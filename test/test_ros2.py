@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The package on a real ROS 2 Jazzy, driven as a user drives it (colcon, ros2 verbs).

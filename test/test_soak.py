@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Soak: lockstep training over DDS for 20,000 steps while agent_node and sim_node are killed.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The tail-averaged actor: its mean, its window, and that it never changes training."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """TensorBoard events of a run, read back by TensorBoard's own EventAccumulator."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """End-to-end training: a tiny run, resume after SIGKILL, evaluation and error messages."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """``qrl-nav bag info | recover | replay | plot``: bags from the command line."""
 

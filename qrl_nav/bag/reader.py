@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Read rosbag2 MCAP bags (ours and ``ros2 bag record -s mcap``'s), and recover cut ones.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Write rosbag2-compatible bags: MCAP files as ``ros2 bag record`` (Jazzy) writes them.

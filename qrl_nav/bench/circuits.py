@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Circuit and DDPG-update timings: this project's simulator against PennyLane, side by side.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The DDPG update as CleanRL's ``ddpg_continuous_action.py`` writes it: the plain-torch baseline.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Nodes over topics: lockstep steps per second and the DDS round trip, on loopback.

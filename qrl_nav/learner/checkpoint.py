@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Checkpoints and policy files: atomic writes, safe loads, errors that name the file.

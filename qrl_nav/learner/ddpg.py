@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """DDPG with CleanRL's `ddpg_continuous_action.py` semantics, importable and free of I/O.
 

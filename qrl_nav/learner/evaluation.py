@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The test of a trained actor: deterministic episodes with seeded start noise (Table 1).

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 A trained actor as quantum hardware would run it: shots, noise, a device, exported circuits.

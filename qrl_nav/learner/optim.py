@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Adam and Polyak averaging on flat weight buffers: a handful of operations per step.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """Replay buffer: a numpy ring of transitions (s, a, r, s', terminated), saved with a run."""
 

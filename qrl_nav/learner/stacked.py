@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 ``qrl-nav train --seeds S1 S2 ...``: several seeds of one model in one process.

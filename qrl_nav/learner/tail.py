@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The tail-averaged actor: the mean of the actor's weights over a run's last steps.

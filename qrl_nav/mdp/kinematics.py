@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Differential-drive kinematics: wheel angular speeds <-> body twist (REP 103).

@@ -1,1 +1,3 @@
+# Copyright 2026 The qrl_nav authors
+# SPDX-License-Identifier: Apache-2.0
 """Function approximators: variational quantum circuits, hybrids and MLPs."""

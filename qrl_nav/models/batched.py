@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Linear layers of one network or of a stack of N, rounding exactly as ``nn.Linear`` does.

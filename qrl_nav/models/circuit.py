@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The paper's re-uploading circuit (section 4.1, Fig. 2): its parameters, options and layout.

@@ -1,3 +1,4 @@
+// Copyright 2026 The qrl_nav authors
 // SPDX-License-Identifier: Apache-2.0
 /*
  * Fused forward pass and adjoint backward pass of the re-uploading circuit of

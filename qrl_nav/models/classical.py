@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Classical actor and critic ``c_<hidden1>_<hidden2>``: two hidden ReLU layers (paper sec. 5).

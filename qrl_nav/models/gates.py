@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Single-qubit gates as quaternions and their complex matrices, in real torch arithmetic.

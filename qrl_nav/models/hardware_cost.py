@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 What a circuit model would cost on a device: circuit executions, shots and wall time.

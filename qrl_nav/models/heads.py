@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Circuit actor and critic: the DDPG interfaces around a circuit's ``<Z>``.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Hybrid actor and critic ``h_<qubits>_<layers>``: a trainable linear layer, then the circuit.

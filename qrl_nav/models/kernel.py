@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The circuit as one fused C kernel: forward and adjoint backward, loaded through ctypes.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The circuit gate by gate under noise: an exact density-matrix simulation in complex128.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The circuit in Qiskit: export (OpenQASM 3, QPY) and a fake backend's noisy simulator.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 A circuit read out as a device reads it: finite shots, noise, or a device's simulator.

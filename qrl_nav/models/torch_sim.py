@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The PyTorch state-vector simulator: the circuit kernel's reference and fallback.

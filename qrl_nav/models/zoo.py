@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Model names -> actor and critic modules, and the ``qrl-nav models`` command.

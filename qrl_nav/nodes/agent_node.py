@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 agent_node: policy inference for any differential-drive robot (``ros2 run qrl_nav agent_node``).

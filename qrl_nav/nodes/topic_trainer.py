@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The topic trainer: DDPG over topics, with sim_node and agent_node in lockstep.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Results of training runs: the paper's Table 1 beside ours, and its training-curve figures.

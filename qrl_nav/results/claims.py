@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 ``qrl-nav claims``: a verdict for each of the paper's claims, the seed being the unit.

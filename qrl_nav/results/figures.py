@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 ``qrl-nav plot``: training curves of runs, or the paper's Figures 3 and 4 from a sweep.

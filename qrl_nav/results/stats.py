@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Statistics with the seed as the unit: intervals for Table 1's cells, tests for the claims.

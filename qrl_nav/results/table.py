@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 ``qrl-nav table``: Table 1 from runs' eval.json, optionally beside the paper's.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 ``qrl-nav sweep``: a grid of runs on Ray, resumable, with one progress line.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """What a sweep prints: the progress line, durations and the sweep's own overhead."""
 

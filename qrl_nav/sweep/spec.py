@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Sweep files: the grid of a sweep as YAML, validated before any work starts.

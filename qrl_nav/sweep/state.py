@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 What a sweep directory says on disk: run phases, locks, sweep.json and the progress line.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 One Ray task of a sweep: a run, or the seeds of a run stacked in one process.

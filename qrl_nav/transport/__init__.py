@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 How nodes talk: rclpy where ROS 2 is installed, else ROS-2-compatible Cyclone DDS.

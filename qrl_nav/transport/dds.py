@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Standalone transport: ROS 2 wire conventions over Cyclone DDS, without ROS 2 installed.

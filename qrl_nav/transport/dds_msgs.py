@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The ``msg_defs`` types as Cyclone DDS structs, wire-compatible with rmw_cyclonedds.

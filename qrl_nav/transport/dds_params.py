@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 rclpy's six parameter services on the DDS backend, so ``ros2 param`` works on its nodes.

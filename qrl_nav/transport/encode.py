@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 XCDR1 little-endian encoders of the ``msg_defs`` types, one generated function per type.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The ROS 2 message types qrl_nav uses, written once as ``.msg`` text.

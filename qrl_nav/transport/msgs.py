@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Message classes of the backend in use, under ROS 2's names: ``msgs.LaserScan``, ...

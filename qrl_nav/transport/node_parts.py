@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """The rclpy-shaped pieces of a standalone DDS node: its logger, clock and timers."""
 

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Node parameters as rclpy keeps them, for both backends: descriptors, types, checks, a store.

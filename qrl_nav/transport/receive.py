@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 What a subscription does with the bytes it takes, on both backends, before a callback runs.

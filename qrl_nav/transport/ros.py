@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 The rclpy backend (ROS 2 Jazzy): a thin map from ``qrl_nav.transport`` onto rclpy.

@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 ROS 2 command-line arguments without ROS 2: ``--ros-args -p``, ``--params-file``, ``-r``.

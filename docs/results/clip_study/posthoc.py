@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 How often kept actors' raw actions leave the wheel bounds [0, 10] (the clip study).

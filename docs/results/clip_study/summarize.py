@@ -1,3 +1,4 @@
+# Copyright 2026 The qrl_nav authors
 # SPDX-License-Identifier: Apache-2.0
 """
 Markdown tables of the clip study's runs: out-of-bounds fraction over training, results.
