@@ -473,3 +473,12 @@ def test_order_and_stack_errors_name_the_key(tmp_path, change, message):
     path.write_text(yaml.safe_dump({**GOOD, **change}))
     with pytest.raises(ConfigError, match=message.replace('[', r'\[').replace(']', r'\]')):
         load_sweep(path)
+
+
+def test_progress_says_measuring_rather_than_zero_steps_per_s():
+    from qrl_nav.sweep.report import format_progress
+    base = {'done': 1, 'running': 2, 'failed': 0, 'left': 3, 'total': 6, 'eta_s': None}
+    assert '| steps/s measuring |' in format_progress({**base, 'steps_per_s': None})
+    assert '| 351 steps/s |' in format_progress({**base, 'steps_per_s': 351.2})
+    finished = format_progress({**base, 'running': 0, 'left': 0, 'steps_per_s': 0.0})
+    assert finished.endswith('| finished')

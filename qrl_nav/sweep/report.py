@@ -30,9 +30,10 @@ def format_progress(progress: dict) -> str:
         f'ETA {format_duration(progress["eta_s"])}'
     if progress['running'] + progress['left'] == 0:
         eta = 'finished'
+    speed = 'steps/s measuring' if progress['steps_per_s'] is None else \
+        f'{progress["steps_per_s"]:.0f} steps/s'
     return (f'{progress["done"]}/{progress["total"]} done, {progress["running"]} running, '
-            f'{progress["failed"]} failed, {progress["left"]} left | '
-            f'{progress["steps_per_s"]:.0f} steps/s | {eta}')
+            f'{progress["failed"]} failed, {progress["left"]} left | {speed} | {eta}')
 
 
 class ProgressLine:

@@ -198,9 +198,11 @@ def measure(out: str | Path, runs: dict[str, dict], slots: int) -> dict:
     :param out: the sweep directory
     :param runs: sweep.json's runs: name -> {'model', 'steps', 'group', 'state'}
     :param slots: tasks that run at once (cluster CPUs / CPUs per run)
-    :return: {'done', 'running', 'failed', 'left', 'total', 'steps_per_s', 'eta_s'}
+    :return: {'done', 'running', 'failed', 'left', 'total', 'steps_per_s' (None while no
+        running run has logged an episode yet: not measured, rather than 0), 'eta_s'}
     """
     counts = {'done': 0, 'running': 0, 'failed': 0, 'left': 0}
+    measured_running = 0
     rates: dict[str, list[float]] = {}
     todo, steps_per_s = [], 0.0
     for name, run in runs.items():
@@ -211,6 +213,7 @@ def measure(out: str | Path, runs: dict[str, dict], slots: int) -> dict:
         elif lock_held(run_dir / LOCK_NAME):
             counts['running'] += 1
             steps_per_s += speed or 0.0
+            measured_running += bool(speed)
             stacked = run.get('group', 1)
             todo.append((run['model'], max(run['steps'] - steps, 0)))
         elif run.get('state') == 'failed':
@@ -227,6 +230,8 @@ def measure(out: str | Path, runs: dict[str, dict], slots: int) -> dict:
         slot_s = sum(steps / (sum(rates[model]) / len(rates[model]) if model in rates
                               else fallback) for model, steps in todo)
         eta_s = slot_s / slots
+    if counts['running'] and not measured_running:
+        steps_per_s = None
     return {**counts, 'total': len(runs), 'steps_per_s': steps_per_s, 'eta_s': eta_s}
 
 
