@@ -21,6 +21,7 @@ nav:
       - qrl-nav commands: reference/cli.md
       - Node parameters: reference/parameters.md
       - Run configuration: reference/config.md
+      - Topics: reference/topics.md
   - Result studies:
       - Table 1 runs: results/README.md
       - The late swing: results/swing/README.md

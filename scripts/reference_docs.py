@@ -7,13 +7,16 @@ The reference pages of docs/reference/, generated from the code so that they can
 - ``parameters.md``: every node parameter with type, default, range and description,
   from the nodes' ``PARAMETERS`` tables;
 - ``config.md``: every key of a run's configuration (TrainConfig, DDPGConfig) with its
-  default and the comment beside it in the source.
+  default and the comment beside it in the source;
+- ``topics.md``: every publisher and subscription of the three nodes, with type and QoS,
+  read from their source.
 
 Usage: ``python scripts/reference_docs.py`` writes them; ``--check`` exits 1 naming the
 pages that differ (``test/test_docs_site.py`` runs it).
 """
 
 import argparse
+import ast
 from dataclasses import fields
 import inspect
 import os
@@ -101,7 +104,56 @@ def config_page() -> str:
     return '\n'.join(lines)
 
 
-PAGES = {'cli.md': cli_page, 'parameters.md': parameters_page, 'config.md': config_page}
+QOS_MEANING = {'SENSOR_QOS': 'sensor data: best effort, keep last 5',
+               'sensor_qos': 'sensor data: best effort, keep last 5',
+               'RELIABLE_QOS': 'reliable, keep last 10', 'reliable_qos': 'reliable, keep last 10',
+               'latched_qos': 'reliable, transient local (latched)'}
+
+
+def _qos(node: ast.AST) -> str:
+    """Name a QoS expression of the source, and what its names mean."""
+    text = ast.unparse(node)
+    names = [name for name in QOS_MEANING if re.search(rf'\b{name}\b', text)]
+    meaning = '; '.join(dict.fromkeys(QOS_MEANING[name] for name in names))
+    return f'`{text}`' + (f' ({meaning})' if meaning else '')
+
+
+def endpoints(path: Path) -> list[tuple[str, str, str, str]]:
+    """Return (publishes|subscribes, message type, topic, QoS) of a node's source."""
+    from qrl_nav.transport.msgs import TYPE_NAMES
+
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                and node.func.attr in ('create_publisher', 'create_subscription')):
+            continue
+        kind = 'publishes' if node.func.attr == 'create_publisher' else 'subscribes'
+        message = ast.unparse(node.args[0]).removeprefix('msgs.')
+        message = TYPE_NAMES.get(message, message)
+        topic = node.args[1]
+        topic = topic.value if isinstance(topic, ast.Constant) else ast.unparse(topic)
+        qos = node.args[2] if kind == 'publishes' else node.args[3]
+        found.append((kind, message, topic, _qos(qos)))
+    return found
+
+
+def topics_page() -> str:
+    lines = ['# Topics', '', 'Every publisher and subscription of the three nodes, read from '
+             "their source (`scripts/reference_docs.py`); relative names take the node's namespace "
+             'and remappings. Conditions and meanings: the node pages and '
+             '[ROS 2](../ros2.md).', '']
+    for name, path in (('sim_node', 'sim_node/node.py'),
+                       ('agent_node', 'qrl_nav/nodes/agent_node.py'),
+                       ('trainer_node', 'qrl_nav/nodes/trainer_node.py')):
+        lines += [f'## {name}', '', '| | type | topic | QoS |', '|---|---|---|---|']
+        lines += [f'| {kind} | `{message}` | `{topic}` | {qos} |'
+                  for kind, message, topic, qos in endpoints(REPO / path)]
+        lines.append('')
+    return '\n'.join(lines)
+
+
+PAGES = {'cli.md': cli_page, 'parameters.md': parameters_page, 'config.md': config_page,
+         'topics.md': topics_page}
 
 
 def main() -> int:
