@@ -139,8 +139,8 @@ def endpoints(path: Path) -> list[tuple[str, str, str, str]]:
 
 def topics_page() -> str:
     lines = ['# Topics', '', 'Every publisher and subscription of the three nodes, read from '
-             "their source (`scripts/reference_docs.py`); relative names take the node's namespace "
-             'and remappings. Conditions and meanings: the node pages and '
+             "their source (`scripts/reference_docs.py`); relative names take the node's "
+             'namespace and remappings. Conditions and meanings: the node pages and '
              '[ROS 2](../ros2.md).', '']
     for name, path in (('sim_node', 'sim_node/node.py'),
                        ('agent_node', 'qrl_nav/nodes/agent_node.py'),
