@@ -389,6 +389,18 @@ def test_agent_node_drives_a_robot_and_stops_it_when_it_shuts_down(ros, tmp_path
 
 # -- deploy, bags -----------------------------------------------------------------------
 
+def test_ros2_run_agent_node_drives_a_second_robot_over_rclpy(ros):
+    """The second robot of test_integration (3.5 m LiDAR, best-effort odometry) under rclpy."""
+    ros.start('robot', sys.executable, str(REPO / 'test' / 'second_robot.py'), '3x3', '120')
+    ros.start('agent', 'ros2', 'run', 'qrl_nav', 'agent_node', '--ros-args',
+              '-p', 'policy:=q_8_5_3x3', '--params-file',
+              str(REPO / 'config' / 'robots' / 'turtlebot3_burger.yaml'))
+    assert ros.wait('robot', 180) == 0, ros.logs()
+    report = [line for line in ros.log('robot').splitlines() if line.startswith('{')][-1]
+    assert json.loads(report)['outcome'] == 'goal', report
+    assert ros.interrupt('agent') == 0, ros.logs()
+
+
 def test_ros2_run_refuses_a_model_name_unless_untrained_weights_are_allowed(ros):
     """A forgotten maze suffix must not drive a robot at random."""
     refused = ros.ros2('run', 'qrl_nav', 'agent_node', '--ros-args', '-p', 'policy:=c_256_256')
