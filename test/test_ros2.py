@@ -578,7 +578,7 @@ def test_mixed_graphs_and_ros2_param_on_both_backends(ros, tmp_path):
         run = tmp_path / f'{sim_backend}_sim'
         sim_args = ('--ros-args', *LOCKSTEP, '-r', 'cmd_vel:=/trainer/cmd_vel')
         agent_args = ('--ros-args', *LOCKSTEP, '-p', 'policy:=c_256_256_3x3',
-                      '-p', 'max_range_m:=5')
+                      '-p', 'max_linear_mps:=5')
         runner_args = ('--ros-args', '-p', 'learn:=false', '-p', 'episodes:=2',
                        '-p', 'model:=c_7_7', '-p', f'output_dir:={run}')
         for name, module, args, backend in (
@@ -590,13 +590,13 @@ def test_mixed_graphs_and_ros2_param_on_both_backends(ros, tmp_path):
             else:
                 executable = 'sim_node' if name == 'sim' else module.rsplit('.', 1)[1]
                 ros.start(f'{name}_{sim_backend}', 'ros2', 'run', 'qrl_nav', executable, *args)
-        out = ros.ros2_ok('param', 'describe', '/agent_node', 'max_range_m', 'cmd_type',
+        out = ros.ros2_ok('param', 'describe', '/agent_node', 'max_linear_mps', 'cmd_type',
                           'exploration_noise', '--no-daemon', expect='Parameter name', tries=20)
         described[agent_backend] = out
         listed[agent_backend] = set(ros.ros2_ok('param', 'list', '/agent_node',
                                                 '--no-daemon').split())
         assert 'Double value is: 5.0' in ros.ros2_ok('param', 'get', '/agent_node',
-                                                     'max_range_m', '--no-daemon')
+                                                     'max_linear_mps', '--no-daemon')
         assert 'Set parameter successful' in ros.ros2_ok(
             'param', 'set', '/agent_node', 'watchdog_timeout_s', '2', '--no-daemon')
         assert 'Double value is: 2.0' in ros.ros2_ok('param', 'get', '/agent_node',
