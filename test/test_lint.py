@@ -32,7 +32,20 @@ def test_every_source_file_names_its_copyright_holder_and_licence() -> None:
     for name in files:
         head = (REPO / name).read_text().splitlines()[:3]
         copyright_lines = [line for line in head if 'Copyright' in line]
-        if not (copyright_lines and copyright_lines[0].endswith(' The qrl_nav authors')
+        if not (copyright_lines and 'Copyright 2026 The qrl_nav authors' in copyright_lines[0]
                 and any('SPDX-License-Identifier: Apache-2.0' in line for line in head)):
             missing.append(name)
     assert files and not missing, missing
+
+
+def test_the_c_sources_compile_with_their_headers(tmp_path) -> None:
+    """A header line must be a comment in the file's own language (C: not '#')."""
+    import shutil
+    compiler = shutil.which('cc') or shutil.which('gcc')
+    if compiler is None:
+        import pytest
+        pytest.skip('no C compiler')
+    for name in ('qrl_nav/models/adam_kernel.c', 'qrl_nav/models/circuit_kernel.c'):
+        result = subprocess.run([compiler, '-fsyntax-only', '-std=c11', str(REPO / name)],
+                                capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0, result.stderr[-2000:]

@@ -1,4 +1,4 @@
-# Copyright 2026 The qrl_nav authors
+/* Copyright 2026 The qrl_nav authors */
 /* SPDX-License-Identifier: Apache-2.0
  *
  * One Adam step over a flat float32 weight buffer, in one pass, rounding as torch does.
