@@ -15,7 +15,9 @@ Usage: ``python scripts/sweep_results.py docs/results/claims [--episodes 10]`` (
 """
 
 import argparse
+import contextlib
 from pathlib import Path
+import sys
 
 from qrl_nav.cli import main as cli_main
 
@@ -24,13 +26,14 @@ KEPT = ('config.yaml', 'episodes.csv', 'eval.json', 'eval_tail.json', 'summary.j
 
 
 def finish(run: Path, episodes: int) -> None:
-    """Write a done run's curve and checkpoint scores (skipped when there already)."""
-    if (run / 'training_curve.png').exists():
-        return
-    if (run / 'policies').is_dir():
-        cli_main(['evaluate', '--run', str(run), '--checkpoints', '--episodes', str(episodes),
-                  '--json'])
-    cli_main(['plot', str(run), '--out', str(run / 'training_curve.png')])
+    """Write a done run's curve and checkpoint scores (each skipped when there already)."""
+    # stdout carries only the file list (for git add): the commands' own output goes to stderr
+    with contextlib.redirect_stdout(sys.stderr):
+        if (run / 'policies').is_dir() and not (run / 'checkpoint_evals.csv').exists():
+            cli_main(['evaluate', '--run', str(run), '--checkpoints', '--episodes',
+                      str(episodes), '--json'])
+        if not (run / 'training_curve.png').exists():
+            cli_main(['plot', str(run), '--out', str(run / 'training_curve.png')])
 
 
 def main() -> int:
