@@ -68,21 +68,32 @@ def finished(sweep: Path) -> list[Path]:
         return []
 
 
-def block(sweeps: list[Path]) -> str:
-    """Return the Markdown block (see the module docstring)."""
+def results(sweeps: list[Path]) -> dict:
+    """
+    Read and evaluate the sweeps' finished runs once, for both blocks.
+
+    :return: {'by_sweep': sweep -> its finished runs, 'run_dirs': all of them, 'claims':
+        the claims' verdicts on the final actors, 'rows': Table 1 beside the paper}
+    """
     by_sweep = {sweep: finished(sweep) for sweep in sweeps}
     run_dirs = [run for runs in by_sweep.values() for run in runs]
+    return {'by_sweep': by_sweep, 'run_dirs': run_dirs,
+            'claims': evaluate_claims(seed_scores(run_dirs), load_claims()),
+            'rows': beside_paper(with_intervals(table_rows(run_dirs)), paper_table())}
+
+
+def block(found: dict) -> str:
+    """Return the Markdown block (see the module docstring) of :func:`results`."""
+    by_sweep, run_dirs, rows = found['by_sweep'], found['run_dirs'], found['rows']
     parts = ['Finished runs: ' + ', '.join(f'{len(runs)} in `{sweep}`'
                                            for sweep, runs in by_sweep.items()) + '.\n']
-    scores = seed_scores(run_dirs)
     parts.append("**The paper's claims** (the final actor, as the paper tests it; each seed's "
                  'score is its mean over the three mazes):\n')
-    parts += [f'- {sentence(claim)}' for claim in evaluate_claims(scores, load_claims())]
+    parts += [f'- {sentence(claim)}' for claim in found['claims']]
     tails = seed_scores(run_dirs, actor='tail')
     if any(len(seeds) >= 2 for seeds in tails.values()):
         parts.append('\nThe same claims on the tail-averaged actors (the runs that have one):\n')
         parts += [f'- {sentence(claim)}' for claim in evaluate_claims(tails, load_claims())]
-    rows = beside_paper(with_intervals(table_rows(run_dirs)), paper_table())
     deff = rows[0]['design_effect']
     parts.append(f'\n**Table 1** (success rate with its 95 % interval over seeds, the design '
                  f'effect of the pooled intra-run correlation {deff:.2f}; a verdict against '
@@ -102,11 +113,9 @@ def block(sweeps: list[Path]) -> str:
     return '\n'.join(parts).rstrip() + '\n'
 
 
-def headline(sweeps: list[Path]) -> str:
-    """Return the README's short block: each claim's verdict, and Table 1's verdicts."""
-    run_dirs = [run for sweep in sweeps for run in finished(sweep)]
-    claims = evaluate_claims(seed_scores(run_dirs), load_claims())
-    rows = beside_paper(with_intervals(table_rows(run_dirs)), paper_table())
+def headline(found: dict) -> str:
+    """Return the README's short block of :func:`results`: claims' and Table 1's verdicts."""
+    claims, rows = found['claims'], found['rows']
     counts = {verdict: sum(row.get('verdict') == verdict for row in rows)
               for verdict in ('above', 'below', 'consistent')}
     lines = [f'- {claim["id"]}. {claim["text"]}: **{claim["verdict"]}**' for claim in claims]
@@ -132,15 +141,16 @@ def main() -> int:
                         help='replace the results or headline block in each FILE')
     parser.add_argument('--headline', action='store_true', help='print the short block')
     args = parser.parse_args()
+    found = results(args.sweeps)
     if not args.write:
-        print(headline(args.sweeps) if args.headline else block(args.sweeps), end='')
+        print(headline(found) if args.headline else block(found), end='')
         return 0
     for path in args.write:
         text = path.read_text()
         if MARKERS[0] in text:
-            text = replace_block(text, block(args.sweeps))
+            text = replace_block(text, block(found))
         if HEADLINE[0] in text:
-            text = replace_block(text, headline(args.sweeps), HEADLINE)
+            text = replace_block(text, headline(found), HEADLINE)
         path.write_text(text)
     return 0
 
