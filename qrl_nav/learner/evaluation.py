@@ -22,6 +22,7 @@ import torch
 from qrl_nav.errors import ConfigError
 from qrl_nav.learner.checkpoint import load_policy, model_options
 from qrl_nav.learner.config import TrainConfig, make_env
+from qrl_nav.learner.tail import TAIL_POLICY
 
 # What a policy's metadata may carry of its run, beyond the model options.
 RUN_SETTINGS = ('reward_variant', 'max_episode_steps', 'eval_start_noise_m',
@@ -115,8 +116,8 @@ def final_evaluation(out: Path, config: TrainConfig) -> dict:
     :return: the final actor's result; with ``'tail_average'``, the averaged actor's
     """
     tail = None
-    if (Path(out) / 'policy_tail.pt').is_file():
-        actor, _ = load_policy(str(Path(out) / 'policy_tail.pt'))
+    if (Path(out) / TAIL_POLICY).is_file():
+        actor, _ = load_policy(str(Path(out) / TAIL_POLICY))
         tail = evaluate_actor(actor, config, config.eval_episodes)
         (Path(out) / 'eval_tail.json').write_text(json.dumps(tail, indent=2) + '\n')
     actor, _ = load_policy(str(out))

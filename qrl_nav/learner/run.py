@@ -49,7 +49,7 @@ from qrl_nav.learner.checkpoint import (
 )
 from qrl_nav.learner.config import TrainConfig, build_learner
 from qrl_nav.learner.replay import ReplayBuffer
-from qrl_nav.learner.tail import TailAverage
+from qrl_nav.learner.tail import TAIL_POLICY, TailAverage
 from qrl_nav.learner.tensorboard import TensorBoardLog
 from qrl_nav.models.native import cpu_signature
 
@@ -58,7 +58,6 @@ EPISODE_FIELDS = ('episode', 'global_step', 'return', 'steps', 'success', 'colli
 # What a resumed run must share with the command that resumes it.
 RESUME_KEYS = ('model', 'maze', 'seed', *MODEL_OPTIONS, 'ddpg.actor_loss_clip')
 RECENT_EPISODES = 20  # episodes behind the progress figures
-TAIL_POLICY = 'policy_tail.pt'
 
 
 def cpu_model(cpuinfo: str | None = None) -> str:

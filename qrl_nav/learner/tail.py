@@ -28,6 +28,8 @@ from torch import nn
 
 SNAPSHOT_EVERY = 1000
 """Steps between the snapshots that enter the mean."""
+TAIL_POLICY = 'policy_tail.pt'
+"""The averaged actor's file in a run directory (tested into ``eval_tail.json``)."""
 
 
 class TailAverage:
