@@ -118,7 +118,12 @@ def headline(found: dict) -> str:
     claims, rows = found['claims'], found['rows']
     counts = {verdict: sum(row.get('verdict') == verdict for row in rows)
               for verdict in ('above', 'below', 'consistent')}
-    lines = [f'- {claim["id"]}. {claim["text"]}: **{claim["verdict"]}**' for claim in claims]
+    lines = []
+    for claim in claims:
+        seeds = sorted({n for pair in claim['pairs'] for n in pair['seeds']})
+        n = f'{seeds[0]}' if len(seeds) == 1 else f'{seeds[0]}-{seeds[-1]}'
+        lines.append(f'- {claim["id"]}. {claim["text"]}: **{claim["verdict"]}** '
+                     f'(n = {n} seeds a model)')
     lines.append(f'- Table 1, {len(rows)} cells (success rate, 95 % interval over seeds): '
                  f'{counts["above"]} above the paper, {counts["below"]} below, '
                  f'{counts["consistent"]} consistent with it.')

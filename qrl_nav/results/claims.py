@@ -234,6 +234,11 @@ def evaluate_claims(scores: dict, claims: dict) -> list[dict]:
 
 def sentence(claim: dict) -> str:
     """Return one plain sentence a reader can quote for a claim."""
+    metric = ('success rate' if claim['metric'] == 'success_rate' else
+              "reward as a fraction of the maze's t1")
+    test = (f'two one-sided tests against +-{claim["margin"]:g}' if claim['kind'] ==
+            'comparable' else 'one-sided permutation test')
+    holm = ', Holm-corrected' if len(claim['pairs']) > 1 else ''
     parts = []
     for pair in claim['pairs']:
         first, second = pair['models']
@@ -241,10 +246,13 @@ def sentence(claim: dict) -> str:
             parts.append(f'{first} vs {second}: no data')
             continue
         effect = (f'{second} - {first}' if claim['kind'] == 'better' else f'{first} - {second}')
+        a, b = pair['seeds']
+        seeds = f'{a} seeds each' if a == b else f'{a} and {b} seeds'
         parts.append(f'{effect} = {pair["effect"]:+.2f} [{pair["ci"][0]:+.2f}, '
-                     f'{pair["ci"][1]:+.2f}], p = {pair["p"]:.3g}, n = {pair["seeds"][0]} and '
-                     f'{pair["seeds"][1]} seeds: {pair["verdict"]}')
-    return f'{claim["id"]}. {claim["text"]}: **{claim["verdict"]}** (' + '; '.join(parts) + ')'
+                     f'{pair["ci"][1]:+.2f}], p = {pair["p"]:.2g}, n = {seeds}: '
+                     f'{pair["verdict"]}')
+    return (f'{claim["id"]}. {claim["text"]}: **{claim["verdict"]}** ({metric}, the mean '
+            f'over mazes; {test}{holm}; ' + '; '.join(parts) + ')')
 
 
 def run_claims(args: argparse.Namespace) -> int:
