@@ -13,13 +13,14 @@ Usage: ``python scripts/results_readme.py docs/results/table1 docs/results/claim
 (prints Markdown; ``--headline``: the README's short block, the claims' verdicts and
 Table 1's verdict count); ``--write FILE ...`` replaces the blocks between ``<!-- results
 -->`` and ``<!-- /results -->``, and ``<!-- headline -->`` and ``<!-- /headline -->``, in
-each FILE instead.
+each FILE instead; ``--check FILE ...`` exits 1 naming each FILE whose blocks differ.
 """
 
 import argparse
 import json
 from pathlib import Path
 import re
+import sys
 
 from qrl_nav.errors import ConfigError
 from qrl_nav.results.claims import evaluate_claims, load_claims, seed_scores, sentence
@@ -139,24 +140,43 @@ def replace_block(text: str, new: str, markers: tuple[str, str] = MARKERS) -> st
                   flags=re.S)
 
 
+def rewritten(text: str, found: dict) -> str:
+    """Return a page's text with its results and headline blocks (those it has) regenerated."""
+    if MARKERS[0] in text:
+        text = replace_block(text, block(found))
+    if HEADLINE[0] in text:
+        text = replace_block(text, headline(found), HEADLINE)
+    return text
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[1])
     parser.add_argument('sweeps', type=Path, nargs='+')
     parser.add_argument('--write', type=Path, nargs='+', metavar='FILE',
                         help='replace the results or headline block in each FILE')
+    parser.add_argument('--check', type=Path, nargs='+', metavar='FILE',
+                        help='exit 1 naming each FILE whose blocks differ from the runs')
     parser.add_argument('--headline', action='store_true', help='print the short block')
     args = parser.parse_args()
     found = results(args.sweeps)
-    if not args.write:
+    if not args.write and not args.check:
         print(headline(found) if args.headline else block(found), end='')
         return 0
-    for path in args.write:
+    stale = []
+    for path in args.write or args.check:
         text = path.read_text()
-        if MARKERS[0] in text:
-            text = replace_block(text, block(found))
-        if HEADLINE[0] in text:
-            text = replace_block(text, headline(found), HEADLINE)
-        path.write_text(text)
+        if MARKERS[0] not in text and HEADLINE[0] not in text:
+            raise SystemExit(f'{path}: no {MARKERS[0]} or {HEADLINE[0]} block')
+        new = rewritten(text, found)
+        if args.write:
+            path.write_text(new)
+        elif new != text:
+            stale.append(str(path))
+    if stale:
+        print(f'{", ".join(stale)}: the results blocks differ from the committed runs; run '
+              f'`python scripts/results_readme.py {" ".join(map(str, args.sweeps))} --write '
+              f'{" ".join(map(str, args.check))}`', file=sys.stderr)
+        return 1
     return 0
 
 

@@ -3,25 +3,30 @@
 """The results blocks of docs/results.md and the README are what the committed runs give."""
 
 from pathlib import Path
-import re
 import subprocess
 import sys
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[1]
 SWEEPS = ['docs/results/table1', 'docs/results/claims']
+SCRIPT = [sys.executable, 'scripts/results_readme.py', *SWEEPS]
 
 
-@pytest.mark.parametrize('page, marker, flags', [
-    ('docs/results.md', 'results', []), ('README.md', 'headline', ['--headline'])])
-def test_results_blocks_match_the_committed_runs(page, marker, flags):
-    result = subprocess.run([sys.executable, 'scripts/results_readme.py', *SWEEPS, *flags],
-                            cwd=REPO, capture_output=True, text=True, timeout=600)
+def test_results_blocks_match_the_committed_runs():
+    """Both pages' blocks in one pass: reading and testing the runs takes most of it."""
+    for page, marker in (('docs/results.md', 'results'), ('README.md', 'headline')):
+        text = (REPO / page).read_text()
+        assert f'<!-- {marker} -->' in text and f'<!-- /{marker} -->' in text, page
+    result = subprocess.run([*SCRIPT, '--check', 'docs/results.md', 'README.md'], cwd=REPO,
+                            capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
-    text = (REPO / page).read_text()
-    block = re.search(f'<!-- {marker} -->\n(.*?)<!-- /{marker} -->', text, flags=re.S)
-    assert block, f'{page} has no <!-- {marker} --> block'
-    assert block.group(1) == result.stdout, (
-        f'{page}: the {marker} block differs from the committed runs: run `python '
-        f'scripts/results_readme.py {" ".join(SWEEPS)} --write README.md docs/results.md`')
+
+
+def test_a_stale_block_is_named(tmp_path):
+    page = tmp_path / 'page.md'
+    page.write_text('# Results\n\n<!-- headline -->\n- nothing yet\n<!-- /headline -->\n')
+    before = page.read_text()
+    result = subprocess.run([sys.executable, 'scripts/results_readme.py', str(tmp_path),
+                             '--check', str(page)], cwd=REPO, capture_output=True, text=True,
+                            timeout=600)  # a sweep without runs: quick
+    assert result.returncode == 1 and f'{page}: the results blocks differ' in result.stderr
+    assert page.read_text() == before  # --check writes nothing
