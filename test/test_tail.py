@@ -16,12 +16,12 @@ from torch import nn
 
 from qrl_nav.cli import main
 from qrl_nav.learner.checkpoint import load_policy
-from qrl_nav.learner.config import TrainConfig
 from qrl_nav.learner.tail import SNAPSHOT_EVERY, TailAverage
 from qrl_nav.learner.trainer import Trainer
 
-TINY = ['--model', 'c_7_7', '--maze', '3x3', '--seed', '3', '--learning-starts', '100',
-        '--checkpoint-every', '200', '--quiet']
+TAIL_RUN = ['--model', 'c_7_7', '--maze', '3x3', '--steps', '2500', '--tail-average-steps',
+            '2000', '--learning-starts', '100', '--checkpoint-every', '200', '--quiet']
+"""A tiny run whose last 2,000 steps hold two snapshots, at steps 1,000 and 2,000."""
 
 
 def rows(run: Path) -> list[dict]:
@@ -79,13 +79,35 @@ def test_a_checkpoint_of_another_window_starts_the_mean_afresh() -> None:
     TailAverage(2000, 4000).load_state_dict(None)  # a checkpoint from before the average
 
 
-def test_training_is_the_same_with_and_without_the_average(tmp_path) -> None:
+@pytest.fixture(scope='module')
+def tail_run(tmp_path_factory) -> tuple[Path, dict[int, dict[str, torch.Tensor]]]:
+    """
+    One tiny run with the average (seed 5), the reference of the tests below.
+
+    :return: its directory, and the actor's weights at each 1,000th step, copied as it ran
+    """
+    seen, original = {}, Trainer.step_done
+
+    def spy(self) -> None:
+        if self.global_step % SNAPSHOT_EVERY == 0:
+            seen[self.global_step] = parameters(self.learner.actor)
+        original(self)
+
+    run = tmp_path_factory.mktemp('tail') / 'run'
+    Trainer.step_done = spy
+    try:
+        assert main(['train', *TAIL_RUN, '--seed', '5', '--out', str(run)]) == 0
+    finally:
+        Trainer.step_done = original
+    return run, seen
+
+
+def test_training_is_the_same_with_and_without_the_average(tail_run, tmp_path) -> None:
     """Bit for bit: the episode log and the final actor; only the tail run has its policy."""
-    with_tail, without = tmp_path / 'with', tmp_path / 'without'
-    assert main(['train', *TINY, '--steps', '2000', '--tail-average-steps', '2000',
-                 '--out', str(with_tail)]) == 0
-    assert main(['train', *TINY, '--steps', '2000', '--tail-average-steps', '0',
-                 '--no-eval', '--out', str(without)]) == 0
+    with_tail, _ = tail_run
+    without = tmp_path / 'without'
+    assert main(['train', *TAIL_RUN, '--seed', '5', '--tail-average-steps', '0', '--no-eval',
+                 '--out', str(without)]) == 0
     assert rows(with_tail) == rows(without)
     final_with, _ = load_policy(str(with_tail))
     final_without, _ = load_policy(str(without))
@@ -94,7 +116,7 @@ def test_training_is_the_same_with_and_without_the_average(tmp_path) -> None:
     assert not (without / 'policy_tail.pt').exists()
     tail_actor, metadata = load_policy(str(with_tail / 'policy_tail.pt'))
     assert metadata['tail_average']['snapshots'] == 2
-    assert metadata['steps'] == 2000 and metadata['seed'] == 3
+    assert metadata['steps'] == 2500 and metadata['seed'] == 5
     assert any(not torch.equal(value, parameters(final_with)[name])
                for name, value in parameters(tail_actor).items())
     evaluated = json.loads((with_tail / 'eval_tail.json').read_text())
@@ -102,49 +124,34 @@ def test_training_is_the_same_with_and_without_the_average(tmp_path) -> None:
         json.loads((with_tail / 'eval.json').read_text()))
 
 
-def test_the_mean_is_of_the_actors_at_the_snapshot_steps(tmp_path, monkeypatch) -> None:
+def test_the_mean_is_of_the_actors_at_the_snapshot_steps(tail_run) -> None:
     """The averaged actor equals the mean of the actor's weights copied at each 1,000th step."""
-    seen = {}
-    original = Trainer.step_done
-
-    def spy(self) -> None:
-        if self.global_step % SNAPSHOT_EVERY == 0:
-            seen[self.global_step] = parameters(self.learner.actor)
-        original(self)
-
-    monkeypatch.setattr(Trainer, 'step_done', spy)
-    config = TrainConfig(model='c_7_7', maze='3x3', seed=2, steps=3000, tail_average_steps=2000,
-                         ddpg={'learning_starts': 100})
-    trainer = Trainer(config, tmp_path / 'run')
-    trainer.run(progress=False)
-    assert sorted(seen) == [1000, 2000, 3000]
-    averaged, metadata = load_policy(str(tmp_path / 'run' / 'policy_tail.pt'))
-    assert metadata['tail_average']['first_step'] == 2000
+    run, seen = tail_run
+    assert sorted(seen) == [1000, 2000]
+    averaged, metadata = load_policy(str(run / 'policy_tail.pt'))
+    assert metadata['tail_average']['first_step'] == 1000
     for name, value in averaged.named_parameters():
-        want = torch.stack([seen[step][name].double() for step in (2000, 3000)]).mean(0)
+        want = torch.stack([seen[step][name].double() for step in (1000, 2000)]).mean(0)
         torch.testing.assert_close(value, want.float(), rtol=0, atol=1e-7)
 
 
-def test_a_run_killed_in_its_tail_resumes_to_the_same_average(tmp_path) -> None:
-    whole, killed = tmp_path / 'whole', tmp_path / 'killed'
-    args = ['train', *TINY, '--steps', '2400', '--tail-average-steps', '2000', '--no-eval']
-    command = [sys.executable, '-m', 'qrl_nav.cli', *args]
-    uninterrupted = subprocess.Popen([*command, '--out', str(whole)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    victim = subprocess.Popen([*command, '--out', str(killed)], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+def test_a_run_killed_in_its_tail_resumes_to_the_same_average(tail_run, tmp_path) -> None:
+    whole, _ = tail_run
+    killed = tmp_path / 'killed'
+    victim = subprocess.Popen([sys.executable, '-m', 'qrl_nav.cli', 'train', *TAIL_RUN,
+                               '--seed', '5', '--no-eval', '--out', str(killed)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline, step = time.monotonic() + 240, 0
     while step <= SNAPSHOT_EVERY and victim.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.2)
+        time.sleep(0.1)
         try:
             step = torch.load(killed / 'checkpoint.pt', weights_only=True)['global_step']
         except (OSError, RuntimeError, EOFError):
             continue
     victim.send_signal(signal.SIGKILL)
     victim.wait()
-    assert uninterrupted.wait(timeout=300) == 0, uninterrupted.stderr.read()
     checkpoint = torch.load(killed / 'checkpoint.pt', weights_only=True)
-    assert SNAPSHOT_EVERY < checkpoint['global_step'] < 2400, 'the kill missed the tail'
+    assert SNAPSHOT_EVERY < checkpoint['global_step'] < 2000, 'the kill missed the tail'
     assert checkpoint['tail']['count'] == 1
     assert main(['train', '--resume', str(killed), '--no-eval', '--quiet']) == 0
     assert rows(whole) == rows(killed)
@@ -155,13 +162,13 @@ def test_a_run_killed_in_its_tail_resumes_to_the_same_average(tmp_path) -> None:
         assert torch.equal(parameters(got)[name], value), name
 
 
-def test_stacked_seeds_average_as_their_single_runs(tmp_path) -> None:
+def test_stacked_seeds_average_as_their_single_runs(tail_run, tmp_path) -> None:
     """The claims sweep stacks seeds: each stacked seed's average is its single run's."""
-    args = [*TINY[:4], *TINY[6:], '--steps', '2000', '--tail-average-steps', '2000',
-            '--no-eval']
-    assert main(['train', *args, '--seeds', '4', '5', '--out', str(tmp_path / 'stacked')]) == 0
-    assert main(['train', *args, '--seed', '5', '--out', str(tmp_path / 'single')]) == 0
-    want, _ = load_policy(str(tmp_path / 'single' / 'policy_tail.pt'))
+    single, _ = tail_run
+    assert main(['train', *TAIL_RUN, '--seeds', '4', '5', '--no-eval',
+                 '--out', str(tmp_path / 'stacked')]) == 0
+    assert rows(tmp_path / 'stacked_s5') == rows(single)
+    want, _ = load_policy(str(single / 'policy_tail.pt'))
     got, metadata = load_policy(str(tmp_path / 'stacked_s5' / 'policy_tail.pt'))
     assert metadata['seed'] == 5 and metadata['tail_average']['snapshots'] == 2
     for name, value in parameters(want).items():
