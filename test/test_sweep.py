@@ -408,6 +408,29 @@ def test_a_started_sweep_is_continued_only_by_its_own_commit(tmp_path, capsys):
     assert json.loads((out / 'sweep.json').read_text())['code'] == 'f00d' * 10  # untouched
 
 
+def test_code_version_ignores_results_and_docs_but_not_code(tmp_path):
+    from qrl_nav.sweep.task import code_version
+
+    def git(*args: str) -> None:
+        subprocess.run(['git', '-C', str(tmp_path), *args], check=True, capture_output=True)
+
+    (tmp_path / 'qrl_nav').mkdir()
+    (tmp_path / 'docs' / 'results').mkdir(parents=True)
+    (tmp_path / 'qrl_nav' / 'x.py').write_text('A = 1\n')
+    (tmp_path / 'docs' / 'results' / 'sweep.json').write_text('{}\n')
+    (tmp_path / 'README.md').write_text('# x\n')
+    git('init', '-q')
+    git('add', '.')
+    git('-c', 'user.name=t', '-c', 'user.email=t@t', 'commit', '-qm', 'x')
+    clean = code_version(tmp_path)
+    assert clean and '+dirty' not in clean
+    (tmp_path / 'docs' / 'results' / 'sweep.json').write_text('{"sessions": []}\n')
+    (tmp_path / 'README.md').write_text('# y\n')
+    assert code_version(tmp_path) == clean  # a running sweep's results, an edited page
+    (tmp_path / 'qrl_nav' / 'x.py').write_text('A = 2\n')
+    assert code_version(tmp_path).startswith(f'{clean}+dirty-')
+
+
 def test_stale_locks_of_finished_runs_are_cleared_held_ones_kept(tmp_path, capsys):
     out = tmp_path / 'sweep'
     for run in RUNS:

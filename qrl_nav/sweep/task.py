@@ -68,6 +68,10 @@ LAUNCHER = (
     'os.execv(sys.executable, [sys.executable, *sys.argv[2:]])\n')
 
 
+NOT_CODE = ('docs', '*.md')
+"""Paths whose changes do not change what a run computes (see :func:`code_version`)."""
+
+
 def source_root() -> Path:
     """Return the directory that holds the ``qrl_nav`` package this process imported."""
     return Path(__file__).resolve().parents[2]
@@ -76,6 +80,9 @@ def source_root() -> Path:
 def code_version(root: Path | None = None) -> str | None:
     """
     Name the code of a checkout: its git commit, plus a hash of uncommitted changes.
+
+    Changes under ``docs/`` and to Markdown files are not code: a sweep writing its results
+    into ``docs/results`` of the checkout it runs from leaves that checkout's code as it was.
 
     :return: e.g. ``'3f2a...'`` or ``'3f2a...+dirty-1c0e9b2a'``; None outside git
     """
@@ -87,7 +94,7 @@ def code_version(root: Path | None = None) -> str | None:
 
     try:
         commit = git('rev-parse', 'HEAD').strip()
-        diff = git('diff', 'HEAD')
+        diff = git('diff', 'HEAD', '--', '.', *(f':(exclude){path}' for path in NOT_CODE))
     except (OSError, subprocess.SubprocessError):
         return None
     if not diff:
