@@ -10,11 +10,13 @@ STAMP := $(VENV)/.installed
 
 setup: $(STAMP)
 
-# torch first, pinned: on this machine 2.13.0 is a local CPU wheel, any other spec is GBs.
+# torch first, pinned. TORCH_INDEX=https://download.pytorch.org/whl/cpu takes PyTorch's CPU
+# build; PyPI's Linux wheel is a CUDA build of several GB.
+TORCH_INDEX ?=
 $(STAMP): setup.py
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q torch==2.13.0 $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX))
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
