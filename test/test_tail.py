@@ -19,9 +19,9 @@ from qrl_nav.learner.checkpoint import load_policy
 from qrl_nav.learner.tail import SNAPSHOT_EVERY, TailAverage
 from qrl_nav.learner.trainer import Trainer
 
-TAIL_RUN = ['--model', 'c_7_7', '--maze', '3x3', '--steps', '2500', '--tail-average-steps',
-            '2000', '--learning-starts', '100', '--checkpoint-every', '200', '--quiet']
-"""A tiny run whose last 2,000 steps hold two snapshots, at steps 1,000 and 2,000."""
+TAIL_RUN = ['--model', 'c_7_7', '--maze', '3x3', '--steps', '2000', '--tail-average-steps',
+            '1500', '--learning-starts', '100', '--checkpoint-every', '200', '--quiet']
+"""A tiny run whose last 1,500 steps hold two snapshots, at steps 1,000 and 2,000 (the end)."""
 
 
 def rows(run: Path) -> list[dict]:
@@ -116,7 +116,7 @@ def test_training_is_the_same_with_and_without_the_average(tail_run, tmp_path) -
     assert not (without / 'policy_tail.pt').exists()
     tail_actor, metadata = load_policy(str(with_tail / 'policy_tail.pt'))
     assert metadata['tail_average']['snapshots'] == 2
-    assert metadata['steps'] == 2500 and metadata['seed'] == 5
+    assert metadata['steps'] == 2000 and metadata['seed'] == 5
     assert any(not torch.equal(value, parameters(final_with)[name])
                for name, value in parameters(tail_actor).items())
     evaluated = json.loads((with_tail / 'eval_tail.json').read_text())
