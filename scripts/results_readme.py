@@ -79,7 +79,7 @@ def results(sweeps: list[Path]) -> dict:
     by_sweep = {sweep: finished(sweep) for sweep in sweeps}
     run_dirs = [run for runs in by_sweep.values() for run in runs]
     return {'by_sweep': by_sweep, 'run_dirs': run_dirs,
-            'claims': evaluate_claims(seed_scores(run_dirs), load_claims()),
+            'claims': evaluate_claims(seed_scores(run_dirs), load_claims(), improvement=False),
             'rows': beside_paper(with_intervals(table_rows(run_dirs)), paper_table())}
 
 
@@ -94,7 +94,8 @@ def block(found: dict) -> str:
     tails = seed_scores(run_dirs, actor='tail')
     if any(len(seeds) >= 2 for seeds in tails.values()):
         parts.append('\nThe same claims on the tail-averaged actors (the runs that have one):\n')
-        parts += [f'- {sentence(claim)}' for claim in evaluate_claims(tails, load_claims())]
+        parts += [f'- {sentence(claim)}'
+                  for claim in evaluate_claims(tails, load_claims(), improvement=False)]
     deff = rows[0]['design_effect']
     parts.append(f'\n**Table 1** (success rate with its 95 % interval over seeds, the design '
                  f'effect of the pooled intra-run correlation {deff:.2f}; a verdict against '

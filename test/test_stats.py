@@ -212,3 +212,34 @@ def test_table_json_keeps_its_keys_and_adds_intervals_and_verdicts(tmp_path, cap
     assert 'SR vs paper' in lines[0] and 'tail-averaged actor' in lines[0]
     q_8_5 = next(line for line in lines if line.startswith('| q_8_5'))
     assert '| 20/30 [' in q_8_5 and '| consistent |' in q_8_5 and '29/30 [' in q_8_5
+
+
+def test_claims_json_gives_every_claim_its_verdict_effect_interval_p_and_seeds(tmp_path,
+                                                                              capsys):
+    """`qrl-nav claims DIR --json` over runs of two models; the rest of the claims: no data."""
+    for seed in range(1, 7):
+        for maze in MAZES:
+            fake_run(tmp_path, 'q_8_3', maze, seed, 10 if seed % 3 else 9, tail=10)
+            fake_run(tmp_path, 'c_256_256', maze, seed, 10, tail=10)
+    fake_run(tmp_path, 'q_8_5', '3x3', 1, 10)  # one maze only: not a seed of the claims
+    assert main(['claims', str(tmp_path), '--json']) == 0
+    found = json.loads(capsys.readouterr().out)
+    assert found['actor'] == 'final' and found['alpha'] == 0.05
+    assert [claim['id'] for claim in found['claims']] == [
+        claim['id'] for claim in load_claims()['claims']]
+    a1 = found['claims'][0]
+    assert a1['id'] == 'a1' and a1['verdict'] == 'supported'  # within 0.2 on 6 seeds each
+    (pair,) = a1['pairs']
+    assert pair['models'] == ['q_8_3', 'c_256_256'] and pair['seeds'] == [6, 6]
+    assert pair['effect'] == pytest.approx(-1 / 30) and pair['p'] < 0.05
+    low, high = pair['ci']
+    assert low <= pair['effect'] <= high
+    point, low, high = pair['probability_of_improvement']
+    assert low <= point <= high and point > 0.5  # c_256_256 ties or beats q_8_3
+    a2 = found['claims'][1]
+    assert a2['verdict'] == 'no data' and a2['pairs'][0]['seeds'] == [0, 6]
+    assert set(found['aggregates']) == {'q_8_3', 'c_256_256'}
+    assert found['aggregates']['c_256_256']['iqm'] == [1.0, 1.0, 1.0]
+    assert main(['claims', str(tmp_path), '--actor', 'tail']) == 0
+    text = capsys.readouterr().out
+    assert text.startswith('a1. q_8_3 is comparable to c_256_256') and 'n = 6 seeds each' in text

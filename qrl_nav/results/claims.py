@@ -197,8 +197,13 @@ def compare(first: np.ndarray, second: np.ndarray, kind: str, margin: float) -> 
             'seeds_for_power': stats.seeds_for_power(pooled_sd, POWER_DIFFERENCE)}
 
 
-def evaluate_claims(scores: dict, claims: dict) -> list[dict]:
-    """Give every claim, and every pair in it, its verdict (see the module docstring)."""
+def evaluate_claims(scores: dict, claims: dict, improvement: bool = True) -> list[dict]:
+    """
+    Give every claim, and every pair in it, its verdict (see the module docstring).
+
+    :param improvement: also each pair's probability of improvement with its bootstrap
+        interval (most of the time this takes; the verdicts do not use it)
+    """
     alpha, margin, results = claims['alpha'], claims['margin'], []
     for claim in claims['claims']:
         pairs = []
@@ -212,7 +217,8 @@ def evaluate_claims(scores: dict, claims: dict) -> list[dict]:
                 continue
             pair.update(compare(a.mean(1), b.mean(1), claim['kind'], margin))
             # P(a run of the second model beats one of the first, on a maze)
-            pair['probability_of_improvement'] = probability_of_improvement(a, b)
+            if improvement:
+                pair['probability_of_improvement'] = probability_of_improvement(a, b)
             pairs.append(pair)
         tested = [pair for pair in pairs if pair.get('verdict') != 'no data']
         support = stats.holm([pair['p_support'] for pair in tested])
