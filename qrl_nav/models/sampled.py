@@ -98,9 +98,13 @@ class SampledCircuit(nn.Module):
         """
         if self.shots is None and self.noise is None:
             return self.circuit(x)
+        inputs = x.detach().double().numpy()
+        # the exact distribution once per distinct input (a batch of one state repeats it)
+        unique, index = np.unique(inputs, axis=0, return_inverse=True)
+        distributions = [self.distribution(features) for features in unique]
         rows = []
-        for features in x.detach().double().numpy():
-            probabilities = self.distribution(features)
+        for row in np.ravel(index):
+            probabilities = distributions[row]
             if self.shots is not None:
                 probabilities = sample_counts(self.generator, probabilities, self.shots)
             rows.append(expectations_from_counts(probabilities))
