@@ -23,8 +23,10 @@ $(STAMP): setup.py
 demo: $(STAMP)
 	$(VENV)/bin/qrl-nav demo --out runs/demo
 
+# Two workers, each file on one (its module fixtures, e.g. the colcon build, built once).
+# Every test's nodes have their own Discovery Tag, so concurrent tests never see each other.
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 # Also line and branch coverage of the in-process code (build/coverage.json; the README's
 # per-package table is `python scripts/coverage_table.py` of it).

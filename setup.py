@@ -52,7 +52,10 @@ setup(
         # qrl-nav export, evaluate --backend (Qiskit circuits, Aer, IBM fake backends)
         'hardware': HARDWARE,
         # colcon: test/test_ros2.py builds the package as a ROS 2 user does (with ROS 2)
-        'test': ['pytest', 'pytest-cov', 'hypothesis', 'rosbags', 'mcap-ros2-support',
+        # pytest-xdist: make test runs two workers, a file per worker (most tests wait on
+        # processes and DDS, so two share two cores well)
+        'test': ['pytest', 'pytest-cov', 'pytest-xdist', 'hypothesis', 'rosbags',
+                 'mcap-ros2-support',
                  'pennylane', 'pennylane-lightning', 'ruff', 'ray==2.60.0',
                  'colcon-common-extensions', *TRAIN, *HARDWARE, *RESULTS,
                  'qiskit-qasm3-import==0.6.0', 'mkdocs-material'],
