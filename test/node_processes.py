@@ -69,11 +69,21 @@ class Processes:
                 child.wait(10)
 
 
+def domain_id(test_name: str) -> str:
+    """
+    Return a ROS_DOMAIN_ID for one test, spread over 1-99 by process and test name.
+
+    Two tests may draw the same id (two pytest workers, say); each test's own Discovery
+    Tag (``QRL_NAV_DDS_TAG``, in the shipped Cyclone config) still keeps them apart.
+    """
+    return str(1 + (os.getpid() + sum(map(ord, test_name))) % 99)
+
+
 def node_env(test_name: str) -> dict:
     """Return the environment of one test's nodes: its own domain id and Discovery Tag."""
     env = dict(os.environ)
     env.pop('CYCLONEDDS_URI', None)  # every child selects the shipped loopback config
-    env['ROS_DOMAIN_ID'] = str(1 + (os.getpid() + sum(map(ord, test_name))) % 99)
+    env['ROS_DOMAIN_ID'] = domain_id(test_name)
     env['QRL_NAV_DDS_TAG'] = f'qrl_nav_nodes_{os.getpid()}_{test_name}'
     env['QRL_NAV_TRANSPORT'] = 'dds'
     env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')

@@ -13,6 +13,7 @@ import textwrap
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from node_processes import domain_id
 import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -273,15 +274,15 @@ def test_replay_republishes_over_dds(tmp_path):
     env = dict(os.environ, QRL_NAV_TRANSPORT='dds', QRL_NAV_DDS_TAG=f'replay_{os.getpid()}',
                PYTHONPATH=str(REPO) + os.pathsep + os.environ.get('PYTHONPATH', ''))
     env.pop('CYCLONEDDS_URI', None)
-    domain_id = str(100 + os.getpid() % 100)
+    domain = domain_id('test_replay_republishes_over_dds')
     listener = subprocess.Popen(
         [sys.executable, '-c', LISTENER, str(counts['/clock']['count'])],
-        env=dict(env, ROS_DOMAIN_ID=domain_id), stdout=subprocess.PIPE, text=True, cwd=REPO)
+        env=dict(env, ROS_DOMAIN_ID=domain), stdout=subprocess.PIPE, text=True, cwd=REPO)
     try:
         assert listener.stdout.readline().strip() == 'ready'
         replay = subprocess.run(
             [sys.executable, '-m', 'qrl_nav.cli', 'bag', 'replay', str(example), '--rate', '8',
-             '--topics', '/clock', '/odom', '/scan', '--domain-id', domain_id],
+             '--topics', '/clock', '/odom', '/scan', '--domain-id', domain],
             env=env, capture_output=True, text=True, timeout=30, cwd=REPO)
         assert replay.returncode == 0, replay.stderr
         assert 'replayed' in replay.stdout

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 
+from node_processes import domain_id
 import pytest
 import yaml
 
@@ -217,7 +218,7 @@ TYPO_NODE = """
 def test_a_node_started_with_a_typo_in_its_params_file_stops_naming_it(
         tmp_path: Path, request) -> None:
     env = {**os.environ, 'QRL_NAV_TRANSPORT': 'dds',
-           'ROS_DOMAIN_ID': str(100 + (os.getpid() + hash(request.node.name)) % 100),
+           'ROS_DOMAIN_ID': domain_id(request.node.name),
            'QRL_NAV_DDS_TAG': f'qrl_nav_config_{os.getpid()}',
            'PYTHONPATH': str(REPO) + os.pathsep + os.environ.get('PYTHONPATH', '')}
     env.pop('CYCLONEDDS_URI', None)

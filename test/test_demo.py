@@ -5,6 +5,7 @@
 import json
 import os
 
+from node_processes import domain_id
 import pytest
 
 from qrl_nav.cli import main
@@ -14,7 +15,7 @@ from qrl_nav.cli import main
 @pytest.mark.dds
 def test_demo_writes_every_result(tmp_path, monkeypatch):
     monkeypatch.delenv('CYCLONEDDS_URI', raising=False)
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(1 + os.getpid() % 99))
+    monkeypatch.setenv('ROS_DOMAIN_ID', domain_id('test_demo'))
     monkeypatch.setenv('QRL_NAV_DDS_TAG', f'qrl_nav_test_demo_{os.getpid()}')
     monkeypatch.setenv('QRL_NAV_TRANSPORT', 'dds')
     out = tmp_path / 'demo'

@@ -5,6 +5,7 @@
 import os
 from pathlib import Path
 
+from node_processes import domain_id
 import pytest
 
 from qrl_nav.bag import BagReader
@@ -22,7 +23,7 @@ def test_split_episodes_cuts_at_resets():
 
 def test_shipped_policy_reaches_the_goal_over_dds(tmp_path, monkeypatch):
     monkeypatch.delenv('CYCLONEDDS_URI', raising=False)
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(1 + os.getpid() % 99))
+    monkeypatch.setenv('ROS_DOMAIN_ID', domain_id('test_deploy'))
     monkeypatch.setenv('QRL_NAV_DDS_TAG', f'qrl_nav_test_deploy_{os.getpid()}')
     monkeypatch.setenv('QRL_NAV_TRANSPORT', 'dds')
     summary = run_dds_episodes('c_256_256_3x3', '3x3', 2, tmp_path, timeout_s=180)

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import textwrap
 
+from node_processes import domain_id
 import pytest
 import yaml
 
@@ -88,7 +89,7 @@ print(json.dumps(declared))
 def test_every_yaml_key_is_a_declared_parameter(tmp_path, request):
     env = dict(os.environ)
     env.pop('CYCLONEDDS_URI', None)
-    env['ROS_DOMAIN_ID'] = str(1 + (os.getpid() + 7) % 99)
+    env['ROS_DOMAIN_ID'] = domain_id(request.node.name)
     env['QRL_NAV_DDS_TAG'] = f'qrl_nav_launch_{os.getpid()}_{request.node.name}'
     env['QRL_NAV_TRANSPORT'] = 'dds'
     env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')

@@ -30,7 +30,7 @@ import sys
 import textwrap
 import time
 
-from node_processes import REPO, Processes, wait_for
+from node_processes import REPO, Processes, domain_id, wait_for
 import numpy as np
 import pytest
 import yaml
@@ -79,7 +79,7 @@ def ros(workspace, tmp_path, request):
     ws, env = workspace
     env = dict(env)
     env.update({
-        'ROS_DOMAIN_ID': str(1 + (os.getpid() + sum(map(ord, request.node.name))) % 99),
+        'ROS_DOMAIN_ID': domain_id(request.node.name),
         'QRL_NAV_DDS_TAG': f'qrl_nav_ros2_{os.getpid()}_{request.node.name}',
         'CYCLONEDDS_URI': LOOPBACK_CONFIG.as_uri(), 'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp',
         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_LOG_DIR': str(tmp_path / 'ros_log'),

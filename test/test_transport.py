@@ -17,6 +17,7 @@ import textwrap
 import time
 from types import SimpleNamespace
 
+from node_processes import domain_id
 import pytest
 
 from qrl_nav.errors import ConfigError
@@ -210,7 +211,7 @@ def dds_env(tmp_path, request):
     """Return an environment with its own domain id, Discovery Tag and the loopback config."""
     env = dict(os.environ)
     env.pop('CYCLONEDDS_URI', None)  # each child must select the shipped loopback config
-    env['ROS_DOMAIN_ID'] = str(100 + (os.getpid() + hash(request.node.name)) % 100)
+    env['ROS_DOMAIN_ID'] = domain_id(request.node.name)
     env['QRL_NAV_DDS_TAG'] = f'qrl_nav_test_{os.getpid()}_{request.node.name}'
     env['QRL_NAV_TRANSPORT'] = 'dds'
     env['PYTHONPATH'] = str(REPO) + os.pathsep + env.get('PYTHONPATH', '')
