@@ -43,22 +43,48 @@ HEADLINE = ('<!-- headline -->', '<!-- /headline -->')
 """The README's short block: the claims' verdicts and Table 1's verdict count."""
 
 
-def family_costs(run_dirs: list[Path]) -> list[str]:
-    """Per family: runs and CPU-hours per run (a stacked task's CPU shared by its seeds)."""
-    tasks: dict[str, dict[tuple, dict]] = {}
+def family_costs(run_dirs: list[Path], stack: int = 1) -> list[str]:
+    """
+    Per family: runs and CPU-hours per run.
+
+    A run costs its ``cpu_share_s``, its share of its processes' CPU time. Runs from before
+    that key: a stacked task's ``cpu_s`` is its process's, shared by its seeds (counted once
+    per task); a seed resumed alone after a stop cut its stack counts the stack's time
+    before the cut in full, and in a sweep that stacks (``stack`` > 1) the lines end by
+    saying how many runs that is.
+    """
+    tasks: dict[str, dict[tuple, float]] = {}
+    resumed_alone = 0
     for run in run_dirs:
         summary = json.loads((run / 'summary.json').read_text())
         seeds = tuple(summary.get('stacked_seeds') or [summary['seed']])
-        tasks.setdefault(summary['model'][0], {})[(summary['model'], summary['maze'],
-                                                   seeds)] = summary
+        key = (summary['model'], summary['maze'], seeds)
+        if 'cpu_share_s' in summary:
+            key, cpu = (*key, summary['seed']), summary['cpu_share_s']
+        else:
+            cpu = summary['cpu_s']
+            resumed_alone += stack > 1 and 'stacked_seeds' not in summary
+        tasks.setdefault(summary['model'][0], {})[key] = cpu
     lines = ['| family | runs | CPU s per run | CPU-hours |', '|---|---:|---:|---:|']
     for letter, name in FAMILIES.items():
         found = tasks.get(letter, {})
         if found:
-            runs = sum(len(key[2]) for key in found)
-            cpu = sum(summary['cpu_s'] for summary in found.values())
+            runs = sum(len(key[2]) if len(key) == 3 else 1 for key in found)
+            cpu = sum(found.values())
             lines.append(f'| {name} | {runs} | {cpu / runs:,.0f} | {cpu / 3600:.1f} |')
+    if resumed_alone:
+        lines.append(f'\n{resumed_alone} of these runs were resumed seed by seed after a stop '
+                     f"cut their stack of {stack}: each counts the whole stack's CPU time "
+                     f'before the cut, so their figures are too high.')
     return lines
+
+
+def sweep_stack(sweep: str | Path) -> int:
+    """Return the seeds a sweep stacks in one process (its sweep.json's spec; 1 without)."""
+    try:
+        return int(json.loads((Path(sweep) / 'sweep.json').read_text())['spec'].get('stack', 1))
+    except (OSError, ValueError, KeyError):
+        return 1
 
 
 def finished(sweep: Path) -> list[Path]:
@@ -111,7 +137,7 @@ def block(found: dict) -> str:
     for sweep, runs in by_sweep.items():
         if runs:
             parts.append(f'`{sweep}`:\n')
-            parts.append('\n'.join(family_costs(runs)) + '\n')
+            parts.append('\n'.join(family_costs(runs, sweep_stack(sweep))) + '\n')
     return '\n'.join(parts).rstrip() + '\n'
 
 

@@ -2,6 +2,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The results blocks of docs/results.md and the README are what the committed runs give."""
 
+import importlib.util
+import json
 from pathlib import Path
 import subprocess
 import sys
@@ -30,3 +32,37 @@ def test_a_stale_block_is_named(tmp_path):
                             timeout=600)  # a sweep without runs: quick
     assert result.returncode == 1 and f'{page}: the results blocks differ' in result.stderr
     assert page.read_text() == before  # --check writes nothing
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location('results_readme',
+                                                  REPO / 'scripts' / 'results_readme.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def write_summaries(root: Path, summaries: list[dict]) -> list[Path]:
+    runs = []
+    for summary in summaries:
+        run = root / f"{summary['model']}_{summary['maze']}_s{summary['seed']}"
+        run.mkdir(parents=True)
+        (run / 'summary.json').write_text(json.dumps(summary))
+        runs.append(run)
+    return runs
+
+
+def test_what_the_seeds_cost_counts_a_stack_once(tmp_path):
+    """Shares add up; a stack without them counts once; seeds resumed alone are named."""
+    base = {'model': 'q_8_5', 'maze': '3x3'}
+    # a stack cut at 450 CPU-s, then each seed alone for 250 more
+    shared = [{**base, 'seed': seed, 'cpu_s': 700.0, 'cpu_share_s': 400.0}
+              for seed in (1, 2, 3)]
+    old_stack = [{**base, 'maze': '4x4', 'seed': seed, 'cpu_s': 600.0,
+                  'stacked_seeds': [1, 2, 3]} for seed in (1, 2, 3)]
+    alone = [{**base, 'maze': '5x5', 'seed': 1, 'cpu_s': 500.0}]
+    family_costs = load_script().family_costs
+    lines = family_costs(write_summaries(tmp_path, shared + old_stack + alone), stack=3)
+    assert lines[2] == '| quantum (q_*) | 7 | 329 | 0.6 |'  # (3 x 400 + 600 + 500) / 7
+    assert lines[-1].startswith('\n1 of these runs were resumed seed by seed')
+    assert len(family_costs(write_summaries(tmp_path / 'alone', alone), stack=1)) == 3

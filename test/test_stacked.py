@@ -133,11 +133,19 @@ def test_seeds_in_one_process_write_the_runs_of_single_seeds(tmp_path, capsys,
             assert torch.equal(stacked_actor.state_dict()[key], value), key
         summary = json.loads((stacked / 'summary.json').read_text())
         assert summary['stacked_seeds'] == [1, 2] and summary['steps'] == 500
+        # each seed's share of the process's CPU time is half of it
+        assert summary['cpu_share_s'] == pytest.approx(summary['cpu_s'] / 2, abs=0.1)
         assert json.loads((stacked / 'eval.json').read_text())['episodes'] == 10
-    # each seed's checkpoint is an ordinary one: it resumes alone
+    # each seed's checkpoint is an ordinary one: it resumes alone, and its CPU time alone
+    # counts in full on top of its share of the stack's
+    before = json.loads((tmp_path / 'stacked_s2' / 'summary.json').read_text())
     assert main(['train', '--resume', str(tmp_path / 'stacked_s2'), '--steps', '600',
                  '--quiet', '--no-eval']) == 0
-    assert json.loads((tmp_path / 'stacked_s2' / 'summary.json').read_text())['steps'] == 600
+    after = json.loads((tmp_path / 'stacked_s2' / 'summary.json').read_text())
+    assert after['steps'] == 600
+    assert after['cpu_s'] > before['cpu_s']
+    assert after['cpu_share_s'] - before['cpu_share_s'] == pytest.approx(
+        after['cpu_s'] - before['cpu_s'], abs=0.2)
 
 
 def test_seeds_errors_name_the_problem(tmp_path, capsys) -> None:

@@ -239,6 +239,10 @@ class Learning:
         self.episode = 0
         self.wall_s = 0.0
         self.cpu_s = 0.0  # CPU time of the training process(es), across resumes
+        # this run's share of it: a stack's CPU time split evenly among its seeds, so that a
+        # stack cut by a stop and resumed seed by seed is not counted once per seed
+        self.cpu_share_s = 0.0
+        self.sharing = 1  # seeds training in this process (set by StackedTrainer)
         self.recent: list[tuple[float, bool]] = []  # (return, success) of the last episodes
         self.losses: dict = {}
         self.checkpoint_step = 0  # global step of the last checkpoint
@@ -273,7 +277,9 @@ class Learning:
     def _update_clocks(self) -> None:
         self.wall_s = self.elapsed_s()
         if self._started_s is not None:
-            self.cpu_s = time.process_time() - self._started_cpu_s
+            cpu_s = time.process_time() - self._started_cpu_s
+            self.cpu_share_s += (cpu_s - self.cpu_s) / self.sharing
+            self.cpu_s = cpu_s
 
     def random_action(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
         """Uniform wheel speeds within the bounds (the actions before ``learning_starts``)."""
@@ -359,7 +365,8 @@ class Learning:
             'action_rng': self.action_rng.bit_generator.state,
             'torch_rng': torch.get_rng_state(),
             'global_step': self.global_step, 'episode': self.episode,
-            'wall_s': self.wall_s, 'cpu_s': self.cpu_s, 'recent': self.recent,
+            'wall_s': self.wall_s, 'cpu_s': self.cpu_s, 'cpu_share_s': self.cpu_share_s,
+            'recent': self.recent,
             'tail': self.tail.state_dict(), **extra})
         self.checkpoint_step = self.global_step
 
@@ -378,6 +385,8 @@ class Learning:
         self.global_step, self.episode = state['global_step'], state['episode']
         self.wall_s, self.recent = state['wall_s'], list(state['recent'])
         self.cpu_s = state.get('cpu_s', 0.0)  # checkpoints before cpu_s existed: from now
+        # before cpu_share_s existed: a stack's time is not known, so all of it (as before)
+        self.cpu_share_s = state.get('cpu_share_s', self.cpu_s)
         self.tail.load_state_dict(state.get('tail'))  # before it existed: from now
         self.checkpoint_step = self.global_step
 
@@ -402,6 +411,7 @@ class Learning:
             'model': config.model, 'maze': config.maze, 'seed': config.seed,
             'steps': self.global_step, 'episodes': self.episode,
             'wall_s': round(self.wall_s, 1), 'cpu_s': round(self.cpu_s, 1),
+            'cpu_share_s': round(self.cpu_share_s, 1),
             'steps_per_s': round(self.global_step / max(self.wall_s, 1e-9), 1), **summary})
 
 

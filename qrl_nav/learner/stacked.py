@@ -113,6 +113,7 @@ class StackedTrainer:
         for index, (trainer, single) in enumerate(zip(self.trainers, singles, strict=True)):
             trainer.learner = StackedLearnerView(self.learner, index, single)
             trainer.summary_extra = {'stacked_seeds': list(seeds)}
+            trainer.sharing = len(seeds)
 
     def _actions(self) -> list[np.ndarray]:
         if self.trainers[0].exploring_randomly():
