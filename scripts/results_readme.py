@@ -36,6 +36,7 @@ from qrl_nav.results.table import (
     table_rows,
     with_intervals,
 )
+from qrl_nav.sweep.state import read_state
 
 FAMILIES = {'q': 'quantum (q_*)', 'h': 'hybrid (h_*)', 'c': 'classical (c_*)'}
 MARKERS = ('<!-- results -->', '<!-- /results -->')
@@ -53,24 +54,23 @@ def family_costs(run_dirs: list[Path], stack: int = 1) -> list[str]:
     before the cut in full, and in a sweep that stacks (``stack`` > 1) the lines end by
     saying how many runs that is.
     """
-    tasks: dict[str, dict[tuple, float]] = {}
+    tasks: dict[str, dict[tuple, tuple[float, int]]] = {}  # family -> task -> (CPU s, runs)
     resumed_alone = 0
     for run in run_dirs:
         summary = json.loads((run / 'summary.json').read_text())
-        seeds = tuple(summary.get('stacked_seeds') or [summary['seed']])
-        key = (summary['model'], summary['maze'], seeds)
-        if 'cpu_share_s' in summary:
-            key, cpu = (*key, summary['seed']), summary['cpu_share_s']
-        else:
-            cpu = summary['cpu_s']
+        cell = (summary['model'], summary['maze'])
+        if 'cpu_share_s' in summary:  # the run's own share: one task of one run
+            key, cost = (*cell, summary['seed']), (summary['cpu_share_s'], 1)
+        else:  # a stack's process time, once for all its seeds
+            seeds = tuple(summary.get('stacked_seeds') or [summary['seed']])
+            key, cost = (*cell, seeds), (summary['cpu_s'], len(seeds))
             resumed_alone += stack > 1 and 'stacked_seeds' not in summary
-        tasks.setdefault(summary['model'][0], {})[key] = cpu
+        tasks.setdefault(summary['model'][0], {})[key] = cost
     lines = ['| family | runs | CPU s per run | CPU-hours |', '|---|---:|---:|---:|']
     for letter, name in FAMILIES.items():
-        found = tasks.get(letter, {})
+        found = tasks.get(letter, {}).values()
         if found:
-            runs = sum(len(key[2]) if len(key) == 3 else 1 for key in found)
-            cpu = sum(found.values())
+            cpu, runs = sum(cost for cost, _ in found), sum(count for _, count in found)
             lines.append(f'| {name} | {runs} | {cpu / runs:,.0f} | {cpu / 3600:.1f} |')
     if resumed_alone:
         lines.append(f'\n{resumed_alone} of these runs were resumed seed by seed after a stop '
@@ -82,7 +82,7 @@ def family_costs(run_dirs: list[Path], stack: int = 1) -> list[str]:
 def sweep_stack(sweep: str | Path) -> int:
     """Return the seeds a sweep stacks in one process (its sweep.json's spec; 1 without)."""
     try:
-        return int(json.loads((Path(sweep) / 'sweep.json').read_text())['spec'].get('stack', 1))
+        return int(read_state(sweep)['spec'].get('stack', 1))
     except (OSError, ValueError, KeyError):
         return 1
 
