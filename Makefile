@@ -28,7 +28,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadfile
 
-# Also line and branch coverage of the in-process code (build/coverage.json; the README's
+# Also line and branch coverage of the in-process code (build/coverage.json; CONTRIBUTING.md's
 # per-package table is `python scripts/coverage_table.py` of it).
 test-all: $(STAMP)
 	$(PY) -m pytest -q -m '' --cov=qrl_nav --cov=sim_node --cov-branch \

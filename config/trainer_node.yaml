@@ -40,4 +40,4 @@ trainer_node:
       noise_units: 'wheel'
       policy_frequency: 2
       clip_actions: true       # clip actor actions to the bounds in the TD target
-      actor_loss_clip: 'clip'  # actor loss: clip, straight_through, invert or none (qrl_nav/ddpg.py)
+      actor_loss_clip: 'clip'  # actor loss: clip, straight_through, invert or none (qrl_nav/learner/ddpg.py)

@@ -29,8 +29,8 @@ Drive models (``drive_model``):
   action; a one-wheel turn 0.76 rad per action).
 - ``'kinematic'``: ideal wheels: every 10 ms the robot is put on the exact
   differential-drive arc of the commanded wheel speeds (0.175 m per full-speed action
-  from the first one), Bullet only finds contacts and casts rays. About 9x faster; no
-  acceleration, no slip.
+  from the first one), Bullet only finds contacts and casts rays. About 4x the
+  environment steps per CPU second (docs/benchmarks.md); no acceleration, no slip.
 
 Collision rule (both models): after every 10 ms physics step the robot is checked for
 contact with the walls and obstacles (the ground does not count). A graze in the middle

@@ -37,7 +37,7 @@ class TrainConfig:
     reward_variant: str = 'progress'  # see qrl_nav.mdp.reward.RewardConfig
     max_episode_steps: int = 100  # truncation
     # Bullet's time step (s), 50 of them an action; 0.02 (25) halves the physics' cost and
-    # keeps the calibration (README "Speed"), but the sweep's runs were made at 0.01
+    # keeps the calibration (docs/benchmarks.md), but the sweep's runs were made at 0.01
     physics_dt_s: float = 0.01
     eval_episodes: int = 10  # deterministic test episodes at the end
     eval_start_noise_m: float = 0.05  # start position noise of test episodes (uniform, m)
