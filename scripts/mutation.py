@@ -100,6 +100,9 @@ def main(argv: list[str] | None = None) -> int:
                         help=f'default: all of {", ".join(MODULES)}')
     parser.add_argument('--max-children', type=int, default=1)
     args = parser.parse_args(argv)
+    if not (Path(sys.executable).parent / 'mutmut').is_file():
+        parser.error(f"no mutmut beside {sys.executable}: pip install -e '.[mutation]' "
+                     '(or run make mutation)')
     unknown = sorted(set(args.modules) - MODULES.keys())
     if unknown:
         parser.error(f'unknown module(s) {unknown}: choose from {list(MODULES)}')

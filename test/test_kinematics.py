@@ -79,7 +79,8 @@ def test_twist_command_is_the_clipped_inverse_kinematics():
     assert twist_command(math.nan, 0.0) is None
 
 
-@pytest.mark.parametrize('physics_dt_s, steps', [(0.01, 50), (0.02, 25), (0.005, 100)])
+@pytest.mark.parametrize('physics_dt_s, steps', [(0.01, 50), (0.02, 25), (0.005, 100),
+                                                  (0.5, 1)])  # one step: the bound
 def test_an_action_is_a_whole_number_of_physics_steps(physics_dt_s, steps):
     assert physics_steps(ACTION_PERIOD_S, physics_dt_s) == steps
 

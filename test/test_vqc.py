@@ -346,6 +346,26 @@ def test_light_cone_and_blocks_agree_in_gradient(layer0: str) -> None:
             assert torch.allclose(got, want, atol=TOLERANCE)
 
 
+def test_only_kernel_circuits_within_its_qubit_limit_say_they_run_on_it(monkeypatch) -> None:
+    """The learner skips autograd exactly for these (the kernel refuses wider circuits)."""
+    assert ReuploadingCircuit(4, 2, 6, (0,), method='kernel').on_kernel()
+    assert not ReuploadingCircuit(4, 2, 6, (0,), method='blocks').on_kernel()
+    monkeypatch.setattr(circuit_module, 'MAX_QUBITS', 4)  # a 31-qubit circuit takes GiBs
+    at_limit = ReuploadingCircuit(4, 2, 6, (0, 1), dtype=F64, method='kernel')
+    assert at_limit.on_kernel()
+    assert not ReuploadingCircuit(5, 2, 6, (0,), method='kernel').on_kernel()
+    reference = ReuploadingCircuit(4, 2, 6, (0, 1), dtype=F64, method='blocks')
+    reference.load_state_dict(at_limit.state_dict())
+    x = torch.linspace(-1.0, 1.0, 18, dtype=F64).reshape(3, 6)
+    with torch.no_grad():  # at the limit the kernel still gets its light-cone masks
+        assert torch.allclose(at_limit(x), reference(x), atol=TOLERANCE)
+
+
+def test_a_circuit_runs_eager_unless_asked_to_compile() -> None:
+    """torch.compile costs seconds to minutes per input shape: never a default."""
+    assert ReuploadingCircuit(4, 2, 6, (0,)).compile is False
+
+
 def test_bad_shapes_name_the_value() -> None:
     circuit = ReuploadingCircuit(4, 2, 6, (0, 1))
     with pytest.raises(ValueError, match=r'\(batch, 6\), got \(3, 5\)'):
