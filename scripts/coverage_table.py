@@ -4,7 +4,7 @@
 Per-package line and branch coverage, as a Markdown table, from coverage.py's JSON report.
 
 ``make test-all`` writes ``build/coverage.json``; ``python scripts/coverage_table.py
-[build/coverage.json]`` prints the table the README's Tests section shows. A package is a
+[build/coverage.json]`` prints the table CONTRIBUTING.md shows. A package is a
 folder (``qrl_nav/models``); a package's own top-level modules count under its name.
 """
 
