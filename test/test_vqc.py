@@ -350,6 +350,7 @@ def test_only_kernel_circuits_within_its_qubit_limit_say_they_run_on_it(monkeypa
     """The learner skips autograd exactly for these (the kernel refuses wider circuits)."""
     assert ReuploadingCircuit(4, 2, 6, (0,), method='kernel').on_kernel()
     assert not ReuploadingCircuit(4, 2, 6, (0,), method='blocks').on_kernel()
+    assert_kernel_builds(F64)  # else 'kernel' runs 'blocks' and the check below is moot
     monkeypatch.setattr(circuit_module, 'MAX_QUBITS', 4)  # a 31-qubit circuit takes GiBs
     at_limit = ReuploadingCircuit(4, 2, 6, (0, 1), dtype=F64, method='kernel')
     assert at_limit.on_kernel()
