@@ -161,18 +161,26 @@ def test_circuits_off_the_kernel_update_by_autograd():
     ('q_4_3', {'circuit_actor_output': 'tanh', 'feature_scaling': 'pi'}, {}),
     ('h_4_3', {'output_weight': 4.0}, {}),
     ('h_4_3', {'feature_scaling': 'pi'}, {'actor_loss_clip': 'straight_through'}),
-    ('q_8_5', {'circuit_layer0': 'rotations'}, {})])
+    ('q_8_5', {'circuit_layer0': 'rotations'}, {}),
+    ('q_4_3', {'on_the_bounds': True}, {'actor_loss_clip': 'clip'})])
 def test_circuit_update_without_autograd_is_autograds_to_the_bit(model, options, config):
     """Four updates of the cached forward and backward against the autograd path."""
     options = dict(options)
     output_weight = options.pop('output_weight', None)
+    on_the_bounds = options.pop('on_the_bounds', False)
     learners = []
     for manual in (True, False):
         actor, critic = build_actor_critic(model, generator=torch.Generator().manual_seed(3),
                                            **options)
-        if output_weight is not None:  # w <Z> leaves the bounds: the clip acts
-            with torch.no_grad():
+        with torch.no_grad():
+            if output_weight is not None:  # w <Z> leaves the bounds: the clip acts
                 actor.output_weights.fill_(output_weight)
+            if on_the_bounds:  # no rotation: <Z> = 1, the actions exactly 10 and 0, where
+                for param in actor.circuit.parameters():  # the clip's gradient still flows
+                    param.zero_()
+                actor.output_weights.copy_(torch.tensor([1.0, -1.0]))
+                actions = actor(fixed_batch()['obs'])
+                assert (actions[:, 0] == 10.0).all() and (actions[:, 1] == 0.0).all()
         ddpg = DDPG(actor, critic, DDPGConfig(policy_frequency=1, **config))
         assert ddpg.manual
         ddpg.manual = manual
