@@ -13,7 +13,7 @@ if git diff --cached --quiet -- "$sweep"; then
   echo "nothing new in $sweep"; exit 0
 fi
 .venv/bin/python scripts/results_readme.py docs/results/table1 docs/results/claims \
-  --write README.md docs/results.md 2>/dev/null
+  --committed --write README.md docs/results.md 2>/dev/null
 .venv/bin/qrl-nav plot docs/results/table1 docs/results/claims --paper \
   --out docs/results/figures >/dev/null 2>&1
 git add README.md docs/results.md docs/results/figures

@@ -14,12 +14,15 @@ Usage: ``python scripts/results_readme.py docs/results/table1 docs/results/claim
 Table 1's verdict count); ``--write FILE ...`` replaces the blocks between ``<!-- results
 -->`` and ``<!-- /results -->``, and ``<!-- headline -->`` and ``<!-- /headline -->``, in
 each FILE instead; ``--check FILE ...`` exits 1 naming each FILE whose blocks differ.
+``--committed`` reads only the runs whose ``eval.json`` git tracks (committed or staged):
+a sweep writing into its directory leaves finished runs there before they are landed.
 """
 
 import argparse
 import json
 from pathlib import Path
 import re
+import subprocess
 import sys
 
 from qrl_nav.errors import ConfigError
@@ -87,22 +90,32 @@ def sweep_stack(sweep: str | Path) -> int:
         return 1
 
 
-def finished(sweep: Path) -> list[Path]:
-    """Return a sweep directory's finished runs (none yet: an empty list)."""
+def finished(sweep: Path, committed: bool = False) -> list[Path]:
+    """
+    Return a sweep directory's finished runs (none yet: an empty list).
+
+    :param committed: only those whose ``eval.json`` is in git's index
+    """
     try:
-        return find_runs([str(sweep)], require='eval.json')[0]
+        runs = find_runs([str(sweep)], require='eval.json')[0]
     except ConfigError:
         return []
+    if not committed:
+        return runs
+    listed = subprocess.run(['git', 'ls-files', '-z', '--', '.'], cwd=sweep,
+                            capture_output=True, text=True, check=True).stdout
+    tracked = {(sweep / name).resolve() for name in listed.split('\0') if name}
+    return [run for run in runs if (Path(run) / 'eval.json').resolve() in tracked]
 
 
-def results(sweeps: list[Path]) -> dict:
+def results(sweeps: list[Path], committed: bool = False) -> dict:
     """
     Read and evaluate the sweeps' finished runs once, for both blocks.
 
     :return: {'by_sweep': sweep -> its finished runs, 'run_dirs': all of them, 'claims':
         the claims' verdicts on the final actors, 'rows': Table 1 beside the paper}
     """
-    by_sweep = {sweep: finished(sweep) for sweep in sweeps}
+    by_sweep = {sweep: finished(sweep, committed) for sweep in sweeps}
     run_dirs = [run for runs in by_sweep.values() for run in runs]
     return {'by_sweep': by_sweep, 'run_dirs': run_dirs,
             'claims': evaluate_claims(seed_scores(run_dirs), load_claims(), improvement=False),
@@ -184,8 +197,10 @@ def main() -> int:
     parser.add_argument('--check', type=Path, nargs='+', metavar='FILE',
                         help='exit 1 naming each FILE whose blocks differ from the runs')
     parser.add_argument('--headline', action='store_true', help='print the short block')
+    parser.add_argument('--committed', action='store_true',
+                        help='only the runs whose eval.json git tracks (committed or staged)')
     args = parser.parse_args()
-    found = results(args.sweeps)
+    found = results(args.sweeps, args.committed)
     if not args.write and not args.check:
         print(headline(found) if args.headline else block(found), end='')
         return 0

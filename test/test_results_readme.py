@@ -18,8 +18,8 @@ def test_results_blocks_match_the_committed_runs():
     for page, marker in (('docs/results.md', 'results'), ('README.md', 'headline')):
         text = (REPO / page).read_text()
         assert f'<!-- {marker} -->' in text and f'<!-- /{marker} -->' in text, page
-    result = subprocess.run([*SCRIPT, '--check', 'docs/results.md', 'README.md'], cwd=REPO,
-                            capture_output=True, text=True, timeout=600)
+    result = subprocess.run([*SCRIPT, '--committed', '--check', 'docs/results.md', 'README.md'],
+                            cwd=REPO, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
 
 
@@ -66,3 +66,20 @@ def test_what_the_seeds_cost_counts_a_stack_once(tmp_path):
     assert lines[2] == '| quantum (q_*) | 7 | 329 | 0.6 |'  # (3 x 400 + 600 + 500) / 7
     assert lines[-1].startswith('\n1 of these runs were resumed seed by seed')
     assert len(family_costs(write_summaries(tmp_path / 'alone', alone), stack=1)) == 3
+
+
+def test_committed_reads_only_the_runs_git_tracks(tmp_path):
+    """A sweep's finished runs that are not landed yet stay out of the committed blocks."""
+    from qrl_nav.results.runs import RUN_MARKER
+    sweep = tmp_path / 'claims'
+    for name in ('c_16_16_3x3_s1', 'c_16_16_3x3_s2'):
+        (sweep / name).mkdir(parents=True)
+        for file in (RUN_MARKER, 'eval.json'):
+            (sweep / name / file).write_text('{}\n')
+    git = ['git', '-c', 'user.name=t', '-c', 'user.email=t@t', '-C', str(tmp_path)]
+    subprocess.run([*git, 'init', '-q'], check=True)
+    subprocess.run([*git, 'add', 'claims/c_16_16_3x3_s1'], check=True)
+    subprocess.run([*git, 'commit', '-q', '-m', 'one run'], check=True)
+    script = load_script()
+    assert [run.name for run in script.finished(sweep)] == ['c_16_16_3x3_s1', 'c_16_16_3x3_s2']
+    assert [run.name for run in script.finished(sweep, committed=True)] == ['c_16_16_3x3_s1']
