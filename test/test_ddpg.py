@@ -66,12 +66,11 @@ def test_updates_lower_critic_loss_on_a_fixed_batch(model):
     ('c_16_16', {}, True), ('q_4_3', {}, True),  # the path without autograd
     ('c_16_16', {'actor_loss_clip': 'invert'}, False), ('q_4_3', {'method': 'blocks'}, False)])
 def test_actor_and_targets_update_every_policy_frequency(model, config, manual):
-    # not config.pop: the parameter dict is pytest's, shared by every run in this process
-    options = {key: value for key, value in config.items() if key == 'method'}
-    ddpg_options = {key: value for key, value in config.items() if key != 'method'}
+    config = dict(config)  # the parameter dict is pytest's, shared by every run in a process
+    options = {'method': config.pop('method')} if 'method' in config else {}
     actor, critic = build_actor_critic(model, generator=torch.Generator().manual_seed(0),
                                        **options)
-    ddpg = DDPG(actor, critic, DDPGConfig(policy_frequency=2, **ddpg_options))
+    ddpg = DDPG(actor, critic, DDPGConfig(policy_frequency=2, **config))
     assert ddpg.manual is manual
     batch = fixed_batch()
     target_before = flat_parameters(ddpg.actor_target).clone()
