@@ -90,6 +90,29 @@ def sweep_stack(sweep: str | Path) -> int:
         return 1
 
 
+def interim(by_sweep: dict[Path, list[Path]]) -> str:
+    """
+    Return a warning when a sweep has fewer finished runs than its spec plans ('' if none).
+
+    A verdict read before the planned seeds are in is a look at data still arriving: it can
+    change with the next round, and repeated looks are not what the tests' p-values assume.
+    """
+    short = []
+    for sweep, runs in by_sweep.items():
+        try:
+            spec = read_state(sweep)['spec']
+            planned = len(spec['models']) * len(spec['mazes']) * len(spec['seeds'])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if len(runs) < planned:
+            short.append(f'`{sweep}` has {len(runs)} of its {planned} planned runs')
+    if not short:
+        return ''
+    return (f'**Interim**: {"; ".join(short)}. These verdicts are a look before the planned '
+            f'seeds are in: they can change as seeds land, and none is final until the '
+            f'sweep ends.')
+
+
 def finished(sweep: Path, committed: bool = False) -> list[Path]:
     """
     Return a sweep directory's finished runs (none yet: an empty list).
@@ -127,6 +150,8 @@ def block(found: dict) -> str:
     by_sweep, run_dirs, rows = found['by_sweep'], found['run_dirs'], found['rows']
     parts = ['Finished runs: ' + ', '.join(f'{len(runs)} in `{sweep}`'
                                            for sweep, runs in by_sweep.items()) + '.\n']
+    if interim(by_sweep):
+        parts.append(interim(by_sweep) + '\n')
     parts.append("**The paper's claims** (the final actor, as the paper tests it; each seed's "
                  'score is its mean over the three mazes):\n')
     parts += [f'- {sentence(claim)}' for claim in found['claims']]
@@ -159,7 +184,7 @@ def headline(found: dict) -> str:
     claims, rows = found['claims'], found['rows']
     counts = {verdict: sum(row.get('verdict') == verdict for row in rows)
               for verdict in ('above', 'below', 'consistent')}
-    lines = []
+    lines = [f'- {interim(found["by_sweep"])}'] if interim(found['by_sweep']) else []
     for claim in claims:
         seeds = sorted({n for pair in claim['pairs'] for n in pair['seeds']})
         n = f'{seeds[0]}' if len(seeds) == 1 else f'{seeds[0]}-{seeds[-1]}'

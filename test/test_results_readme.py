@@ -83,3 +83,17 @@ def test_committed_reads_only_the_runs_git_tracks(tmp_path):
     script = load_script()
     assert [run.name for run in script.finished(sweep)] == ['c_16_16_3x3_s1', 'c_16_16_3x3_s2']
     assert [run.name for run in script.finished(sweep, committed=True)] == ['c_16_16_3x3_s1']
+
+
+def test_a_sweep_short_of_its_plan_marks_the_verdicts_interim(tmp_path):
+    """Fewer finished runs than the spec plans: the blocks say so; a whole sweep: nothing."""
+    spec = {'models': ['q_8_5', 'c_16_16'], 'mazes': ['3x3'], 'seeds': [4, 5, 6]}
+    sweep = tmp_path / 'claims'
+    sweep.mkdir()
+    (sweep / 'sweep.json').write_text(json.dumps({'spec': spec}))
+    interim = load_script().interim
+    runs = [sweep / f'run{index}' for index in range(6)]
+    assert interim({sweep: runs[:5]}).startswith(
+        f'**Interim**: `{sweep}` has 5 of its 6 planned runs.')
+    assert interim({sweep: runs}) == ''
+    assert interim({tmp_path / 'not_a_sweep': []}) == ''  # no sweep.json: no plan to fall short of
