@@ -92,16 +92,16 @@ def sweep_stack(sweep: str | Path) -> int:
 
 def interim(by_sweep: dict[Path, list[Path]]) -> str:
     """
-    Return a warning when a sweep has fewer finished runs than its spec plans ('' if none).
+    Return a warning when a sweep has fewer finished runs than it plans ('' if none).
 
-    A verdict read before the planned seeds are in is a look at data still arriving: it can
+    A sweep's plan is its sweep.json's runs, the count ``qrl-nav sweep --status`` shows. A
+    verdict read before the planned seeds are in is a look at data still arriving: it can
     change with the next round, and repeated looks are not what the tests' p-values assume.
     """
     short = []
     for sweep, runs in by_sweep.items():
         try:
-            spec = read_state(sweep)['spec']
-            planned = len(spec['models']) * len(spec['mazes']) * len(spec['seeds'])
+            planned = len(read_state(sweep)['runs'])
         except (OSError, ValueError, KeyError, TypeError):
             continue
         if len(runs) < planned:
@@ -135,12 +135,13 @@ def results(sweeps: list[Path], committed: bool = False) -> dict:
     """
     Read and evaluate the sweeps' finished runs once, for both blocks.
 
-    :return: {'by_sweep': sweep -> its finished runs, 'run_dirs': all of them, 'claims':
-        the claims' verdicts on the final actors, 'rows': Table 1 beside the paper}
+    :return: {'by_sweep': sweep -> its finished runs, 'run_dirs': all of them, 'interim':
+        :func:`interim`'s warning, 'claims': the claims' verdicts on the final actors,
+        'rows': Table 1 beside the paper}
     """
     by_sweep = {sweep: finished(sweep, committed) for sweep in sweeps}
     run_dirs = [run for runs in by_sweep.values() for run in runs]
-    return {'by_sweep': by_sweep, 'run_dirs': run_dirs,
+    return {'by_sweep': by_sweep, 'run_dirs': run_dirs, 'interim': interim(by_sweep),
             'claims': evaluate_claims(seed_scores(run_dirs), load_claims(), improvement=False),
             'rows': beside_paper(with_intervals(table_rows(run_dirs)), paper_table())}
 
@@ -150,8 +151,8 @@ def block(found: dict) -> str:
     by_sweep, run_dirs, rows = found['by_sweep'], found['run_dirs'], found['rows']
     parts = ['Finished runs: ' + ', '.join(f'{len(runs)} in `{sweep}`'
                                            for sweep, runs in by_sweep.items()) + '.\n']
-    if interim(by_sweep):
-        parts.append(interim(by_sweep) + '\n')
+    if found['interim']:
+        parts.append(found['interim'] + '\n')
     parts.append("**The paper's claims** (the final actor, as the paper tests it; each seed's "
                  'score is its mean over the three mazes):\n')
     parts += [f'- {sentence(claim)}' for claim in found['claims']]
@@ -184,7 +185,7 @@ def headline(found: dict) -> str:
     claims, rows = found['claims'], found['rows']
     counts = {verdict: sum(row.get('verdict') == verdict for row in rows)
               for verdict in ('above', 'below', 'consistent')}
-    lines = [f'- {interim(found["by_sweep"])}'] if interim(found['by_sweep']) else []
+    lines = [f'- {found["interim"]}'] if found['interim'] else []
     for claim in claims:
         seeds = sorted({n for pair in claim['pairs'] for n in pair['seeds']})
         n = f'{seeds[0]}' if len(seeds) == 1 else f'{seeds[0]}-{seeds[-1]}'

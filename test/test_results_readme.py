@@ -87,10 +87,11 @@ def test_committed_reads_only_the_runs_git_tracks(tmp_path):
 
 def test_a_sweep_short_of_its_plan_marks_the_verdicts_interim(tmp_path):
     """Fewer finished runs than the spec plans: the blocks say so; a whole sweep: nothing."""
-    spec = {'models': ['q_8_5', 'c_16_16'], 'mazes': ['3x3'], 'seeds': [4, 5, 6]}
+    planned = {f'{model}_3x3_s{seed}': {'state': 'pending'}
+               for model in ('q_8_5', 'c_16_16') for seed in (4, 5, 6)}
     sweep = tmp_path / 'claims'
     sweep.mkdir()
-    (sweep / 'sweep.json').write_text(json.dumps({'spec': spec}))
+    (sweep / 'sweep.json').write_text(json.dumps({'runs': planned}))
     interim = load_script().interim
     runs = [sweep / f'run{index}' for index in range(6)]
     assert interim({sweep: runs[:5]}).startswith(
