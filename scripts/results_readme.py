@@ -27,7 +27,7 @@ import sys
 
 from qrl_nav.errors import ConfigError
 from qrl_nav.results.claims import evaluate_claims, load_claims, seed_scores, sentence
-from qrl_nav.results.runs import find_runs
+from qrl_nav.results.runs import find_runs, short_sweeps
 from qrl_nav.results.table import (
     LATE_STEP,
     beside_paper,
@@ -91,26 +91,14 @@ def sweep_stack(sweep: str | Path) -> int:
 
 
 def interim(by_sweep: dict[Path, list[Path]]) -> str:
-    """
-    Return a warning when a sweep has fewer finished runs than it plans ('' if none).
-
-    A sweep's plan is its sweep.json's runs, the count ``qrl-nav sweep --status`` shows. A
-    verdict read before the planned seeds are in is a look at data still arriving: it can
-    change with the next round, and repeated looks are not what the tests' p-values assume.
-    """
-    short = []
-    for sweep, runs in by_sweep.items():
-        try:
-            planned = len(read_state(sweep)['runs'])
-        except (OSError, ValueError, KeyError, TypeError):
-            continue
-        if len(runs) < planned:
-            short.append(f'`{sweep}` has {len(runs)} of its {planned} planned runs')
+    """Return the blocks' warning for the sweeps short of their plan ('' if none)."""
+    short = short_sweeps(by_sweep)
     if not short:
         return ''
-    return (f'**Interim**: {"; ".join(short)}. These verdicts are a look before the planned '
-            f'seeds are in: they can change as seeds land, and none is final until the '
-            f'sweep ends.')
+    counts = '; '.join(f"`{item['sweep']}` has {item['finished']} of its {item['planned']} "
+                       f'planned runs' for item in short)
+    return (f'**Interim**: {counts}. These verdicts are a look before the planned seeds are '
+            f'in: they can change as seeds land, and none is final until the sweep ends.')
 
 
 def finished(sweep: Path, committed: bool = False) -> list[Path]:

@@ -18,6 +18,7 @@ from qrl_nav.results.claims import (
     improvement_probability,
     load_claims,
 )
+from qrl_nav.sweep.state import write_state
 
 EPISODES = 10
 
@@ -238,8 +239,30 @@ def test_claims_json_gives_every_claim_its_verdict_effect_interval_p_and_seeds(t
     assert low <= point <= high and point > 0.5  # c_256_256 ties or beats q_8_3
     a2 = found['claims'][1]
     assert a2['verdict'] == 'no data' and a2['pairs'][0]['seeds'] == [0, 6]
+    assert found['short_sweeps'] == []  # no sweep.json: no plan to fall short of
     assert set(found['aggregates']) == {'q_8_3', 'c_256_256'}
     assert found['aggregates']['c_256_256']['iqm'] == [1.0, 1.0, 1.0]
     assert main(['claims', str(tmp_path), '--actor', 'tail']) == 0
     text = capsys.readouterr().out
     assert text.startswith('a1. q_8_3 is comparable to c_256_256') and 'n = 6 seeds each' in text
+
+
+def test_a_sweep_short_of_its_plan_makes_table_and_claims_say_interim(tmp_path, capsys):
+    """A sweep.json planning more runs than have finished: both commands say so; whole: not."""
+    sweep = tmp_path / 'claims'
+    planned = {f'q_8_3_{maze}_s{seed}': {} for maze in MAZES for seed in (1, 2, 3)}
+    for name in list(planned)[:8]:
+        model, maze, seed = name.rsplit('_', 2)
+        fake_run(sweep, model, maze, int(seed[1:]), 10)
+    write_state(sweep, {'runs': planned})  # as the driver writes it
+    assert main(['claims', str(sweep), '--json']) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)['short_sweeps'] == [
+        {'sweep': str(sweep), 'finished': 8, 'planned': 9}]
+    assert main(['table', str(sweep)]) == 0
+    assert f'interim: {sweep} has 8 of its 9 planned runs' in capsys.readouterr().err
+    model, maze, seed = list(planned)[8].rsplit('_', 2)
+    fake_run(sweep, model, maze, int(seed[1:]), 10)
+    assert main(['claims', str(sweep)]) == 0
+    assert 'interim' not in capsys.readouterr().err
+

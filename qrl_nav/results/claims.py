@@ -23,6 +23,7 @@ per model rliable's mean and interquartile mean of the success rate over mazes a
 import argparse
 import json
 from pathlib import Path
+import sys
 import warnings
 
 import numpy as np
@@ -31,7 +32,7 @@ import yaml
 from qrl_nav.errors import ConfigError
 from qrl_nav.mdp.reward import THRESHOLDS
 from qrl_nav.results import stats
-from qrl_nav.results.runs import find_runs
+from qrl_nav.results.runs import find_runs, short_sweeps, short_sweeps_warning
 from qrl_nav.results.table import cells, final_evaluation, tail_evaluation
 
 CLAIMS_FILE = Path(__file__).with_name('paper_claims.yaml')
@@ -262,16 +263,21 @@ def sentence(claim: dict) -> str:
 
 
 def run_claims(args: argparse.Namespace) -> int:
-    run_dirs, _ = find_runs(args.runs, require='eval.json')
+    finished = {Path(path): find_runs([path], require='eval.json')[0] for path in args.runs}
+    run_dirs = [run for runs in finished.values() for run in runs]
     if not run_dirs:
         raise ConfigError(f'{" ".join(args.runs)}: no finished run (eval.json)')
     claims = load_claims(args.claims)
     scores = seed_scores(run_dirs, args.actor)
     results = evaluate_claims(scores, claims)
+    short = short_sweeps(finished)
     if args.json:
         print(json.dumps({'actor': args.actor, 'alpha': claims['alpha'],
-                          'claims': results, 'aggregates': aggregates(scores)}))
+                          'claims': results, 'aggregates': aggregates(scores),
+                          'short_sweeps': short}))
         return 0
+    if short:
+        print(short_sweeps_warning(short), file=sys.stderr)
     for claim in results:
         print(sentence(claim))
     return 0

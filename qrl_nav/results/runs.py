@@ -3,6 +3,7 @@
 """Run directories named on a command line, or found under a sweep or results directory."""
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,8 @@ from qrl_nav.errors import ConfigError
 
 RUN_MARKER = 'config.yaml'
 """Every run directory holds its TrainConfig as config.yaml (``qrl_nav.learner.config``)."""
+SWEEP_STATE = 'sweep.json'
+"""A sweep directory's state (``qrl_nav.sweep.state``, which this layer may not import)."""
 
 
 def find_runs(paths: list[str | Path], require: str) -> tuple[list[Path], list[Path]]:
@@ -45,6 +48,39 @@ def _missing_hint(require: str) -> str:
     if require == 'eval.json':
         return 'run `qrl-nav train` to the end'
     return 'not a training run directory'
+
+
+def short_sweeps(finished: dict[Path, list[Path]]) -> list[dict]:
+    """
+    Return the sweeps that have fewer finished runs than they plan.
+
+    A sweep's plan is its sweep.json's runs, the count ``qrl-nav sweep --status`` shows. A
+    verdict read before the planned seeds are in is a look at data still arriving: it can
+    change with the next round, and repeated looks are not what the tests' p-values assume.
+
+    :param finished: each directory and its finished runs; one without a sweep.json is no
+        sweep and has no plan to fall short of
+    :return: ``{'sweep', 'finished', 'planned'}`` for each sweep short of its plan
+    """
+    short = []
+    for sweep, runs in finished.items():
+        try:
+            planned = len(json.loads((Path(sweep) / SWEEP_STATE).read_text())['runs'])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if len(runs) < planned:
+            short.append({'sweep': str(sweep), 'finished': len(runs), 'planned': planned})
+    return short
+
+
+def short_sweeps_warning(short: list[dict]) -> str:
+    """Return one line naming :func:`short_sweeps`' sweeps ('' if none)."""
+    if not short:
+        return ''
+    counts = '; '.join(f"{item['sweep']} has {item['finished']} of its {item['planned']} "
+                       f'planned runs' for item in short)
+    return (f'interim: {counts}. These verdicts are a look before the planned seeds are in: '
+            f'they can change as seeds land.')
 
 
 def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:

@@ -25,7 +25,7 @@ from pathlib import Path
 import sys
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.results.runs import find_runs
+from qrl_nav.results.runs import find_runs, short_sweeps, short_sweeps_warning
 
 PAPER_TABLE = Path(__file__).with_name('paper_table1.csv')
 PAPER_EPISODES = 30
@@ -364,12 +364,17 @@ def _csv_row(row: dict) -> dict:
 
 
 def run_table(args: argparse.Namespace) -> int:
-    run_dirs, skipped = find_runs(args.runs, require='eval.json')
+    found = {Path(path): find_runs([path], require='eval.json') for path in args.runs}
+    run_dirs = [run for runs, _ in found.values() for run in runs]
+    skipped = [run for _, unfinished in found.values() for run in unfinished]
     if skipped:
         print(f'skipped {len(skipped)} run(s) without eval.json (unfinished): '
               f'{", ".join(p.name for p in skipped)}', file=sys.stderr)
     if not run_dirs:
         raise ConfigError(f'{" ".join(args.runs)}: no finished run (eval.json) to tabulate')
+    short = short_sweeps({path: runs for path, (runs, _) in found.items()})
+    if short:
+        print(short_sweeps_warning(short), file=sys.stderr)
     for (model, maze), keys in sorted(mixed_settings(run_dirs).items()):
         print(f'warning: {model} {maze} pools runs that differ in {keys}', file=sys.stderr)
     if args.steadiness:
