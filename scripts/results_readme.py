@@ -27,7 +27,7 @@ import sys
 
 from qrl_nav.errors import ConfigError
 from qrl_nav.results.claims import evaluate_claims, load_claims, seed_scores, sentence
-from qrl_nav.results.runs import find_runs, short_sweeps
+from qrl_nav.results.runs import find_runs, short_sweeps, short_sweeps_warning
 from qrl_nav.results.table import (
     LATE_STEP,
     beside_paper,
@@ -92,13 +92,8 @@ def sweep_stack(sweep: str | Path) -> int:
 
 def interim(by_sweep: dict[Path, list[Path]]) -> str:
     """Return the blocks' warning for the sweeps short of their plan ('' if none)."""
-    short = short_sweeps(by_sweep)
-    if not short:
-        return ''
-    counts = '; '.join(f"`{item['sweep']}` has {item['finished']} of its {item['planned']} "
-                       f'planned runs' for item in short)
-    return (f'**Interim**: {counts}. These verdicts are a look before the planned seeds are '
-            f'in: they can change as seeds land, and none is final until the sweep ends.')
+    warning = short_sweeps_warning(short_sweeps(by_sweep), quote='`')
+    return f'**Interim**: {warning}' if warning else ''
 
 
 def finished(sweep: Path, committed: bool = False) -> list[Path]:

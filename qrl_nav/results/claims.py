@@ -277,7 +277,7 @@ def run_claims(args: argparse.Namespace) -> int:
                           'short_sweeps': short}))
         return 0
     if short:
-        print(short_sweeps_warning(short), file=sys.stderr)
+        print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
     for claim in results:
         print(sentence(claim))
     return 0

@@ -73,14 +73,14 @@ def short_sweeps(finished: dict[Path, list[Path]]) -> list[dict]:
     return short
 
 
-def short_sweeps_warning(short: list[dict]) -> str:
-    """Return one line naming :func:`short_sweeps`' sweeps ('' if none)."""
+def short_sweeps_warning(short: list[dict], quote: str = '') -> str:
+    """Return a sentence naming :func:`short_sweeps`' sweeps, each in ``quote`` ('' if none)."""
     if not short:
         return ''
-    counts = '; '.join(f"{item['sweep']} has {item['finished']} of its {item['planned']} "
-                       f'planned runs' for item in short)
-    return (f'interim: {counts}. These verdicts are a look before the planned seeds are in: '
-            f'they can change as seeds land.')
+    counts = '; '.join(f"{quote}{item['sweep']}{quote} has {item['finished']} of its "
+                       f"{item['planned']} planned runs" for item in short)
+    return (f'{counts}. These verdicts are a look before the planned seeds are in: they can '
+            f'change as seeds land, and none is final until the sweep ends.')
 
 
 def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:

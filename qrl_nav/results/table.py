@@ -374,7 +374,7 @@ def run_table(args: argparse.Namespace) -> int:
         raise ConfigError(f'{" ".join(args.runs)}: no finished run (eval.json) to tabulate')
     short = short_sweeps({path: runs for path, (runs, _) in found.items()})
     if short:
-        print(short_sweeps_warning(short), file=sys.stderr)
+        print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
     for (model, maze), keys in sorted(mixed_settings(run_dirs).items()):
         print(f'warning: {model} {maze} pools runs that differ in {keys}', file=sys.stderr)
     if args.steadiness:
