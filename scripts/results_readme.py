@@ -92,7 +92,8 @@ def sweep_stack(sweep: str | Path) -> int:
 
 def interim(by_sweep: dict[Path, list[Path]]) -> str:
     """Return the blocks' warning for the sweeps short of their plan ('' if none)."""
-    warning = short_sweeps_warning(short_sweeps(by_sweep), quote='`')
+    runs = [run for runs in by_sweep.values() for run in runs]
+    warning = short_sweeps_warning(short_sweeps(runs), quote='`')
     return f'**Interim**: {warning}' if warning else ''
 
 
@@ -224,9 +225,11 @@ def main() -> int:
         elif new != text:
             stale.append(str(path))
     if stale:
-        print(f'{", ".join(stale)}: the results blocks differ from the committed runs; run '
-              f'`python scripts/results_readme.py {" ".join(map(str, args.sweeps))} --write '
-              f'{" ".join(map(str, args.check))}`', file=sys.stderr)
+        runs = 'committed runs' if args.committed else 'finished runs'
+        flag = ' --committed' if args.committed else ''
+        print(f'{", ".join(stale)}: the results blocks differ from the {runs}; run '
+              f'`python scripts/results_readme.py {" ".join(map(str, args.sweeps))}{flag} '
+              f'--write {" ".join(map(str, args.check))}`', file=sys.stderr)
         return 1
     return 0
 

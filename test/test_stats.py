@@ -259,8 +259,16 @@ def test_a_sweep_short_of_its_plan_makes_table_and_claims_say_interim(tmp_path, 
     out, err = capsys.readouterr()
     assert json.loads(out)['short_sweeps'] == [
         {'sweep': str(sweep), 'finished': 8, 'planned': 9}]
-    assert main(['table', str(sweep)]) == 0
-    assert f'interim: {sweep} has 8 of its 9 planned runs' in capsys.readouterr().err
+    assert 'interim: These verdicts read 8 of the 9 runs' in err  # --json warns too
+    assert main(['claims', str(sweep)]) == 0
+    assert f'interim: These verdicts read 8 of the 9 runs {sweep} plans' in \
+        capsys.readouterr().err
+    # A directory holding the sweep, and a run named twice: the same sweep, the same 8 runs.
+    first = sweep / list(planned)[0]
+    assert main(['table', str(tmp_path), str(first), '--json']) == 0
+    out, err = capsys.readouterr()
+    assert f'interim: These verdicts read 8 of the 9 runs {sweep} plans:' in err
+    assert sum(len(row['seeds']) for row in json.loads(out)) == 8  # each run pooled once
     model, maze, seed = list(planned)[8].rsplit('_', 2)
     fake_run(sweep, model, maze, int(seed[1:]), 10)
     assert main(['claims', str(sweep)]) == 0

@@ -263,21 +263,20 @@ def sentence(claim: dict) -> str:
 
 
 def run_claims(args: argparse.Namespace) -> int:
-    finished = {Path(path): find_runs([path], require='eval.json')[0] for path in args.runs}
-    run_dirs = [run for runs in finished.values() for run in runs]
+    run_dirs, _ = find_runs(args.runs, require='eval.json')
     if not run_dirs:
         raise ConfigError(f'{" ".join(args.runs)}: no finished run (eval.json)')
     claims = load_claims(args.claims)
     scores = seed_scores(run_dirs, args.actor)
     results = evaluate_claims(scores, claims)
-    short = short_sweeps(finished)
+    short = short_sweeps(run_dirs)
+    if short:
+        print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
     if args.json:
         print(json.dumps({'actor': args.actor, 'alpha': claims['alpha'],
                           'claims': results, 'aggregates': aggregates(scores),
                           'short_sweeps': short}))
         return 0
-    if short:
-        print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
     for claim in results:
         print(sentence(claim))
     return 0
@@ -294,5 +293,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--actor', choices=('final', 'tail'), default='final',
                         help="test the final actors (the paper's protocol) or the "
                              'tail-averaged ones (eval_tail.json)')
-    parser.add_argument('--json', action='store_true')
+    parser.add_argument('--json', action='store_true',
+                        help='print the verdicts, the aggregates and the sweeps short of '
+                             'their planned runs (short_sweeps) as JSON')
     parser.set_defaults(func=run_claims)

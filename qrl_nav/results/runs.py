@@ -22,7 +22,9 @@ def find_runs(paths: list[str | Path], require: str) -> tuple[list[Path], list[P
 
     :param paths: run directories, sweep directories or trees of runs
     :param require: the file each run must hold (e.g. ``eval.json``)
-    :return: the runs holding ``require`` (sorted per path) and those found without it
+    :return: the runs holding ``require`` (sorted per path) and those found without it,
+        each once however many of the paths hold it (a run counted twice would pool its
+        seed twice)
     :raises ConfigError: for a path that is no directory or holds no run, and for a run
         named directly that lacks ``require``
     """
@@ -41,7 +43,15 @@ def find_runs(paths: list[str | Path], require: str) -> tuple[list[Path], list[P
                               f'directory holding runs')
         for run in found:
             (runs if (run / require).is_file() else skipped).append(run)
-    return runs, skipped
+    return _once(runs), _once(skipped)
+
+
+def _once(runs: list[Path]) -> list[Path]:
+    """Return the runs in order, each directory once (as first spelt)."""
+    first: dict[Path, Path] = {}
+    for run in runs:
+        first.setdefault(run.resolve(), run)
+    return list(first.values())
 
 
 def _missing_hint(require: str) -> str:
@@ -50,26 +60,32 @@ def _missing_hint(require: str) -> str:
     return 'not a training run directory'
 
 
-def short_sweeps(finished: dict[Path, list[Path]]) -> list[dict]:
+def short_sweeps(runs: list[Path]) -> list[dict]:
     """
-    Return the sweeps that have fewer finished runs than they plan.
+    Return the sweeps whose planned runs are not all among ``runs``.
 
-    A sweep's plan is its sweep.json's runs, the count ``qrl-nav sweep --status`` shows. A
-    verdict read before the planned seeds are in is a look at data still arriving: it can
-    change with the next round, and repeated looks are not what the tests' p-values assume.
+    A sweep writes each run to a directory of its own below it and plans them in its
+    sweep.json's runs, the count ``qrl-nav sweep --status`` shows. A verdict read before
+    the planned seeds are in is a look at data still arriving: it can change with the next
+    round, and repeated looks are not what the tests' p-values assume.
 
-    :param finished: each directory and its finished runs; one without a sweep.json is no
-        sweep and has no plan to fall short of
-    :return: ``{'sweep', 'finished', 'planned'}`` for each sweep short of its plan
+    :param runs: the finished runs a table or claim reads; those whose parent holds no
+        sweep.json belong to no sweep
+    :return: ``{'sweep', 'finished', 'planned'}`` for each sweep short of its plan, with
+        ``finished`` the planned runs among ``runs``
     """
+    read: dict[Path, set[str]] = {}
+    for run in runs:
+        read.setdefault(Path(run).parent, set()).add(Path(run).name)
     short = []
-    for sweep, runs in finished.items():
+    for directory, names in read.items():
         try:
-            planned = len(json.loads((Path(sweep) / SWEEP_STATE).read_text())['runs'])
+            planned = set(json.loads((directory / SWEEP_STATE).read_text())['runs'])
         except (OSError, ValueError, KeyError, TypeError):
-            continue
-        if len(runs) < planned:
-            short.append({'sweep': str(sweep), 'finished': len(runs), 'planned': planned})
+            continue  # no sweep.json, or not one a sweep wrote: no plan to fall short of
+        if not planned <= names:
+            short.append({'sweep': str(directory), 'finished': len(planned & names),
+                          'planned': len(planned)})
     return short
 
 
@@ -77,10 +93,10 @@ def short_sweeps_warning(short: list[dict], quote: str = '') -> str:
     """Return a sentence naming :func:`short_sweeps`' sweeps, each in ``quote`` ('' if none)."""
     if not short:
         return ''
-    counts = '; '.join(f"{quote}{item['sweep']}{quote} has {item['finished']} of its "
-                       f"{item['planned']} planned runs" for item in short)
-    return (f'{counts}. These verdicts are a look before the planned seeds are in: they can '
-            f'change as seeds land, and none is final until the sweep ends.')
+    counts = '; '.join(f"{item['finished']} of the {item['planned']} runs "
+                       f"{quote}{item['sweep']}{quote} plans" for item in short)
+    return (f'These verdicts read {counts}: a look before the planned seeds are in, they '
+            f'can change as seeds land, and none is final until the sweep ends.')
 
 
 def read_episodes(run_dir: str | Path) -> dict[str, np.ndarray]:

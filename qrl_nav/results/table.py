@@ -364,15 +364,13 @@ def _csv_row(row: dict) -> dict:
 
 
 def run_table(args: argparse.Namespace) -> int:
-    found = {Path(path): find_runs([path], require='eval.json') for path in args.runs}
-    run_dirs = [run for runs, _ in found.values() for run in runs]
-    skipped = [run for _, unfinished in found.values() for run in unfinished]
+    run_dirs, skipped = find_runs(args.runs, require='eval.json')
     if skipped:
         print(f'skipped {len(skipped)} run(s) without eval.json (unfinished): '
               f'{", ".join(p.name for p in skipped)}', file=sys.stderr)
     if not run_dirs:
         raise ConfigError(f'{" ".join(args.runs)}: no finished run (eval.json) to tabulate')
-    short = short_sweeps({path: runs for path, (runs, _) in found.items()})
+    short = short_sweeps(run_dirs)
     if short:
         print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
     for (model, maze), keys in sorted(mixed_settings(run_dirs).items()):
