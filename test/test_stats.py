@@ -18,6 +18,7 @@ from qrl_nav.results.claims import (
     improvement_probability,
     load_claims,
 )
+from qrl_nav.results.runs import short_sweeps
 from qrl_nav.sweep.state import write_state
 
 EPISODES = 10
@@ -264,11 +265,13 @@ def test_a_sweep_short_of_its_plan_makes_table_and_claims_say_interim(tmp_path, 
     assert f'interim: These verdicts read 8 of the 9 runs {sweep} plans' in \
         capsys.readouterr().err
     # A directory holding the sweep, and a run named twice: the same sweep, the same 8 runs.
-    first = sweep / list(planned)[0]
+    first = sweep / '..' / 'claims' / list(planned)[0]  # spelt otherwise: the same run
     assert main(['table', str(tmp_path), str(first), '--json']) == 0
     out, err = capsys.readouterr()
     assert f'interim: These verdicts read 8 of the 9 runs {sweep} plans:' in err
     assert sum(len(row['seeds']) for row in json.loads(out)) == 8  # each run pooled once
+    assert short_sweeps([sweep / list(planned)[1], first]) == [
+        {'sweep': str(sweep), 'finished': 2, 'planned': 9}]  # one sweep, however spelt
     model, maze, seed = list(planned)[8].rsplit('_', 2)
     fake_run(sweep, model, maze, int(seed[1:]), 10)
     assert main(['claims', str(sweep)]) == 0

@@ -74,11 +74,11 @@ def short_sweeps(runs: list[Path]) -> list[dict]:
     :return: ``{'sweep', 'finished', 'planned'}`` for each sweep short of its plan, with
         ``finished`` the planned runs among ``runs``
     """
-    read: dict[Path, set[str]] = {}
-    for run in runs:
-        read.setdefault(Path(run).parent, set()).add(Path(run).name)
+    read: dict[Path, tuple[Path, set[str]]] = {}  # by the resolved parent: one sweep once
+    for run in map(Path, runs):
+        read.setdefault(run.resolve().parent, (run.parent, set()))[1].add(run.name)
     short = []
-    for directory, names in read.items():
+    for directory, names in read.values():
         try:
             planned = set(json.loads((directory / SWEEP_STATE).read_text())['runs'])
         except (OSError, ValueError, KeyError, TypeError):
