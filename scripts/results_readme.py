@@ -90,10 +90,9 @@ def sweep_stack(sweep: str | Path) -> int:
         return 1
 
 
-def interim(by_sweep: dict[Path, list[Path]]) -> str:
+def interim(run_dirs: list[Path]) -> str:
     """Return the blocks' warning for the sweeps short of their plan ('' if none)."""
-    runs = [run for runs in by_sweep.values() for run in runs]
-    warning = short_sweeps_warning(short_sweeps(runs), quote='`')
+    warning = short_sweeps_warning(short_sweeps(run_dirs), quote='`')
     return f'**Interim**: {warning}' if warning else ''
 
 
@@ -125,7 +124,7 @@ def results(sweeps: list[Path], committed: bool = False) -> dict:
     """
     by_sweep = {sweep: finished(sweep, committed) for sweep in sweeps}
     run_dirs = [run for runs in by_sweep.values() for run in runs]
-    return {'by_sweep': by_sweep, 'run_dirs': run_dirs, 'interim': interim(by_sweep),
+    return {'by_sweep': by_sweep, 'run_dirs': run_dirs, 'interim': interim(run_dirs),
             'claims': evaluate_claims(seed_scores(run_dirs), load_claims(), improvement=False),
             'rows': beside_paper(with_intervals(table_rows(run_dirs)), paper_table())}
 

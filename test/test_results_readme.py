@@ -94,7 +94,7 @@ def test_a_sweep_short_of_its_plan_marks_the_verdicts_interim(tmp_path):
     (sweep / 'sweep.json').write_text(json.dumps({'runs': planned}))
     interim = load_script().interim
     runs = [sweep / name for name in planned]
-    assert interim({sweep: runs[:5]}).startswith(
+    assert interim(runs[:5]).startswith(
         f'**Interim**: These verdicts read 5 of the 6 runs `{sweep}` plans:')
-    assert interim({sweep: runs}) == ''
-    assert interim({tmp_path / 'not_a_sweep': []}) == ''  # no sweep.json: no plan to fall short of
+    assert interim(runs) == ''
+    assert interim([tmp_path / 'other' / 'run']) == ''  # no sweep.json: no plan to fall short of

@@ -23,7 +23,6 @@ per model rliable's mean and interquartile mean of the success rate over mazes a
 import argparse
 import json
 from pathlib import Path
-import sys
 import warnings
 
 import numpy as np
@@ -32,7 +31,7 @@ import yaml
 from qrl_nav.errors import ConfigError
 from qrl_nav.mdp.reward import THRESHOLDS
 from qrl_nav.results import stats
-from qrl_nav.results.runs import find_runs, short_sweeps, short_sweeps_warning
+from qrl_nav.results.runs import find_runs, warn_short_sweeps
 from qrl_nav.results.table import cells, final_evaluation, tail_evaluation
 
 CLAIMS_FILE = Path(__file__).with_name('paper_claims.yaml')
@@ -269,9 +268,7 @@ def run_claims(args: argparse.Namespace) -> int:
     claims = load_claims(args.claims)
     scores = seed_scores(run_dirs, args.actor)
     results = evaluate_claims(scores, claims)
-    short = short_sweeps(run_dirs)
-    if short:
-        print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
+    short = warn_short_sweeps(run_dirs)
     if args.json:
         print(json.dumps({'actor': args.actor, 'alpha': claims['alpha'],
                           'claims': results, 'aggregates': aggregates(scores),

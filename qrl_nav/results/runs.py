@@ -5,6 +5,7 @@
 import csv
 import json
 from pathlib import Path
+import sys
 
 import numpy as np
 
@@ -86,6 +87,14 @@ def short_sweeps(runs: list[Path]) -> list[dict]:
         if not planned <= names:
             short.append({'sweep': str(directory), 'finished': len(planned & names),
                           'planned': len(planned)})
+    return short
+
+
+def warn_short_sweeps(runs: list[Path]) -> list[dict]:
+    """Print :func:`short_sweeps_warning` on stderr when a sweep is short; return them."""
+    short = short_sweeps(runs)
+    if short:
+        print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
     return short
 
 

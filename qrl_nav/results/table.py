@@ -25,7 +25,7 @@ from pathlib import Path
 import sys
 
 from qrl_nav.errors import ConfigError
-from qrl_nav.results.runs import find_runs, short_sweeps, short_sweeps_warning
+from qrl_nav.results.runs import find_runs, warn_short_sweeps
 
 PAPER_TABLE = Path(__file__).with_name('paper_table1.csv')
 PAPER_EPISODES = 30
@@ -370,9 +370,7 @@ def run_table(args: argparse.Namespace) -> int:
               f'{", ".join(p.name for p in skipped)}', file=sys.stderr)
     if not run_dirs:
         raise ConfigError(f'{" ".join(args.runs)}: no finished run (eval.json) to tabulate')
-    short = short_sweeps(run_dirs)
-    if short:
-        print('interim: ' + short_sweeps_warning(short), file=sys.stderr)
+    warn_short_sweeps(run_dirs)
     for (model, maze), keys in sorted(mixed_settings(run_dirs).items()):
         print(f'warning: {model} {maze} pools runs that differ in {keys}', file=sys.stderr)
     if args.steadiness:
