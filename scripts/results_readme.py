@@ -144,10 +144,13 @@ def block(found: dict) -> str:
         parts.append('\nThe same claims on the tail-averaged actors (the runs that have one):\n')
         parts += [f'- {sentence(claim)}'
                   for claim in evaluate_claims(tails, load_claims(), improvement=False)]
-    deff = rows[0]['design_effect']
-    parts.append(f'\n**Table 1** (success rate with its 95 % interval over seeds, the design '
-                 f'effect of the pooled intra-run correlation {deff:.2f}; a verdict against '
-                 f'the paper only where the interval of the difference excludes 0):\n')
+    rho, deff = rows[0]['icc'], rows[0]['design_effect']
+    episodes = 1 + (deff - 1) / rho if rho > 0 else 1  # D = 1 + (m - 1) rho
+    parts.append(f'\n**Table 1** (success rate with its 95 % interval over seeds; the pooled '
+                 f"intra-run correlation of test outcomes is {rho:.2f}, so a run's "
+                 f'{episodes:.0f} test episodes count as {episodes / deff:.1f} independent '
+                 f'trials, design effect {deff:.2f}; a verdict against the paper only where '
+                 f'the interval of the difference excludes 0):\n')
     parts.append(markdown(rows))
     scored, unscored = split_scored(run_dirs)
     parts.append(f'\n**Steadiness**: the checkpoint actors from {LATE_STEP:,} steps on (every '

@@ -149,6 +149,18 @@ def test_no_import_cycle():
     assert find_cycle(GRAPH) is None, ' -> '.join(find_cycle(GRAPH))
 
 
+def test_only_render_and_the_results_figures_draw():
+    """docs/architecture.md: plotting lives in `render` and `results.figures`."""
+    drawing = set()
+    for path in (path for package in PACKAGES for path in (ROOT / package).rglob('*.py')):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = ([alias.name for alias in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
+            if any(name.split('.')[0] == 'matplotlib' for name in names):
+                drawing.add(module_name(path))
+    assert drawing == {'qrl_nav.render', 'qrl_nav.results.figures'}, sorted(drawing)
+
+
 def test_the_checks_catch_a_broken_rule():
     """The rule and cycle checks fire on a graph that breaks them (they can fail)."""
     assert find_cycle({'a': {'b'}, 'b': {'c'}, 'c': {'a'}}) == ['a', 'b', 'c', 'a']

@@ -17,6 +17,7 @@ from qrl_nav.results.claims import (
     evaluate_claims,
     improvement_probability,
     load_claims,
+    sentence,
 )
 from qrl_nav.results.runs import short_sweeps
 from qrl_nav.sweep.state import write_state
@@ -165,6 +166,18 @@ def test_comparable_claims_supported_contradicted_unresolved():
     assert missing['verdict'] == 'no data'
 
 
+def test_a_claims_sentence_prints_a_p_that_reads_as_its_verdict():
+    """A Holm-adjusted p of 0.0496 is below 0.05; two digits would print it as 0.05."""
+    pair = {'models': ['c_10_10', 'q_8_5'], 'seeds': [3, 9], 'effect': 0.47,
+            'ci': [0.33, 0.59], 'p': 0.0496, 'verdict': 'supported'}
+    claim = {'id': 'c1', 'text': 'q_8_5 has the best reward', 'kind': 'better',
+             'metric': 'reward', 'margin': None, 'verdict': 'supported', 'pairs': [pair]}
+    text = sentence(claim)
+    assert 'q_8_5 - c_10_10 = +0.47 [+0.33, +0.59], p = 0.0496, n = 3 and 9 seeds: supported' \
+        in text, text
+    assert text.startswith('c1. q_8_5 has the best reward: **supported**')
+
+
 def test_the_papers_claims_file_is_valid_and_bad_ones_are_named(tmp_path):
     claims = load_claims()
     assert {claim['id'] for claim in claims['claims']} >= {'a1', 'a2', 'a3', 'b1', 'b2', 'c1'}
@@ -208,6 +221,10 @@ def test_table_json_keeps_its_keys_and_adds_intervals_and_verdicts(tmp_path, cap
     assert rows['q_4_3']['verdict'] == 'above'  # 30/30 against 0/30 is beyond doubt
     low, high = rows['q_8_5']['success_ci']
     assert low < 20 / 30 < high and rows['q_8_5']['seed_successes'] == [10, 0, 10]
+    # one pooled correlation for the table, and its design effect on 10-episode runs
+    rho = rows['q_8_5']['icc']
+    assert rho == 1 and rows['q_4_3']['icc'] == rho  # every run 0/10 or 10/10
+    assert rows['q_8_5']['design_effect'] == pytest.approx(1 + 9 * rho)
     assert rows['q_8_5']['tail']['successes'] == 29 and rows['q_4_3']['tail'] is None
     assert main(['table', str(tmp_path), '--paper']) == 0
     lines = capsys.readouterr().out.splitlines()

@@ -255,7 +255,7 @@ def sentence(claim: dict) -> str:
         a, b = pair['seeds']
         seeds = f'{a} seeds each' if a == b else f'{a} and {b} seeds'
         parts.append(f'{effect} = {pair["effect"]:+.2f} [{pair["ci"][0]:+.2f}, '
-                     f'{pair["ci"][1]:+.2f}], p = {pair["p"]:.2g}, n = {seeds}: '
+                     f'{pair["ci"][1]:+.2f}], p = {pair["p"]:.3g}, n = {seeds}: '
                      f'{pair["verdict"]}')
     return (f'{claim["id"]}. {claim["text"]}: **{claim["verdict"]}** ({metric}, the mean '
             f'over mazes; {test}{holm}; ' + '; '.join(parts) + ')')

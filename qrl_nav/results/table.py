@@ -98,19 +98,20 @@ def with_intervals(rows: list[dict]) -> list[dict]:
     Add each cell's intervals, the seed being the unit (:mod:`.stats`).
 
     The success rate's interval uses the design effect of the intra-run correlation pooled
-    over all rows (``design_effect``); the reward's is the t interval over the seeds' means.
+    over all rows (``icc``, and its ``design_effect``); the reward's is the t interval over
+    the seeds' means.
     A cell with tail-averaged runs gets the same for them under ``tail``. The per-run
     ``runs`` and ``tail_runs`` are dropped.
     """
     from qrl_nav.results import stats
 
-    def deff(key: str) -> float:
-        rho = stats.pooled_icc([stats.success_runs([r['successes'] for r in row[key]],
-                                                   [r['episodes'] for r in row[key]])
-                                for row in rows])
-        return stats.design_effect(rho, episodes_per_run(rows))
+    def icc(key: str) -> float:
+        return stats.pooled_icc([stats.success_runs([r['successes'] for r in row[key]],
+                                                    [r['episodes'] for r in row[key]])
+                                 for row in rows])
 
-    deffs = {key: deff(key) for key in ('runs', 'tail_runs')}
+    rho = {key: icc(key) for key in ('runs', 'tail_runs')}
+    deffs = {key: stats.design_effect(rho[key], episodes_per_run(rows)) for key in rho}
     reward_rho = stats.pooled_icc([[(r['reward_mean'], r['reward_std'] ** 2, r['episodes'])
                                     for r in row['runs']] for row in rows])
     reward_deff = stats.design_effect(reward_rho, episodes_per_run(rows))
@@ -118,8 +119,8 @@ def with_intervals(rows: list[dict]) -> list[dict]:
     for row in rows:
         runs, tails = row['runs'], row['tail_runs']
         cell = {key: value for key, value in row.items() if key not in ('runs', 'tail_runs')}
-        cell.update(intervals(runs, deffs['runs']), design_effect=deffs['runs'],
-                    reward_design_effect=reward_deff)
+        cell.update(intervals(runs, deffs['runs']), icc=rho['runs'],
+                    design_effect=deffs['runs'], reward_design_effect=reward_deff)
         cell['tail'] = None
         if tails:
             cell['tail'] = {'seeds': [r['seed'] for r in tails], **pooled(tails),
