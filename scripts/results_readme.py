@@ -47,6 +47,17 @@ HEADLINE = ('<!-- headline -->', '<!-- /headline -->')
 """The README's short block: the claims' verdicts and Table 1's verdict count."""
 
 
+def table_heading(rows: list[dict]) -> str:
+    """Return the Table 1 block's heading: the pooled correlation and what it makes of a run."""
+    rho, deff = rows[0]['icc'], rows[0]['design_effect']  # one for the whole table
+    episodes = sum(row['episodes'] for row in rows) / sum(len(row['seeds']) for row in rows)
+    return (f'\n**Table 1** (success rate with its 95 % interval over seeds; the pooled '
+            f"intra-run correlation of test outcomes is {rho:.2f}, so a run's "
+            f'{episodes:g} test episodes count as {episodes / deff:.1f} independent trials, '
+            f'design effect {deff:.2f}; a verdict against the paper only where the interval '
+            f'of the difference excludes 0):\n')
+
+
 def family_costs(run_dirs: list[Path], stack: int = 1) -> list[str]:
     """
     Per family: runs and CPU-hours per run.
@@ -144,13 +155,7 @@ def block(found: dict) -> str:
         parts.append('\nThe same claims on the tail-averaged actors (the runs that have one):\n')
         parts += [f'- {sentence(claim)}'
                   for claim in evaluate_claims(tails, load_claims(), improvement=False)]
-    rho, deff = rows[0]['icc'], rows[0]['design_effect']
-    episodes = 1 + (deff - 1) / rho if rho > 0 else 1  # D = 1 + (m - 1) rho
-    parts.append(f'\n**Table 1** (success rate with its 95 % interval over seeds; the pooled '
-                 f"intra-run correlation of test outcomes is {rho:.2f}, so a run's "
-                 f'{episodes:.0f} test episodes count as {episodes / deff:.1f} independent '
-                 f'trials, design effect {deff:.2f}; a verdict against the paper only where '
-                 f'the interval of the difference excludes 0):\n')
+    parts.append(table_heading(rows))
     parts.append(markdown(rows))
     scored, unscored = split_scored(run_dirs)
     parts.append(f'\n**Steadiness**: the checkpoint actors from {LATE_STEP:,} steps on (every '

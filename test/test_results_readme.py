@@ -98,3 +98,14 @@ def test_a_sweep_short_of_its_plan_marks_the_verdicts_interim(tmp_path):
         f'**Interim**: These verdicts read 5 of the 6 runs `{sweep}` plans:')
     assert interim(runs) == ''
     assert interim([tmp_path / 'other' / 'run']) == ''  # no sweep.json: no plan to fall short of
+
+
+def test_the_table_heading_says_what_a_run_of_episodes_counts_as():
+    """D = 1 + (m - 1) rho: m episodes count as m / D trials; rho = 0 leaves them all."""
+    heading = load_script().table_heading
+    rows = [{'icc': 0.5, 'design_effect': 5.5, 'episodes': 20, 'seeds': [1, 2]},
+            {'icc': 0.5, 'design_effect': 5.5, 'episodes': 30, 'seeds': [1, 2, 3]}]
+    assert "correlation of test outcomes is 0.50, so a run's 10 test episodes count as 1.8 " \
+        'independent trials, design effect 5.50;' in heading(rows)
+    rows = [{'icc': 0.0, 'design_effect': 1.0, 'episodes': 30, 'seeds': [1, 2, 3]}]
+    assert "a run's 10 test episodes count as 10.0 independent trials" in heading(rows)

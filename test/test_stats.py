@@ -149,6 +149,23 @@ def test_better_claims_in_each_direction_and_unresolved():
     assert result['pairs'][1]['effect'] == pytest.approx(np.mean(high) - np.mean(low))
 
 
+def test_a_holm_p_of_exactly_alpha_is_not_significant():
+    """3 seeds against 9, wholly apart: p = 1/220; Holm over 11 pairs makes it 11/220 = 0.05."""
+    values = {'c_7_7': [0.0] * 3, 'q_8_5': [1.0] * 9}
+    others = ['q_4_3', 'q_4_5', 'q_8_3', 'h_4_3', 'h_4_5', 'h_8_3', 'h_8_5', 'c_10_10',
+              'c_12_12', 'c_16_16']
+    values |= {model: [0.5] * 3 for model in others}
+    pairs = [['c_7_7', 'q_8_5']] + [[model, model] for model in others]  # p = 1 each
+    result = evaluate_claims(scores(values), claims_of('better', pairs), improvement=False)[0]
+    assert result['pairs'][0]['p'] == pytest.approx(0.05)
+    assert result['pairs'][0]['verdict'] == 'not resolved'
+    # one pair fewer: 10/220 < 0.05 is significant
+    result = evaluate_claims(scores(values), claims_of('better', pairs[:-1]),
+                             improvement=False)[0]
+    assert result['pairs'][0]['verdict'] == 'supported'
+    assert stats.below(0.0499) and not stats.below(0.05) and not stats.below(11 * (1 / 220))
+
+
 def test_comparable_claims_supported_contradicted_unresolved():
     rng = np.random.default_rng(1)
     base = list(np.clip(0.7 + rng.normal(0, 0.05, 20), 0, 1))

@@ -226,8 +226,8 @@ def evaluate_claims(scores: dict, claims: dict, improvement: bool = True) -> lis
         for pair, p_yes, p_no in zip(tested, support, contradict):
             pair['p'] = p_yes
             pair['p_against'] = p_no
-            pair['verdict'] = ('supported' if p_yes < alpha else
-                               'contradicted' if p_no < alpha else 'not resolved')
+            pair['verdict'] = ('supported' if stats.below(p_yes, alpha) else
+                               'contradicted' if stats.below(p_no, alpha) else 'not resolved')
         verdicts = [pair['verdict'] for pair in pairs]
         verdict = ('no data' if all(v == 'no data' for v in verdicts) else
                    'contradicted' if 'contradicted' in verdicts else

@@ -231,6 +231,16 @@ def holm(pvalues: Sequence[float]) -> list[float]:
     return [float(p) for p in multipletests(list(pvalues), method='holm')[1]]
 
 
+def below(p: float, alpha: float = ALPHA) -> bool:
+    """
+    Return whether p is below alpha by more than floating-point error.
+
+    Exact permutation p-values are rationals, and Holm multiplies them: 11 x 1/220 is 0.05
+    exactly, but 0.049999999999999996 in floats, which ``p < 0.05`` would call significant.
+    """
+    return p < alpha * (1 - 1e-9)
+
+
 def seeds_for_power(sd: float, difference: float, alpha: float = ALPHA,
                     power: float = 0.8) -> int | None:
     """Return seeds per model for a two-sided test to detect ``difference`` (normal approx.)."""

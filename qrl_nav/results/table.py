@@ -125,7 +125,7 @@ def with_intervals(rows: list[dict]) -> list[dict]:
         if tails:
             cell['tail'] = {'seeds': [r['seed'] for r in tails], **pooled(tails),
                             **intervals(tails, deffs['tail_runs']),
-                            'design_effect': deffs['tail_runs']}
+                            'icc': rho['tail_runs'], 'design_effect': deffs['tail_runs']}
         out.append(cell)
     return out
 
