@@ -110,11 +110,12 @@ def with_intervals(rows: list[dict]) -> list[dict]:
                                                     [r['episodes'] for r in row[key]])
                                  for row in rows])
 
+    episodes = episodes_per_run(rows)
     rho = {key: icc(key) for key in ('runs', 'tail_runs')}
-    deffs = {key: stats.design_effect(rho[key], episodes_per_run(rows)) for key in rho}
+    deffs = {key: stats.design_effect(rho[key], episodes) for key in rho}
     reward_rho = stats.pooled_icc([[(r['reward_mean'], r['reward_std'] ** 2, r['episodes'])
                                     for r in row['runs']] for row in rows])
-    reward_deff = stats.design_effect(reward_rho, episodes_per_run(rows))
+    reward_deff = stats.design_effect(reward_rho, episodes)
     out = []
     for row in rows:
         runs, tails = row['runs'], row['tail_runs']
