@@ -5,14 +5,16 @@
 # On another robot: remap scan, odom and cmd_vel, and give its profile (config/robots/,
 # `deploy.launch.py robot:=...`): the wheel values convert the policy's wheel speeds into a
 # body twist, the limits bound it. The LiDAR range the features are scaled by is the
-# policy's own (in its file), not the robot's.
-# policy has no entry here: rcl lets a node's entry in a parameter file beat -p, so it
-# would shadow -p policy:=... on the command line. The same holds for the model options
-# feature_scaling ('raw'), circuit_actor_output ('linear'), circuit_layer0 ('entangled')
-# and circuit_encoding ('xyz'), which apply to a bare model name only and must match
+# policy's own (5 m: max_range_m in its file, else the default), not the robot's.
+# The key /**/agent_node names agent_node in any namespace; a bare agent_node: names only
+# /agent_node, and a node under a namespace would silently go without these values.
+# policy has no entry here: in rcl's order (a -p joins the first /** entry of the command
+# line) an entry here can beat -p policy:=... and run another policy. The same holds for
+# the model options feature_scaling ('raw'), circuit_actor_output ('linear'),
+# circuit_layer0 ('entangled') and circuit_encoding ('xyz'), which apply to a bare model name only and must match
 # trainer_node's, and for accept_policy_weights (false: weights on /policy_weights are
 # refused; train.launch.py or -p accept_policy_weights:=true for training).
-agent_node:
+/**/agent_node:
   ros__parameters:
     lidar_angles_rad: [-0.7853981633974483, 0.0, 0.7853981633974483]  # f1..f3 directions
     wheel_radius_m: 0.035

@@ -3,7 +3,7 @@
 #   ros2 run qrl_nav sim_node --ros-args --params-file config/sim_node.yaml
 # Geometry and range defaults are those of qrl_nav.mdp.kinematics.DiffDrive and
 # qrl_nav.mdp.features.FeatureConfig (test/test_launch.py checks they agree).
-sim_node:
+/**/sim_node:
   ros__parameters:
     maze: '3x3'              # maze name (3x3, 4x4, 5x5) or a maze YAML path
     lockstep: true           # one control period of sim time per command; false: wall-clock rate

@@ -3,7 +3,7 @@
 # TrainConfig's and DDPGConfig's (qrl_nav/learner/config.py, qrl_nav/learner/ddpg.py),
 # the paper's settings.
 #   ros2 run qrl_nav trainer_node --ros-args --params-file config/trainer_node.yaml
-trainer_node:
+/**/trainer_node:
   ros__parameters:
     model: 'q_8_5'             # zoo name: q_<qubits>_<layers>, h_<q>_<l>, c_<h1>_<h2>
     maze: '3x3'

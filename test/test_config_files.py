@@ -231,5 +231,5 @@ def test_a_node_started_with_a_typo_in_its_params_file_stops_naming_it(
              str(path)], env=env, cwd=REPO, capture_output=True, text=True, timeout=60)
     assert runs['good.yaml'].returncode == 0 and 'spun' in runs['good.yaml'].stdout
     assert runs['typo.yaml'].returncode != 0 and 'spun' not in runs['typo.yaml'].stdout
-    assert (f'--params-file {typo}: agent_node has no parameter rate_hs; its parameters: '
+    assert (f'--params-file {typo}: /agent_node has no parameter rate_hs; its parameters: '
             'rate_hz, use_sim_time') in runs['typo.yaml'].stderr

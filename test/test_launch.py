@@ -31,7 +31,7 @@ NODES = ('sim_node', 'agent_node', 'trainer_node')
 
 def params(node: str) -> dict:
     document = yaml.safe_load((REPO / 'config' / f'{node}.yaml').read_text())
-    return document[node]['ros__parameters']
+    return document[f'/**/{node}']['ros__parameters']
 
 
 def flatten(values: dict, prefix: str = '') -> dict:
@@ -124,7 +124,7 @@ def test_robot_profiles_set_declared_agent_parameters_within_their_ranges():
     assert {path.stem for path in profiles} >= {'turtlebot2', 'turtlebot3_burger',
                                                  'turtlebot3_waffle_pi'}
     for path in profiles:
-        values = yaml.safe_load(path.read_text())['agent_node']['ros__parameters']
+        values = yaml.safe_load(path.read_text())['/**/agent_node']['ros__parameters']
         for name, value in values.items():
             assert name in PARAMETERS, f'{path.name}: {name} is no agent_node parameter'
             param = PARAMETERS[name]
@@ -132,7 +132,21 @@ def test_robot_profiles_set_declared_agent_parameters_within_their_ranges():
             if param.choices:
                 assert value in param.choices, (path.name, name)
     burger = yaml.safe_load((REPO / 'config' / 'robots' / 'turtlebot3_burger.yaml').read_text())
-    assert burger['agent_node']['ros__parameters']['max_linear_mps'] == 0.22
+    assert burger['/**/agent_node']['ros__parameters']['max_linear_mps'] == 0.22
+
+
+@pytest.mark.parametrize('namespace', ['', '/robot1', '/fleet/robot1'])
+def test_shipped_parameter_files_reach_their_nodes_under_any_namespace(namespace):
+    """deploy.launch.py namespace:=... keeps the profile: a bare agent_node: key would not."""
+    from qrl_nav.transport import ros_args
+    files = [*(REPO / 'config' / f'{node}.yaml' for node in NODES),
+             *sorted((REPO / 'config' / 'robots').glob('*.yaml'))]
+    for path in files:
+        for key, values in ros_args.load_params_file(str(path)):
+            node = key.rpartition('/')[2]
+            for name, value in values.items():
+                found = ros_args.find_override(name, f'{namespace}/{node}', [(key, values)])
+                assert found[:2] == (True, value), (path.name, key, name, namespace)
 
 
 def test_deploy_launch_takes_a_robot_a_params_file_a_namespace_and_sim_time():

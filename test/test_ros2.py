@@ -357,8 +357,8 @@ def test_agent_node_drives_a_robot_and_stops_it_when_it_shuts_down(ros, tmp_path
     Drive a robot's topics with agent_node; at Ctrl-C its last command is zero.
 
     ``run``: ``ros2 run qrl_nav agent_node`` on /scan, /odom, /cmd_vel. ``launch``: the
-    README's robot deploy, ``deploy.launch.py sim:=false`` remapped to other topic names
-    and TwistStamped commands.
+    README's robot deploy, ``deploy.launch.py sim:=false`` under a namespace, remapped to
+    other topic names, with the Burger profile's TwistStamped commands and limits.
     """
     stop = tmp_path / 'stop'
     topics = ('/scan', '/odom', '/cmd_vel', 'twist') if how == 'run' else ROBOT_TOPICS
@@ -370,12 +370,12 @@ def test_agent_node_drives_a_robot_and_stops_it_when_it_shuts_down(ros, tmp_path
         assert topics[3] == 'twist_stamped'  # what the Burger profile's base takes
         ros.start('agent', 'ros2', 'launch', 'qrl_nav', 'deploy.launch.py',
                   'policy:=c_256_256_3x3', 'sim:=false', 'robot:=turtlebot3_burger',
-                  f'scan_topic:={topics[0]}', f'odom_topic:={topics[1]}',
+                  'namespace:=robot1', f'scan_topic:={topics[0]}', f'odom_topic:={topics[1]}',
                   f'cmd_vel_topic:={topics[2]}', 'rate_hz:=10')
     wait_for(lambda: 'c_256_256_3x3' in ros.log('agent'), 60, 'agent_node', ros)
     if how == 'launch':
-        ros.ros2_ok('param', 'get', '/agent_node', 'max_linear_mps', '--no-daemon',
-                    expect='Double value is: 0.22')
+        ros.ros2_ok('param', 'get', '/robot1/agent_node', 'max_linear_mps', '--no-daemon',
+                    expect='Double value is: 0.22')  # the profile, under the namespace
     time.sleep(3.0)  # driving: sensors fresh, the policy's commands
     interrupted = time.monotonic()
     assert ros.interrupt('agent') == 0, ros.logs()
@@ -562,6 +562,68 @@ def test_ros2_bag_plays_the_bags_qrl_nav_writes(ros, tmp_path, bag):
 def _package(type_name: str) -> str:
     return {'OccupancyGrid': 'nav_msgs', 'Marker': 'visualization_msgs',
             'Path': 'nav_msgs'}[type_name]
+
+
+# -- parameter overrides ----------------------------------------------------------------
+
+# Parameter sources as a user writes them: entries for every node, for agent_node by a bare
+# name, in any namespace, in one namespace, one level down, by its absolute name; -p.
+OVERRIDE_SOURCES = {
+    'W': ('/**', 4), 'B': ('agent_node', 2), 'A': ('/**/agent_node', 1),
+    'N': ('/robot1/agent_node', 6), 'S': ('/*/agent_node', 7), 'R': ('/agent_node', 8),
+    'p': ('-p', 'a:=3'), 'q': ('-p', 'agent_node:a:=5')}
+RCLPY_OVERRIDES = """
+import json, sys
+import rclpy
+from rclpy.node import Node
+cases = json.loads(sys.argv[1])
+values = {}
+for case, (namespace, args) in cases.items():
+    rclpy.init(args=['--ros-args', *args])
+    node = Node('agent_node', namespace=namespace,
+                automatically_declare_parameters_from_overrides=True)
+    values[case] = node.get_parameter('a').value if node.has_parameter('a') else None
+    node.destroy_node()
+    rclpy.shutdown()
+print(json.dumps(values))
+"""
+
+
+def test_parameter_overrides_resolve_as_rclpy_resolves_them(tmp_path, request):
+    """The standalone backend's override order and name matching, against rclpy's own."""
+    from itertools import permutations
+
+    from qrl_nav.transport import ros_args
+
+    args = {}
+    for letter, (key, value) in OVERRIDE_SOURCES.items():
+        if key == '-p':
+            args[letter] = ['-p', value]
+        else:
+            path = tmp_path / f'{letter}.yaml'
+            path.write_text(yaml.safe_dump({key: {'ros__parameters': {'a': value}}}))
+            args[letter] = ['--params-file', str(path)]
+    orders = [*permutations(OVERRIDE_SOURCES, 2), *permutations('WBARpq', 3)]
+    cases = {f'{namespace}|{"".join(order)}': (namespace, sum((args[s] for s in order), []))
+             for namespace in ('', 'robot1', 'x/y') for order in orders}
+    env = sourced_env([ROS_SETUP], {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'})
+    env.update({'ROS_DOMAIN_ID': domain_id(request.node.name), 'ROS_LOG_DIR': str(tmp_path),
+                'CYCLONEDDS_URI': LOOPBACK_CONFIG.as_uri()})
+    result = subprocess.run([sys.executable, '-c', RCLPY_OVERRIDES, json.dumps(cases)],
+                            env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    rclpy_values = json.loads(result.stdout.strip().splitlines()[-1])
+    ours = {}
+    for case, (namespace, case_args) in cases.items():
+        overrides = ros_args.parse_ros_args(['node', '--ros-args', *case_args])[0]
+        name = f'/{namespace}/agent_node' if namespace else '/agent_node'
+        found, value, _ = ros_args.find_override('a', name, overrides)
+        ours[case] = value if found else None
+    differ = {case: (rclpy_values[case], ours[case]) for case in cases
+              if rclpy_values[case] != ours[case]}
+    assert not differ, f'(rclpy, ours) differ: {differ}'
+    assert rclpy_values['|BWR'] == 8 and rclpy_values['|BWq'] == 4  # the order is rcl's
+    assert rclpy_values['robot1|BA'] == 1 and rclpy_values['robot1|AB'] == 1
 
 
 # -- mixed graphs -----------------------------------------------------------------------

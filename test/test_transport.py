@@ -311,8 +311,8 @@ def test_parameters_from_ros_args_and_params_file(dds_env, tmp_path):
          '-p', 'other_node:rate:=7.0'],
         env=dds_env, cwd=REPO, capture_output=True, text=True, timeout=30)
     assert result.returncode == 0, result.stderr
-    # As in rclpy: node-specific file entries beat -p (rcl files -p under /**), later beats
-    # earlier, an int override of a float parameter widens, '-p other_node:...' is not ours.
+    # As in rclpy: -p updates the file's /** entry, which agent_node's entry follows and so
+    # beats; an int override of a float parameter widens; '-p other_node:...' is not ours.
     assert json.loads(result.stdout) == {
         'max_range': 2.0, 'maze': 'maze_4x4', 'rate': 5.0, 'noise': 0.2, 'lockstep': True,
         'angles': [-0.785, 0.0, 0.785]}
@@ -357,7 +357,7 @@ def test_parse_ros_args_rejects_bad_input(tmp_path):
     assert ros_args.parse_ros_args(['node', '-p', 'x:=1']) == ([], {})  # not after --ros-args
     overrides, remaps = ros_args.parse_ros_args(
         ['node', '--ros-args', '-p', 'x:=1', '-r', '/cmd_vel:=/robot/cmd_vel', '--', '-p'])
-    assert overrides == [('**', {'x': 1})]
+    assert overrides == [('/**', {'x': 1})]
     assert remaps == {'/cmd_vel': '/robot/cmd_vel'}
     with pytest.raises(ConfigError, match='expected name:=value'):
         ros_args.parse_ros_args(['--ros-args', '-p', 'x=1'])

@@ -378,8 +378,9 @@ class Node:
         self.declare_parameter('use_sim_time', False, USE_SIM_TIME)
         self._use_sim_time(self.get_parameter('use_sim_time').value)
         self.add_post_set_parameters_callback(self._on_set)
-        fqn = f'{self.namespace.rstrip("/")}/{self.name}'
-        self.parameter_server = dds_params.ParameterServer(participant(), fqn, self.parameters,
+        self.parameter_server = dds_params.ParameterServer(participant(),
+                                                           self.get_fully_qualified_name(),
+                                                           self.parameters,
                                                            next_service_id)
         for condition in self.parameter_server.conditions:
             self.waitset.attach(condition)
@@ -429,9 +430,13 @@ class Node:
     def get_name(self) -> str:
         return self.name
 
+    def get_fully_qualified_name(self) -> str:
+        return f'{self.namespace.rstrip("/")}/{self.name}'
+
     def declare_parameter(self, name: str, value: Any,
                           descriptor: Descriptor | None = None) -> Parameter:
-        found, override, source = find_override(name, self.name, _state.overrides)
+        found, override, source = find_override(name, self.get_fully_qualified_name(),
+                                               _state.overrides)
         try:
             return self.parameters.declare(name, value, descriptor, (found, override))
         except ConfigError as error:
@@ -516,7 +521,8 @@ def spin_once(node: Node, timeout_sec: float | None = None) -> None:
 
     Unlike rclpy, every ready callback runs, not just one.
     """
-    check_declared(node.name, node.parameters.parameters, _state.overrides)  # typos?
+    check_declared(node.get_fully_qualified_name(), node.parameters.parameters,  # typos?
+                   _state.overrides)
     deadline_ns = None if timeout_sec is None else time.monotonic_ns() + int(timeout_sec * 1e9)
     _state.spinning += 1
     try:

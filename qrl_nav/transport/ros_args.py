@@ -5,8 +5,10 @@ ROS 2 command-line arguments without ROS 2: ``--ros-args -p``, ``--params-file``
 
 The standalone transport reads parameters and remappings as rcl does: values are YAML,
 ``-p name:=value`` applies to every node (``/**``), ``-p node:name:=value`` and a parameter
-file's node section to one node, and the node's own entries win over wildcards. The
-values are checked against the declarations by :mod:`~qrl_nav.transport.parameters`.
+file's node section to the nodes its key names (``agent_node`` only the one in the root
+namespace, ``/**/agent_node`` the one in any), and which value wins follows rcl's order
+(:func:`find_override`). The values are checked against the declarations by
+:mod:`~qrl_nav.transport.parameters`.
 
 Stricter than rcl, where it costs a user nothing: a parameter file's value must be one a
 ROS 2 parameter can hold, a value of the wrong type names the file it came from, and a
@@ -14,11 +16,15 @@ name given to one node (its file section, ``-p node:name:=v``) that the node nev
 declares is an error naming the file and the node's parameters (rcl ignores such typos).
 """
 
+import re
 from typing import Any
 
 import yaml
 
 from qrl_nav.errors import ConfigError
+
+WILDCARD = '/**'
+"""The key of ``-p name:=value`` and of a file's entry for every node."""
 
 PARAMETER_TYPES = {bool: 'bool', int: 'int', float: 'float', str: 'string'}
 """What a ROS 2 parameter holds: one of these, or a list of one of them."""
@@ -59,7 +65,7 @@ def load_params_file(path: str) -> list[tuple[str, dict]]:
     Read a ROS 2 parameter file (``<node_name>: ros__parameters: ...``, ``/**`` wildcard).
 
     :param path: the YAML file.
-    :return: ``[(node name without leading '/' or '**', {param: value})]`` in file order;
+    :return: ``[(node key as written, {param: value})]`` in file order;
         each mapping is a :class:`ParamSection` that remembers the file.
     :raises ConfigError: naming the file, and the node and parameter where one is wrong
     """
@@ -84,7 +90,7 @@ def load_params_file(path: str) -> list[tuple[str, dict]]:
         flat = _flatten(params)
         for name, value in flat.items():
             _check_value(f'{where}: {node_key}', name, value)
-        entries.append((str(node_key).lstrip('/'), ParamSection(flat, where)))
+        entries.append((str(node_key), ParamSection(flat, where)))
     return entries
 
 
@@ -95,7 +101,8 @@ def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
     Values are YAML, as in rcl (``-p rate:=10`` is an int, ``-p maze:=maze_3x3`` a string).
 
     :param argv: the full command line; sections end at ``--`` or the next ``--ros-args``.
-    :return: ``(overrides in order, remaps)``; overrides are ``(node or '**', {name: value})``.
+    :return: ``(overrides in order, remaps)``; overrides are ``(node key or '/**', {name:
+        value})``.
     """
     overrides, remaps = [], {}
     in_ros_args = False
@@ -116,7 +123,7 @@ def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
             elif word in ('-p', '--param'):
                 name, text = value.split(':=', 1)
                 node_key, _, name = name.rpartition(':')  # '-p node:name:=v' is node-specific
-                overrides.append((node_key.lstrip('/') or '**',
+                overrides.append((node_key or WILDCARD,
                                   {name: yaml.safe_load(text) if text else ''}))
             else:
                 source, target = value.split(':=', 1)
@@ -125,31 +132,48 @@ def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
 
 
 def _is_for(key: str, node_name: str) -> bool:
-    """Return whether an override section names this node (not the ``/**`` wildcard)."""
-    return key == node_name or key.endswith('/' + node_name)
+    """
+    Return whether an override entry names this node (not the ``/**`` wildcard).
+
+    As rcl matches: the key is a fully qualified name, ``agent_node`` is ``/agent_node``
+    and so not ``/robot1/agent_node``; ``*`` stands for one name, ``**`` for any number,
+    so ``/**/agent_node`` names agent_node in every namespace.
+
+    :param node_name: the node's fully qualified name; a bare name is in the root namespace
+    """
+    if key == WILDCARD:
+        return False
+    pattern = re.escape('/' + key.lstrip('/')).replace(r'/\*\*', '(?:/[^/]+)*')
+    pattern = pattern.replace(r'\*', '[^/]+')
+    return re.fullmatch(pattern, '/' + node_name.lstrip('/')) is not None
 
 
 def find_override(name: str, node_name: str, overrides: list) -> tuple[bool, Any, str]:
     """
-    Find a parameter's override as rclpy does: wildcard entries, then the node's own.
+    Find a parameter's override as rcl and rclpy resolve it.
 
-    rcl files ``-p name:=value`` under ``/**``, so a node-specific entry in a parameter
-    file beats it; among entries of one kind the later source wins.
+    rcl keeps one entry per key as written (``/**`` for ``-p name:=value``), in the order
+    the keys first appear on the command line, files and ``-p`` alike; a later source
+    updates its key's entry in place. The node takes every entry that matches its name in
+    that order, so the last matching entry wins: ``--params-file f.yaml -p x:=1`` with
+    ``agent_node: {x: 2}`` in f.yaml gives 1, but 2 when f.yaml also has a ``/**`` entry
+    before it (``-p`` then updates that earlier entry). test_ros2.py checks this against
+    rclpy.
 
+    :param node_name: the node's fully qualified name
     :return: ``(found, value, source)``; source names the file, or ``--ros-args -p``.
     """
-    found, value, source = False, None, ''
-    for specific in (False, True):
-        for key, params in overrides:
-            if name in params and (_is_for(key, node_name) if specific else key == '**'):
-                found, value = True, params[name]
-                source = getattr(params, 'source', '--ros-args -p')
-    return found, value, source
-
-
-def override_for(name: str, node_name: str, overrides: list) -> tuple[bool, Any]:
-    """Return ``(found, value)`` of :func:`find_override`."""
-    return find_override(name, node_name, overrides)[:2]
+    entries: dict[str, tuple[bool, Any, str]] = {}
+    for key, params in overrides:
+        entry = entries.get(key, (False, None, ''))
+        if name in params:
+            entry = (True, params[name], getattr(params, 'source', '--ros-args -p'))
+        entries[key] = entry  # a key keeps the place it first appeared at
+    found = (False, None, '')
+    for key, entry in entries.items():
+        if entry[0] and (key == WILDCARD or _is_for(key, node_name)):
+            found = entry
+    return found
 
 
 _CHECKED: set = set()
