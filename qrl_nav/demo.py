@@ -40,16 +40,27 @@ def step_dds(out: Path, policy: str, maze: str, episodes: int) -> dict:
     return run_dds_episodes(policy, maze, episodes, out / 'dds')
 
 
-def step_train(out: Path, maze: str, steps: int) -> dict:
-    from qrl_nav.cli import main as cli_main
+def qrl_nav(*argv: str) -> int:
+    """Run ``qrl-nav train`` or ``plot`` as a user does (not via qrl_nav.cli, which imports us)."""
+    from qrl_nav.learner import cli as learner_cli
+    from qrl_nav.results import figures
 
+    parser = argparse.ArgumentParser(prog='qrl-nav')
+    subparsers = parser.add_subparsers(dest='command', required=True)
+    for module in (learner_cli, figures):
+        module.add_commands(subparsers)
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+def step_train(out: Path, maze: str, steps: int) -> dict:
     run = out / 'train_c_64_64'
     if run.exists():
         import shutil
         shutil.rmtree(run)
-    cli_main(['train', '--model', 'c_64_64', '--maze', maze, '--seed', '1', '--steps',
-              str(steps), '--learning-starts', '2000', '--out', str(run)])
-    cli_main(['plot', str(run), '--out', str(out / 'training_curve.png')])
+    qrl_nav('train', '--model', 'c_64_64', '--maze', maze, '--seed', '1', '--steps', str(steps),
+            '--learning-starts', '2000', '--out', str(run))
+    qrl_nav('plot', str(run), '--out', str(out / 'training_curve.png'))
     return json.loads((run / 'eval.json').read_text())
 
 

@@ -4,8 +4,10 @@
 The layering rules of ``docs/architecture.md``, read from the code's import statements.
 
 Every ``import`` and ``from ... import`` of the two packages counts, at module level or
-inside a function (a lazy import is still a dependency), so the graph is the code's; only
-imports under ``if TYPE_CHECKING:`` (type hints, never run) do not. The
+inside a function (a lazy import is still a dependency), and so does a module named in a
+string of a file that calls ``importlib.import_module`` (the transport backends, the CLI's
+commands), so the graph is the code's; only imports under ``if TYPE_CHECKING:`` (type
+hints, never run) do not. The
 test fails when a module imports a layer its own may not, and when modules import each
 other in a cycle.
 """
@@ -77,10 +79,13 @@ def imports_of(path: Path, modules: set[str]) -> set[str]:
     typing_only = {id(inner) for node in ast.walk(tree) if isinstance(node, ast.If)
                    and 'TYPE_CHECKING' in ast.unparse(node.test)
                    for statement in node.body for inner in ast.walk(statement)}
+    dynamic = 'import_module' in path.read_text()  # importlib: names in strings count
     for node in ast.walk(tree):
         if id(node) in typing_only:
             continue
-        if isinstance(node, ast.Import):
+        if dynamic and isinstance(node, ast.Constant) and node.value in modules:
+            found.add(node.value)
+        elif isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names if alias.name in modules)
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ''

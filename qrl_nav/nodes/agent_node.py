@@ -44,9 +44,10 @@ or a zoo model name (``c_7_7``, ``q_8_5``: fresh, untrained weights, for trainin
 (``c_256_256`` for ``c_256_256_3x3``) must not drive a robot at random.
 
 The policy carries its observation contract: the LiDAR range that maps to feature 1.0
-(``max_range_m`` in its metadata; 5 m for the shipped ones and every run of this
-project). The robot's LiDAR only decides which rays are ``inf`` (no return: feature 1.0);
-one whose ``range_max`` is shorter gets one warning. ``max_range_override_m`` > 0 replaces
+(``max_range_m`` in a run's metadata; policies without it, the shipped ones among them,
+were trained with the default 5 m, as is every run of this project). The robot's LiDAR
+only decides which rays are ``inf`` (no return: feature 1.0); one whose ``range_max`` is
+shorter gets one warning. ``max_range_override_m`` > 0 replaces
 the policy's range, with a warning: the policy then sees other features than it learned on.
 
 Commands beyond the robot's ``max_linear_mps`` / ``max_angular_radps`` (0: no limit; the

@@ -124,6 +124,9 @@ SERVICE_PARTS: dict[str, str] = {
     f'{name}_{part}': text for name, texts in SERVICE_DEFINITIONS.items()
     for part, text in zip(('Request', 'Response'), texts)}
 
+# Short name -> ROS type name, e.g. 'LaserScan' -> 'sensor_msgs/msg/LaserScan'.
+TYPE_NAMES = {name.rsplit('/', 1)[1]: name for name in MSG_DEFINITIONS}
+
 # REP 2016 type ids of the primitives; any other field type is a nested message. A .msg
 # 'char' is uint8 in the .idl that Jazzy hashes (rosidl_adapter), so it hashes as uint8.
 TYPE_IDS = {'int8': 2, 'uint8': 3, 'int16': 4, 'uint16': 5, 'int32': 6, 'uint32': 7,

@@ -14,10 +14,7 @@ TwistWithCovariance, Vector3.
 """
 
 from qrl_nav.transport.backend import backend_module
-from qrl_nav.transport.msg_defs import MSG_DEFINITIONS
-
-# Short name -> ROS type name, e.g. 'LaserScan' -> 'sensor_msgs/msg/LaserScan'.
-TYPE_NAMES = {name.rsplit('/', 1)[1]: name for name in MSG_DEFINITIONS}
+from qrl_nav.transport.msg_defs import TYPE_NAMES
 
 
 def by_type_name(type_name: str):

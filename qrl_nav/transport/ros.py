@@ -44,7 +44,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from qrl_nav.errors import ConfigError
 from qrl_nav.transport import common, parameters
-from qrl_nav.transport.msgs import TYPE_NAMES
+from qrl_nav.transport.msg_defs import TYPE_NAMES
 from qrl_nav.transport.receive import UNKNOWN_SENDER, Receiver
 
 # spin waits in slices this long so that the Python signal handlers get to run.
