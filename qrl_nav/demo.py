@@ -40,7 +40,7 @@ def step_dds(out: Path, policy: str, maze: str, episodes: int) -> dict:
     return run_dds_episodes(policy, maze, episodes, out / 'dds')
 
 
-def qrl_nav(*argv: str) -> int:
+def run_command(*argv: str) -> int:
     """Run ``qrl-nav train`` or ``plot`` as a user does (not via qrl_nav.cli, which imports us)."""
     from qrl_nav.learner import cli as learner_cli
     from qrl_nav.results import figures
@@ -58,9 +58,9 @@ def step_train(out: Path, maze: str, steps: int) -> dict:
     if run.exists():
         import shutil
         shutil.rmtree(run)
-    qrl_nav('train', '--model', 'c_64_64', '--maze', maze, '--seed', '1', '--steps', str(steps),
-            '--learning-starts', '2000', '--out', str(run))
-    qrl_nav('plot', str(run), '--out', str(out / 'training_curve.png'))
+    run_command('train', '--model', 'c_64_64', '--maze', maze, '--seed', '1',
+                '--steps', str(steps), '--learning-starts', '2000', '--out', str(run))
+    run_command('plot', str(run), '--out', str(out / 'training_curve.png'))
     return json.loads((run / 'eval.json').read_text())
 
 

@@ -4,6 +4,7 @@
 
 import os
 from pathlib import Path
+import re
 import subprocess
 import sys
 import textwrap
@@ -233,3 +234,43 @@ def test_a_node_started_with_a_typo_in_its_params_file_stops_naming_it(
     assert runs['typo.yaml'].returncode != 0 and 'spun' not in runs['typo.yaml'].stdout
     assert (f'--params-file {typo}: /agent_node has no parameter rate_hs; its parameters: '
             'rate_hz, use_sim_time') in runs['typo.yaml'].stderr
+
+
+def test_parameter_file_keys_nest_and_are_checked_as_rcl_checks_them(tmp_path: Path) -> None:
+    nested = write_yaml(tmp_path / 'nested.yaml', {
+        'robot1': {'agent_node': {'ros__parameters': {'rate_hz': 4.0}}},
+        '/**/sim_node': {'ros__parameters': {'maze': '4x4'}}})
+    overrides = ros_args.load_params_file(str(nested))
+    assert sorted(key for key, _ in overrides) == ['/**/sim_node', 'robot1/agent_node']
+    assert ros_args.find_override('rate_hz', '/robot1/agent_node', overrides)[:2] == (True, 4.0)
+    assert not ros_args.find_override('rate_hz', '/agent_node', overrides)[0]
+    assert ros_args.find_override('maze', '/a/b/sim_node', overrides)[:2] == (True, '4x4')
+    for key in ('agent_*', 'agent_node/', '//agent_node', 'robot-1/agent_node', '1st'):
+        bad = write_yaml(tmp_path / 'bad.yaml', {key: {'ros__parameters': {'x': 1}}})
+        with pytest.raises(ConfigError, match=rf"--params-file {bad}: node "
+                                              rf"'{re.escape(key)}': .* is no name"):
+            ros_args.load_params_file(str(bad))
+    for prefix in ('/robot1/agent_node', 'robot1/agent_node', '/**', '**', 'agent_*'):
+        with pytest.raises(ConfigError, match=r'is no bare node name'):
+            ros_args.parse_ros_args(['n', '--ros-args', '-p', f'{prefix}:rate_hz:=1'])
+
+
+def test_the_typo_check_skips_patterns_and_warns_of_a_bare_key_under_a_namespace(
+        tmp_path: Path) -> None:
+    patterns = write_yaml(tmp_path / 'patterns.yaml', {
+        '/robot1/*': {'ros__parameters': {'maze': '3x3'}},
+        '**': {'ros__parameters': {'other': 1}},
+        'agent_node': {'ros__parameters': {'rate_hs': 1.0}}})
+    overrides = ros_args.load_params_file(str(patterns))
+    warnings = ros_args.check_declared('/robot1/agent_node', {'rate_hz'}, overrides)
+    assert warnings == [f"--params-file {patterns}: its entry 'agent_node' names /agent_node, "
+                        'not this node /robot1/agent_node, so its values do not apply here; '
+                        "'/**/agent_node' names agent_node in any namespace"]
+    with pytest.raises(ConfigError, match='/agent_node has no parameter rate_hs'):
+        ros_args.check_declared('/agent_node', {'rate_hz'}, overrides)
+    # the same node, declarations and number of entries: a new typo is still found
+    good = ros_args.parse_ros_args(['n', '--ros-args', '-p', 'agent_node:rate_hz:=1'])[0]
+    assert ros_args.check_declared('/agent_node', {'rate_hz'}, good) == []
+    typo = ros_args.parse_ros_args(['n', '--ros-args', '-p', 'agent_node:rate_hs:=1'])[0]
+    with pytest.raises(ConfigError, match='has no parameter rate_hs'):
+        ros_args.check_declared('/agent_node', {'rate_hz'}, typo)

@@ -70,7 +70,7 @@ from qrl_nav import transport
 args = ['x', '--ros-args']
 for node in ('sim_node', 'agent_node', 'trainer_node'):
     args += ['--params-file', f'config/{node}.yaml']
-args += ['--params-file', sys.argv[2]]  # node entries: they beat the files' like -p cannot
+args += ['--params-file', sys.argv[2]]  # last: its entries win, as a later -p would
 transport.init(args)
 from sim_node.node import SimNode
 from qrl_nav.nodes.agent_node import AgentNode

@@ -567,11 +567,12 @@ def _package(type_name: str) -> str:
 # -- parameter overrides ----------------------------------------------------------------
 
 # Parameter sources as a user writes them: entries for every node, for agent_node by a bare
-# name, in any namespace, in one namespace, one level down, by its absolute name; -p.
+# name, in any namespace, in one namespace, one level down, by its absolute name, nested
+# under its namespace; -p for every node and for agent_node.
 OVERRIDE_SOURCES = {
     'W': ('/**', 4), 'B': ('agent_node', 2), 'A': ('/**/agent_node', 1),
     'N': ('/robot1/agent_node', 6), 'S': ('/*/agent_node', 7), 'R': ('/agent_node', 8),
-    'p': ('-p', 'a:=3'), 'q': ('-p', 'agent_node:a:=5')}
+    'M': (('robot1', 'agent_node'), 9), 'p': ('-p', 'a:=3'), 'q': ('-p', 'agent_node:a:=5')}
 RCLPY_OVERRIDES = """
 import json, sys
 import rclpy
@@ -600,8 +601,11 @@ def test_parameter_overrides_resolve_as_rclpy_resolves_them(tmp_path, request):
         if key == '-p':
             args[letter] = ['-p', value]
         else:
+            document = {'ros__parameters': {'a': value}}
+            for name in reversed((key,) if isinstance(key, str) else key):  # nested: robot1:
+                document = {name: document}
             path = tmp_path / f'{letter}.yaml'
-            path.write_text(yaml.safe_dump({key: {'ros__parameters': {'a': value}}}))
+            path.write_text(yaml.safe_dump(document))
             args[letter] = ['--params-file', str(path)]
     orders = [*permutations(OVERRIDE_SOURCES, 2), *permutations('WBARpq', 3)]
     cases = {f'{namespace}|{"".join(order)}': (namespace, sum((args[s] for s in order), []))

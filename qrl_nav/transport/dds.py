@@ -521,8 +521,9 @@ def spin_once(node: Node, timeout_sec: float | None = None) -> None:
 
     Unlike rclpy, every ready callback runs, not just one.
     """
-    check_declared(node.get_fully_qualified_name(), node.parameters.parameters,  # typos?
-                   _state.overrides)
+    for warning in check_declared(node.get_fully_qualified_name(),  # typos?
+                                  node.parameters.parameters, _state.overrides):
+        node.logger.warn(warning)
     deadline_ns = None if timeout_sec is None else time.monotonic_ns() + int(timeout_sec * 1e9)
     _state.spinning += 1
     try:

@@ -25,6 +25,9 @@ from qrl_nav.errors import ConfigError
 
 WILDCARD = '/**'
 """The key of ``-p name:=value`` and of a file's entry for every node."""
+BARE_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+NAME_PART = re.compile(r'[A-Za-z_][A-Za-z0-9_]*|\*\*?')
+"""One name of a node key: a name, ``*`` (one name) or ``**`` (any number)."""
 
 PARAMETER_TYPES = {bool: 'bool', int: 'int', float: 'float', str: 'string'}
 """What a ROS 2 parameter holds: one of these, or a list of one of them."""
@@ -62,11 +65,16 @@ def _check_value(where: str, name: str, value: Any) -> None:
 
 def load_params_file(path: str) -> list[tuple[str, dict]]:
     """
-    Read a ROS 2 parameter file (``<node_name>: ros__parameters: ...``, ``/**`` wildcard).
+    Read a ROS 2 parameter file (``<node key>: ros__parameters: ...``).
+
+    A node key is a name, a namespaced name (``/robot1/agent_node``, or ``robot1:`` with
+    ``agent_node:`` nested under it) or a pattern (``/**`` every node, ``/**/agent_node``
+    agent_node in any namespace, ``*`` one name); each name is letters, digits and ``_``,
+    as rcl requires.
 
     :param path: the YAML file.
-    :return: ``[(node key as written, {param: value})]`` in file order;
-        each mapping is a :class:`ParamSection` that remembers the file.
+    :return: ``[(node key as written, nested ones joined by '/', {param: value})]`` in file
+        order; each mapping is a :class:`ParamSection` that remembers the file.
     :raises ConfigError: naming the file, and the node and parameter where one is wrong
     """
     where = f'--params-file {path}'
@@ -79,19 +87,33 @@ def load_params_file(path: str) -> list[tuple[str, dict]]:
         raise ConfigError(f'{where}: not valid YAML ({error})') from error
     if not isinstance(content, dict):
         raise ConfigError(f'{where}: expected a map of node names')
-    entries = []
-    for node_key, body in content.items():
-        if not isinstance(body, dict) or 'ros__parameters' not in body:
+    entries: list[tuple[str, dict]] = []
+    _read_entries(where, content, '', entries)
+    return entries
+
+
+def _read_entries(where: str, content: dict, namespace: str, entries: list) -> None:
+    """Append the node entries of a parameter file's mapping, under a namespace."""
+    for name, body in content.items():
+        node_key = f'{namespace}/{name}' if namespace else str(name)
+        bad = [part for part in node_key.removeprefix('/').split('/')
+               if not NAME_PART.fullmatch(part)]
+        if bad:
+            raise ConfigError(f'{where}: node {node_key!r}: {bad[0]!r} is no name (letters, '
+                              "digits and '_', not starting with a digit) nor * or **")
+        if not isinstance(body, dict) or not body:
             raise ConfigError(f'{where}: node {node_key!r} has no ros__parameters key')
+        if 'ros__parameters' not in body:
+            _read_entries(where, body, node_key, entries)  # a namespace over its nodes
+            continue
         params = body['ros__parameters'] or {}
         if not isinstance(params, dict):
             raise ConfigError(f'{where}: {node_key}.ros__parameters is {params!r:.80}, '
                               'expected a map of parameter names')
         flat = _flatten(params)
-        for name, value in flat.items():
-            _check_value(f'{where}: {node_key}', name, value)
-        entries.append((str(node_key), ParamSection(flat, where)))
-    return entries
+        for parameter, value in flat.items():
+            _check_value(f'{where}: {node_key}', parameter, value)
+        entries.append((node_key, ParamSection(flat, where)))
 
 
 def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
@@ -123,6 +145,9 @@ def parse_ros_args(argv: list[str]) -> tuple[list[tuple[str, dict]], dict]:
             elif word in ('-p', '--param'):
                 name, text = value.split(':=', 1)
                 node_key, _, name = name.rpartition(':')  # '-p node:name:=v' is node-specific
+                if node_key and not BARE_NAME.fullmatch(node_key):
+                    raise ConfigError(f'--ros-args {word} {value!r}: {node_key!r} is no bare '
+                                      'node name, which is all rcl takes before the ":"')
                 overrides.append((node_key or WILDCARD,
                                   {name: yaml.safe_load(text) if text else ''}))
             else:
@@ -179,24 +204,39 @@ def find_override(name: str, node_name: str, overrides: list) -> tuple[bool, Any
 _CHECKED: set = set()
 
 
-def check_declared(node_name: str, declared, overrides: list) -> None:
+def check_declared(node_name: str, declared, overrides: list) -> list[str]:
     """
     Refuse parameters given to this node by name that it never declared (a typo).
 
-    rcl ignores them silently; a wildcard (``/**``, plain ``-p``) entry may be meant for
-    another node and is not checked.
+    rcl ignores them silently. An entry that names nodes by a pattern (``/**``, plain
+    ``-p``, ``/robot1/*``) may be meant for another node and is not checked; one keyed by
+    agent_node's bare name while this agent_node runs under a namespace is not for it
+    (rcl names only ``/agent_node`` so), which rcl does not say either: that gives a warning.
 
+    :param node_name: the node's fully qualified name
     :param declared: the names the node declared
+    :return: the warnings, the first time these overrides are checked for this node
     :raises ConfigError: naming the source, the unknown names and the declared ones
     """
-    key = (node_name, len(declared), len(overrides))
+    key = (node_name, frozenset(declared),
+           tuple((section_key, tuple(params)) for section_key, params in overrides))
     if key in _CHECKED:
-        return
+        return []
+    namespace, _, name = ('/' + node_name.lstrip('/')).rpartition('/')
+    warnings = []
     for section_key, params in overrides:
-        unknown = sorted(set(params) - set(declared)) if _is_for(section_key,
-                                                                  node_name) else []
-        if unknown:
-            raise ConfigError(f'{getattr(params, "source", "--ros-args -p")}: {node_name} '
-                              f'has no parameter {", ".join(unknown)}; its parameters: '
-                              f'{", ".join(sorted(declared))}')
+        source = getattr(params, 'source', '--ros-args -p')
+        if '*' in section_key.rpartition('/')[2]:
+            continue
+        if _is_for(section_key, node_name):
+            unknown = sorted(set(params) - set(declared))
+            if unknown:
+                raise ConfigError(f'{source}: {node_name} has no parameter '
+                                  f'{", ".join(unknown)}; its parameters: '
+                                  f'{", ".join(sorted(declared))}')
+        elif namespace and section_key.lstrip('/') == name:
+            warnings.append(f'{source}: its entry {section_key!r} names /{name}, not this '
+                            f'node {node_name}, so its values do not apply here; '
+                            f"'/**/{name}' names {name} in any namespace")
     _CHECKED.add(key)
+    return warnings
