@@ -29,7 +29,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <!-- Not in rosdep's keys, installed with pip into the Python that runs the nodes
-       (`pip install torch==2.13.0 && pip install .`, README "With ROS 2"): torch,
+       (`pip install torch==2.13.0 && pip install .`, README "Deploy on a robot"): torch,
        pybullet, gymnasium, mcap, zstandard, lz4, cyclonedds (the transport without
        ROS 2); training extras: tensorboard; `pip install .[sweep]`: ray. -->
 
