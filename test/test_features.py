@@ -58,13 +58,26 @@ def test_scan_indices_one_ray_scan():
 @pytest.mark.parametrize('args, match', [
     ((-math.pi, 0.01, 0), 'at least one ray'),
     ((-math.pi, 0.0, 10), 'angle_increment'),
-    ((-math.pi, -0.1, 10), 'angle_increment'),
     ((-math.pi, math.nan, 10), 'angle_increment'),
     ((math.inf, 0.1, 10), 'angle_min'),
 ])
 def test_scan_indices_rejects_bad_layout(args, match):
     with pytest.raises(ValueError, match=match):
         scan_indices(*args)
+
+
+def test_a_clockwise_scan_gives_the_features_of_the_same_rays_counter_clockwise():
+    rng = np.random.default_rng(3)
+    ranges = rng.uniform(0.2, 6.0, 360)
+    increment = 2 * math.pi / 360
+    forward = lidar_features(ranges, -math.pi, increment, 5.0)
+    # the same rays listed clockwise from just below +pi: ray i at pi - (i + 1) increments
+    clockwise = lidar_features(ranges[::-1], math.pi - increment, -increment, 5.0)
+    np.testing.assert_array_equal(clockwise, forward)
+    indices = scan_indices(math.pi / 4, -math.pi / 4, 3).tolist()
+    assert indices == [2, 1, 0]  # rays at +45, 0, -45 degrees; wanted -45, 0, +45
+    with pytest.raises(ValueError, match='does not cover'):
+        scan_indices(math.pi, -0.017, 21)  # 20 degrees clockwise from the back
 
 
 def test_scan_indices_rejects_uncovered_angle():

@@ -148,6 +148,21 @@ def test_agent_publishes_zero_for_unusable_scans(ranges):
     assert len(warnings) == 1  # throttled
 
 
+def test_agent_drives_on_a_clockwise_scan_as_on_the_same_scan_counter_clockwise():
+    """A LiDAR whose driver lists rays clockwise (a negative increment) gives the same command."""
+    ranges = np.random.default_rng(5).uniform(0.3, 4.0, 360)
+    increment = 2 * math.pi / 360
+    clockwise = scan_msg(ranges[::-1], math.pi - increment, increment=-increment)
+    commands = []
+    for scan in (scan_msg(ranges), clockwise):
+        agent = make_agent()
+        agent.on_scan(scan, 0.0, 0)
+        agent.on_odom(odom_msg(linear=0.1), 0.0, 0)
+        command = agent.tick(0.1, 0)
+        commands.append((command.linear.x, command.angular.z))
+    assert commands[0] == commands[1] and commands[0] != (0.0, 0.0)
+
+
 def test_agent_watchdog_zeroes_stale_sensors():
     agent = make_agent(watchdog_timeout_s=0.5)
     agent.on_scan(scan_msg(np.full(360, 2.0)), 10.0, 0)

@@ -104,7 +104,7 @@ def _scan_indices_cached(angle_min: float, angle_increment: float, n_rays: int,
         index = int(np.argmin(np.abs(offset)))
         # A partial scan (e.g. 180 degrees) may not see the wanted direction at all;
         # returning its edge ray would be a silently wrong feature.
-        if abs(offset[index]) > angle_increment + 1e-9:
+        if abs(offset[index]) > abs(angle_increment) + 1e-9:
             raise ValueError(
                 f'the scan does not cover angle {wanted:.4f} rad (angle_min {angle_min:.4f}, '
                 f'increment {angle_increment:.6f}, {n_rays} rays)')
@@ -118,22 +118,23 @@ def scan_indices(angle_min: float, angle_increment: float, n_rays: int,
     Index of the ray nearest each wanted angle, for any LaserScan layout.
 
     Ray ``i`` points at ``angle_min + i * angle_increment`` (the LaserScan convention);
-    angles are compared on the circle, so -pi..pi, 0..2pi and wrap-around layouts and
-    any ray count work. Results are cached per layout (nodes call this every message).
+    angles are compared on the circle, so -pi..pi, 0..2pi and wrap-around layouts, any
+    ray count and clockwise scans (a negative increment) work. Results are cached per
+    layout (nodes call this every message).
 
     :param angle_min: angle of ray 0 (rad)
-    :param angle_increment: angle between consecutive rays (rad, > 0)
+    :param angle_increment: angle between consecutive rays (rad; < 0: a clockwise scan)
     :param n_rays: number of rays (>= 1)
     :param angles_rad: wanted directions relative to the sensor's x axis (rad)
     :return: int64 array of indices, one per wanted angle
-    :raises ValueError: for n_rays < 1, a non-positive or non-finite increment or
+    :raises ValueError: for n_rays < 1, a zero or non-finite increment or
         angle_min, or a wanted angle farther than one increment from every ray
     """
     n_rays = int(n_rays)
     if n_rays < 1:
         raise ValueError(f'a scan needs at least one ray, got n_rays={n_rays}')
-    if not (math.isfinite(angle_increment) and angle_increment > 0.0):
-        raise ValueError(f'angle_increment must be positive and finite, got {angle_increment!r}')
+    if not (math.isfinite(angle_increment) and angle_increment != 0.0):
+        raise ValueError(f'angle_increment must be non-zero and finite, got {angle_increment!r}')
     if not math.isfinite(angle_min):
         raise ValueError(f'angle_min must be finite, got {angle_min!r}')
     indices = _scan_indices_cached(float(angle_min), float(angle_increment), n_rays,
