@@ -297,11 +297,14 @@ def test_ros2_launch_deploy_drives_to_the_goal_and_the_cli_sees_it(ros, tmp_path
     refused = ros.ros2('param', 'set', '/agent_node', 'accept_policy_weights', 'true',
                        '--no-daemon')
     assert 'read-only' in refused.stdout + refused.stderr
-    ros.ros2_ok('topic', 'pub', '--once', '-n', 'weights_intruder', '/policy_weights',
-                'std_msgs/msg/Float32MultiArray', '{data: [1.0, 2.0]}')
+    # The sender is named from the graph when the refusal is logged; a `--once` publisher
+    # can be gone by then on a loaded machine (logged as unknown), so this one keeps publishing.
+    ros.start('intruder', 'ros2', 'topic', 'pub', '-r', '1', '-n', 'weights_intruder',
+              '/policy_weights', 'std_msgs/msg/Float32MultiArray', '{data: [1.0, 2.0]}')
     wait_for(lambda: re.search(r'refused policy_weights from /weights_intruder \(gid '
                                r'[0-9a-f]+\): accept_policy_weights is false',
-                               ros.log('launch')), 30, 'the refusal', ros)
+                               ros.log('launch')), 45, 'the refusal', ros)
+    ros.interrupt('intruder')  # ros2 topic pub ends on Ctrl-C with a non-zero code
     wait_for(lambda: 'reached the goal' in ros.log('probe'), 90, 'the robot at the goal', ros)
     assert ros.interrupt('launch') == 0, ros.logs()
     stop.touch()
