@@ -1,16 +1,19 @@
 #!/usr/bin/env bash
-# Start or continue the claims sweep (config/sweeps/claims.yaml) from its fixed commit, in
-# a worktree and venv of its own, into docs/results/claims of this checkout, in the
-# background. The same command continues it after any stop: finished runs are skipped, a
-# run cut short continues from its last checkpoint (checkpoints are not committed, so a
-# run cut short in a finished session starts again).
-#   scripts/claims_sweep.sh            # start or continue; log in runs/claims_sweep.log
-#   scripts/claims_sweep.sh --status   # progress
+# Start or continue a claims sweep (config/sweeps/NAME.yaml: claims, the default, or its
+# follow-on, followon) from its fixed commit, in a worktree and venv of its own
+# (../NAME-code), into docs/results/NAME of this checkout, in the background. The same
+# command continues it after any stop: finished runs are skipped, a run cut short
+# continues from its last checkpoint (checkpoints are not committed, so a run cut short in
+# a finished session starts again).
+#   scripts/claims_sweep.sh [NAME]            # start or continue; log in runs/NAME_sweep.log
+#   scripts/claims_sweep.sh [NAME] --status   # progress
 # The commit is the one sweep.json names, else SWEEP_COMMIT, else HEAD.
 set -euo pipefail
 repo=$(git -C "$(dirname "$0")/.." rev-parse --show-toplevel)
-out=$repo/docs/results/claims
-tree=${CLAIMS_TREE:-$repo/../claims-code}
+name=claims
+case ${1:-} in claims|followon) name=$1; shift ;; esac
+out=$repo/docs/results/$name
+tree=${CLAIMS_TREE:-$repo/../$name-code}
 if [ "${1:-}" = --status ]; then
   exec "$tree/.venv/bin/qrl-nav" sweep --status "$out"
 fi
@@ -29,6 +32,6 @@ if [ ! -x "$tree/.venv/bin/qrl-nav" ]; then
 fi
 mkdir -p "$out" "$repo/runs"
 cd "$tree"
-nohup .venv/bin/qrl-nav sweep config/sweeps/claims.yaml --out "$out" --cpus "${CPUS:-2}" \
-  >>"$repo/runs/claims_sweep.log" 2>&1 &
-echo "claims sweep started (pid $!) from $commit into $out; log: $repo/runs/claims_sweep.log"
+nohup .venv/bin/qrl-nav sweep "config/sweeps/$name.yaml" --out "$out" --cpus "${CPUS:-2}" \
+  >>"$repo/runs/${name}_sweep.log" 2>&1 &
+echo "$name sweep started (pid $!) from $commit into $out; log: $repo/runs/${name}_sweep.log"

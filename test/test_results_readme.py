@@ -9,7 +9,9 @@ import subprocess
 import sys
 
 REPO = Path(__file__).resolve().parents[1]
-SWEEPS = ['docs/results/table1', 'docs/results/claims']
+SWEEPS = [sweep for sweep in ('docs/results/table1', 'docs/results/claims',
+                              'docs/results/followon')
+          if (REPO / sweep).is_dir()]  # as scripts/land_runs.sh reads them
 SCRIPT = [sys.executable, 'scripts/results_readme.py', *SWEEPS]
 
 

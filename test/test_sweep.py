@@ -447,11 +447,15 @@ def test_stale_locks_of_finished_runs_are_cleared_held_ones_kept(tmp_path, capsy
         held.release()
 
 
-def test_claims_sweep_is_table1s_settings_for_seeds_4_to_20():
-    spec = load_sweep(REPO / 'config' / 'sweeps' / 'claims.yaml')
+@pytest.mark.parametrize('name, models', [
+    ('claims', ('q_8_5', 'c_256_256', 'q_8_3', 'c_16_16')),
+    ('followon', ('h_4_5', 'q_4_5', 'h_8_5')),
+])
+def test_claims_sweeps_are_table1s_settings_for_seeds_4_to_20(name, models):
+    spec = load_sweep(REPO / 'config' / 'sweeps' / f'{name}.yaml')
     table1 = load_sweep(REPO / 'config' / 'sweeps' / 'table1.yaml')
-    assert spec.models == ('q_8_5', 'c_256_256', 'q_8_3', 'c_16_16')
-    assert spec.seeds == tuple(range(4, 21)) and len(spec.runs()) == 204
+    assert spec.models == models
+    assert spec.seeds == tuple(range(4, 21)) and len(spec.runs()) == 17 * 3 * len(models)
     assert spec.order == 'seeds' and spec.stack == 3
     for model in spec.models:  # the same TrainConfig as Table 1's, but for the seed
         for maze in spec.mazes:
