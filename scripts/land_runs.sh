@@ -7,7 +7,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sweep=${1:?usage: scripts/land_runs.sh SWEEP_DIR}
-sweeps=$(ls -d docs/results/table1 docs/results/claims docs/results/followon 2>/dev/null || true)
+sweeps=$(for dir in docs/results/table1 docs/results/claims docs/results/followon; do
+  if [ -d "$dir" ]; then echo "$dir"; fi; done)  # in this order, as the results test reads them
 files=$(.venv/bin/python scripts/sweep_results.py "$sweep" 2>/dev/null)
 [ -n "$files" ] || { echo "no finished run in $sweep"; exit 0; }
 echo "$files" | xargs git add --
