@@ -1,0 +1,32 @@
+model: h_8_5
+maze: 4x4
+seed: 7
+steps: 120000
+checkpoint_every: 10000
+feature_scaling: raw
+circuit_actor_output: linear
+circuit_layer0: entangled
+circuit_encoding: xyz
+reward_variant: progress
+max_episode_steps: 100
+physics_dt_s: 0.01
+eval_episodes: 10
+eval_start_noise_m: 0.05
+eval_start_noise_yaw_rad: 0.05
+eval_seed: 1000
+tail_average_steps: 20000
+threads: 1
+compile: false
+ddpg:
+  gamma: 0.99
+  tau: 0.005
+  batch_size: 64
+  buffer_size: 20000
+  learning_starts: 5000
+  learning_rate: 0.001
+  output_learning_rate: 0.01
+  exploration_noise: 1.0
+  noise_units: wheel
+  policy_frequency: 2
+  clip_actions: true
+  actor_loss_clip: clip
